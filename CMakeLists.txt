@@ -1,0 +1,61 @@
+cmake_minimum_required(VERSION 3.25)
+project(ioct VERSION 0.1.0 DESCRIPTION "iOCT-guided robotic subretinal injection" LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# Every executable lands in <build dir>/bin.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+option(IOCT_BUILD_TESTS "Build doctest unit and integration tests" ON)
+option(IOCT_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
+option(IOCT_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
+option(IOCT_FUZZ_ONLY "Build only what the fuzz targets need (proto/)" OFF)
+set(IOCT_SANITIZE "" CACHE STRING "Sanitizers for the whole build: '', 'address,undefined' or 'thread'")
+
+if(IOCT_SANITIZE)
+  add_compile_options(-fsanitize=${IOCT_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${IOCT_SANITIZE})
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+include(IoctTargets)
+
+# Dependencies: Debian 12 packages only (tools/debian-packages.txt). Nothing is downloaded.
+find_package(Protobuf REQUIRED)
+find_package(Threads REQUIRED)
+if(IOCT_BUILD_TESTS)
+  find_package(doctest REQUIRED)
+  include(doctest)
+  enable_testing()
+endif()
+
+add_subdirectory(proto)
+if(IOCT_FUZZ_ONLY)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn highgui)
+find_package(ZLIB REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+if(IOCT_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+endif()
+# Optional: the libtorch segmenter (issue 4). Debian's libtorch-dev gives a CPU build.
+find_package(Torch QUIET)
+
+add_subdirectory(hal)
+add_subdirectory(drivers)
+add_subdirectory(firmware)
+add_subdirectory(host)
+add_subdirectory(tools)
+add_subdirectory(tests)

@@ -1,0 +1,22 @@
+# host/: the planning service library (volume, vision pipeline, segmentation, registration, planning,
+# the service state machine) and the ioct-host executable. Depends on proto/ only among our parts.
+# One concept per host/src/*.cc file; new files are picked up without editing this list.
+file(GLOB IOCT_HOST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
+list(FILTER IOCT_HOST_SOURCES EXCLUDE REGEX ".*_main\\.cc$")
+ioct_library(ioct_host
+  SOURCES ${IOCT_HOST_SOURCES}
+  PUBLIC_DEPS ioct_proto Eigen3::Eigen ${OpenCV_LIBS} ZLIB::ZLIB nlohmann_json::nlohmann_json)
+target_include_directories(ioct_host SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_compile_definitions(ioct_host PUBLIC IOCT_HOST_MODELS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/models")
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/ioct_host_main.cc)
+  ioct_executable(ioct-host SOURCES src/ioct_host_main.cc DEPS ioct_host)
+endif()
+
+# Benchmarks beside the code they measure: host/bench/*_benchmark.cc, one executable each.
+file(GLOB IOCT_HOST_BENCHMARKS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*_benchmark.cc)
+foreach(source ${IOCT_HOST_BENCHMARKS})
+  get_filename_component(stem ${source} NAME_WE)
+  string(REPLACE "_" "-" exe ${stem})
+  ioct_benchmark(ioct-${exe} SOURCES ${source} DEPS ioct_host)
+endforeach()
