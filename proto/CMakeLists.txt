@@ -11,12 +11,5 @@ protobuf_generate(TARGET ioct_proto_messages LANGUAGE cpp
 target_include_directories(ioct_proto_messages PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(ioct_proto_messages PUBLIC protobuf::libprotobuf)
 
-ioct_library(ioct_proto
-  SOURCES
-    src/status.cc
-    src/frame_codec.cc
-    src/connection.cc
-    src/motion_validation.cc
-    src/heartbeat.cc
-    src/approval_token.cc
-  PUBLIC_DEPS ioct_proto_messages Threads::Threads)
+file(GLOB IOCT_PROTO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
+ioct_library(ioct_proto SOURCES ${IOCT_PROTO_SOURCES} PUBLIC_DEPS ioct_proto_messages Threads::Threads)

@@ -43,6 +43,9 @@ class FrameDecoder {
   /// capacity). kError: status() says why (kOversize, kBadPrefix).
   Step Next(std::string* payload);
 
+  /// True when a complete frame is buffered, so Next() would return kFrame. Consumes nothing.
+  bool HasFrame() const;
+
   /// The error after Next() returned kError; ok otherwise.
   const LinkStatus& status() const { return status_; }
   /// Bytes fed but not yet returned as frames (a partial frame at end of stream means kTruncated).
@@ -50,6 +53,9 @@ class FrameDecoder {
   std::size_t max_message_bytes() const { return max_message_bytes_; }
 
  private:
+  // Reads the size prefix at the read position without consuming it. kFrame: a whole frame is there.
+  Step Peek(std::size_t* payload_bytes, std::size_t* prefix_bytes, LinkStatus* error) const;
+
   std::size_t max_message_bytes_;
   std::vector<std::uint8_t> buffer_;
   std::size_t read_offset_ = 0;
