@@ -1,0 +1,15 @@
+# libFuzzer targets (clang only): every parser of bytes from outside. Built by the `fuzz` preset.
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "IOCT_BUILD_FUZZERS needs clang (the fuzz preset uses clang++-14); got ${CMAKE_CXX_COMPILER_ID}")
+endif()
+add_executable(ioct-fuzz-motion-frames motion_frames_fuzzer.cc)
+target_link_libraries(ioct-fuzz-motion-frames PRIVATE ioct_proto)
+target_compile_options(ioct-fuzz-motion-frames PRIVATE -fsanitize=fuzzer)
+target_link_options(ioct-fuzz-motion-frames PRIVATE -fsanitize=fuzzer)
+ioct_warnings(ioct-fuzz-motion-frames)
+
+add_executable(ioct-fuzz-bscan-frames bscan_frames_fuzzer.cc)
+target_link_libraries(ioct-fuzz-bscan-frames PRIVATE ioct_proto)
+target_compile_options(ioct-fuzz-bscan-frames PRIVATE -fsanitize=fuzzer)
+target_link_options(ioct-fuzz-bscan-frames PRIVATE -fsanitize=fuzzer)
+ioct_warnings(ioct-fuzz-bscan-frames)
