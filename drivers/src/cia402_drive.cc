@@ -1,0 +1,224 @@
+#include "ioct/drivers/cia402_drive.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "ioct/drivers/pdo_mapping.h"
+#include "ioct/proto/check.h"
+
+namespace ioct::drivers {
+namespace {
+
+[[noreturn]] void Invalid(const std::string& what) {
+  throw std::invalid_argument("Cia402DriveConfig: " + what);
+}
+
+}  // namespace
+
+void Cia402DriveConfig::Validate() const {
+  if (!ValidNodeId(node_id)) Invalid("node_id " + std::to_string(node_id) + " outside 1..127");
+  scaling.Validate();
+  if (!std::isfinite(min_position_um) || !std::isfinite(max_position_um) ||
+      !(min_position_um < max_position_um)) {
+    Invalid("joint range [" + std::to_string(min_position_um) + ", " + std::to_string(max_position_um) +
+            "] um must be finite with min < max");
+  }
+  if (heartbeat_producer_time.count() < 1 || heartbeat_producer_time.count() > 10000) {
+    Invalid("heartbeat_producer_time " + std::to_string(heartbeat_producer_time.count()) +
+            " ms outside 1..10000");
+  }
+  if (heartbeat_timeout <= heartbeat_producer_time) {
+    Invalid("heartbeat_timeout " + std::to_string(heartbeat_timeout.count()) +
+            " ms must exceed heartbeat_producer_time " + std::to_string(heartbeat_producer_time.count()) +
+            " ms");
+  }
+  if (tpdo_timeout.count() < 100 || tpdo_timeout.count() > 10'000'000) {
+    Invalid("tpdo_timeout " + std::to_string(tpdo_timeout.count()) + " us outside 100..10000000");
+  }
+  if (!std::isfinite(following_error_window_um) || following_error_window_um <= 0.0) {
+    Invalid("following_error_window_um " + std::to_string(following_error_window_um) + " must be > 0");
+  }
+}
+
+const char* DriveFaultName(DriveFault fault) {
+  switch (fault) {
+    case DriveFault::kNone:
+      return "none";
+    case DriveFault::kDriveFault:
+      return "drive-fault";
+    case DriveFault::kEmcy:
+      return "emcy";
+    case DriveFault::kHeartbeatLost:
+      return "heartbeat-lost";
+    case DriveFault::kTpdoLost:
+      return "tpdo-lost";
+    case DriveFault::kNmtState:
+      return "nmt-state";
+    case DriveFault::kFollowingError:
+      return "following-error";
+  }
+  return "unknown";
+}
+
+Cia402Drive::Cia402Drive(const Cia402DriveConfig& config)
+    : config_(config), heartbeat_((config.Validate(), config.heartbeat_timeout)) {
+  rpdo_.id = cob::kRpdo1 + config_.node_id;
+  rpdo_.dlc = 6;
+}
+
+DriverStatus Cia402Drive::Configure(SdoClient& sdo) {
+  IOCT_CHECK(sdo.node_id() == config_.node_id, "Cia402Drive::Configure: SDO client of node " +
+                                                   std::to_string(sdo.node_id()) + " for drive " +
+                                                   std::to_string(config_.node_id));
+  std::uint32_t device_type = 0;
+  DriverStatus status = sdo.ReadU32({od::kDeviceType, 0}, device_type);
+  if (!status.ok()) return status;
+  if ((device_type & 0xFFFF) != od::kProfileCia402) {
+    return DriverStatus::Format(DriverCode::kDevice,
+                                "node %u: device type 0x%08X is not a CiA 402 drive (0x....0192)",
+                                config_.node_id, device_type);
+  }
+  status = sdo.WriteU16({od::kHeartbeatProducerTime, 0},
+                        static_cast<std::uint16_t>(config_.heartbeat_producer_time.count()));
+  if (!status.ok()) return status;
+  status = ConfigurePdo(sdo, CspRpdo1(config_.node_id));
+  if (!status.ok()) return status;
+  status = ConfigurePdo(sdo, CspTpdo1(config_.node_id));
+  if (!status.ok()) return status;
+  status = ConfigurePdo(sdo, config_.map_following_error_tpdo
+                                 ? FollowingErrorTpdo2(config_.node_id)
+                                 : DisabledPdo(PdoDirection::kTransmit, 2, config_.node_id));
+  if (!status.ok()) return status;
+  status = sdo.WriteU32({od::kFollowingErrorWindow, 0},
+                        config_.scaling.RateToCounts(config_.following_error_window_um));
+  if (!status.ok()) return status;
+  status = sdo.WriteI8({od::kModesOfOperation, 0},
+                       static_cast<std::int8_t>(OperationMode::kCyclicSynchronousPosition));
+  if (!status.ok()) return status;
+  std::int8_t mode = 0;
+  status = sdo.ReadI8({od::kModesOfOperationDisplay, 0}, mode);
+  if (!status.ok()) return status;
+  if (mode != static_cast<std::int8_t>(OperationMode::kCyclicSynchronousPosition)) {
+    return DriverStatus::Format(DriverCode::kDevice,
+                                "node %u: modes of operation display %d (%s) after selecting 8 (CSP)",
+                                config_.node_id, mode, OperationModeName(mode));
+  }
+  status = sdo.ReadU16({od::kStatusword, 0}, statusword_);
+  if (!status.ok()) return status;
+  status = sdo.ReadI32({od::kPositionActualValue, 0}, position_actual_counts_);
+  if (!status.ok()) return status;
+  target_counts_ = position_actual_counts_;
+  return DriverStatus::Ok();
+}
+
+bool Cia402Drive::OnFrame(const hal::CanFrame& frame) {
+  if (frame.error || frame.extended || frame.remote) return false;
+  const std::uint32_t node = config_.node_id;
+  if (frame.id == cob::kTpdo1 + node) {
+    if (frame.dlc < 6) return true;  // a short TPDO carries nothing we can use; supervision sees its absence
+    statusword_ = ReadU16(&frame.data[0]);
+    position_actual_counts_ = static_cast<std::int32_t>(ReadU32(&frame.data[2]));
+    ++tpdo_count_;
+    last_tpdo_ = frame.timestamp;
+    const PowerState state = power_state();
+    if ((state == PowerState::kFault || state == PowerState::kFaultReactionActive) && !fault_reset_pending_) {
+      Latch(DriveFault::kDriveFault);  // while a reset is pending the fault bit is expected to linger
+    }
+    if ((statusword_ & statusword::kFollowingError) && state == PowerState::kOperationEnabled) {
+      Latch(DriveFault::kFollowingError);
+    }
+    return true;
+  }
+  if (frame.id == cob::kTpdo2 + node) {
+    if (frame.dlc >= 4) following_error_counts_ = static_cast<std::int32_t>(ReadU32(&frame.data[0]));
+    return true;
+  }
+  if (frame.id == cob::kEmcy + node) {
+    if (const auto emcy = DecodeEmcy(frame)) {
+      last_emcy_ = *emcy;
+      if (!emcy->IsReset()) Latch(DriveFault::kEmcy);
+    }
+    return true;
+  }
+  if (frame.id == cob::kHeartbeat + node) {
+    if (frame.dlc < 1) return true;
+    const auto state = NmtStateFromByte(frame.data[0]);
+    if (!state) return true;
+    heartbeat_.OnHeartbeat(*state, frame.timestamp);
+    if (supervising_ && (*state != NmtState::kOperational || heartbeat_.restarted()))
+      Latch(DriveFault::kNmtState);
+    return true;
+  }
+  return false;
+}
+
+void Cia402Drive::StartSupervision(hal::TimePoint now) {
+  supervising_ = true;
+  supervision_start_ = now;
+  heartbeat_.Arm(now);
+  heartbeat_.ClearRestarted();
+}
+
+void Cia402Drive::Update(hal::TimePoint now) {
+  if (!supervising_) return;
+  if (heartbeat_.Expired(now)) Latch(DriveFault::kHeartbeatLost);
+  const hal::TimePoint reference = last_tpdo_ > supervision_start_ ? last_tpdo_ : supervision_start_;
+  if (now - reference > config_.tpdo_timeout) Latch(DriveFault::kTpdoLost);
+}
+
+void Cia402Drive::Latch(DriveFault fault) {
+  if (fault_ == DriveFault::kNone) fault_ = fault;
+}
+
+void Cia402Drive::RequestFaultReset() {
+  fault_ = DriveFault::kNone;
+  fault_reset_pending_ = true;
+  heartbeat_.ClearRestarted();
+}
+
+DriverStatus Cia402Drive::WriteTarget(double position_um) {
+  if (!std::isfinite(position_um) || position_um < config_.min_position_um ||
+      position_um > config_.max_position_um) {
+    return DriverStatus::Format(DriverCode::kInvalidArgument, "node %u: target %g um outside [%g, %g] um",
+                                config_.node_id, position_um, config_.min_position_um,
+                                config_.max_position_um);
+  }
+  std::int32_t counts = 0;
+  if (!config_.scaling.ToCounts(position_um, counts)) {
+    return DriverStatus::Format(DriverCode::kInvalidArgument,
+                                "node %u: target %g um does not fit int32 counts", config_.node_id,
+                                position_um);
+  }
+  if (faulted()) {
+    return DriverStatus::Format(DriverCode::kFault, "node %u: fault %s latched", config_.node_id,
+                                DriveFaultName(fault_));
+  }
+  if (!operation_enabled()) {
+    return DriverStatus::Format(DriverCode::kState, "node %u: drive is %s, not operation-enabled",
+                                config_.node_id, PowerStateName(power_state()));
+  }
+  target_counts_ = counts;
+  target_written_ = true;
+  return DriverStatus::Ok();
+}
+
+const hal::CanFrame& Cia402Drive::PrepareRpdo() {
+  const PowerState state = power_state();
+  if (state != PowerState::kFault) fault_reset_pending_ = false;
+  const PowerTarget target = faulted() ? PowerTarget::kQuickStop : power_target_;
+  controlword_ = NextControlword(state, target, fault_reset_pending_, controlword_);
+  if (state != PowerState::kOperationEnabled) {
+    target_counts_ = position_actual_counts_;
+    target_written_ = false;
+  }
+  WriteU16(&rpdo_.data[0], controlword_);
+  WriteU32(&rpdo_.data[2], static_cast<std::uint32_t>(target_counts_));
+  return rpdo_;
+}
+
+double Cia402Drive::following_error_um() const {
+  return static_cast<double>(following_error_counts_) / config_.scaling.counts_per_um;
+}
+
+}  // namespace ioct::drivers

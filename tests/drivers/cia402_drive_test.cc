@@ -1,0 +1,199 @@
+#include "ioct/drivers/cia402_drive.h"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "ioct/drivers/sdo_abort.h"
+#include "ioct/hal/mock_can_bus.h"
+#include "simulated_network.h"
+
+using namespace ioct;
+using namespace ioct::drivers;
+using namespace std::chrono_literals;
+using hal::CanFrame;
+
+namespace {
+
+const hal::TimePoint kStart = hal::TimePoint{} + 100s;
+
+Cia402DriveConfig Config(std::uint8_t node = 2) {
+  Cia402DriveConfig config;
+  config.node_id = node;
+  config.scaling.counts_per_um = 10.0;
+  config.min_position_um = -1000.0;
+  config.max_position_um = 1000.0;
+  config.tpdo_timeout = 5ms;
+  return config;
+}
+
+CanFrame Tpdo(std::uint8_t node, std::uint16_t statusword, std::int32_t counts, hal::TimePoint at) {
+  CanFrame frame;
+  frame.id = cob::kTpdo1 + node;
+  frame.dlc = 6;
+  WriteU16(&frame.data[0], statusword);
+  WriteU32(&frame.data[2], static_cast<std::uint32_t>(counts));
+  frame.timestamp = at;
+  return frame;
+}
+
+CanFrame Heartbeat(std::uint8_t node, NmtState state, hal::TimePoint at) {
+  CanFrame frame = MakeHeartbeatFrame(node, state);
+  frame.timestamp = at;
+  return frame;
+}
+
+}  // namespace
+
+TEST_CASE("Cia402DriveConfig rejects values outside their ranges") {
+  Cia402DriveConfig config = Config();
+  config.node_id = 0;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config = Config();
+  config.min_position_um = 5;
+  config.max_position_um = 5;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config = Config();
+  config.heartbeat_timeout = config.heartbeat_producer_time;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config = Config();
+  config.scaling.counts_per_um = 0;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+}
+
+TEST_CASE("Cia402Drive decodes its TPDO1 and ignores other nodes' frames") {
+  Cia402Drive drive(Config(2));
+  CHECK(drive.OnFrame(Tpdo(2, 0x0637, 12345, kStart)));
+  CHECK_FALSE(drive.OnFrame(Tpdo(3, 0x0040, 1, kStart)));
+  CHECK(drive.power_state() == PowerState::kOperationEnabled);
+  CHECK(drive.position_actual_counts() == 12345);
+  CHECK(drive.position_actual_um() == doctest::Approx(1234.5));
+  CHECK(drive.tpdo_count() == 1);
+}
+
+TEST_CASE("Cia402Drive steps the controlword 6, 7, 15 as the drive's state advances") {
+  Cia402Drive drive(Config(2));
+  drive.RequestPower(PowerTarget::kEnabled);
+  const std::uint16_t states[] = {0x0240, 0x0221, 0x0223, 0x0237};
+  const std::uint16_t expected[] = {0x0006, 0x0007, 0x000F, 0x000F};
+  for (int i = 0; i < 4; ++i) {
+    (void)drive.OnFrame(Tpdo(2, states[i], 500, kStart));
+    const CanFrame& rpdo = drive.PrepareRpdo();
+    CHECK(rpdo.id == cob::kRpdo1 + 2);
+    CHECK(rpdo.dlc == 6);
+    CHECK(ReadU16(&rpdo.data[0]) == expected[i]);
+    CHECK(static_cast<std::int32_t>(ReadU32(&rpdo.data[2])) == 500);  // target follows actual
+  }
+}
+
+TEST_CASE("Cia402Drive accepts targets only when enabled and inside the joint range") {
+  Cia402Drive drive(Config(2));
+  (void)drive.OnFrame(Tpdo(2, 0x0240, 0, kStart));
+  CHECK(drive.WriteTarget(10.0).code() == DriverCode::kState);
+  (void)drive.OnFrame(Tpdo(2, 0x0237, 0, kStart));
+  CHECK(drive.WriteTarget(std::numeric_limits<double>::quiet_NaN()).code() == DriverCode::kInvalidArgument);
+  CHECK(drive.WriteTarget(1000.5).code() == DriverCode::kInvalidArgument);
+  CHECK(drive.WriteTarget(-1e9).code() == DriverCode::kInvalidArgument);
+  REQUIRE(drive.WriteTarget(12.34).ok());
+  const CanFrame& rpdo = drive.PrepareRpdo();
+  CHECK(static_cast<std::int32_t>(ReadU32(&rpdo.data[2])) == 123);
+  CHECK(drive.target_um() == doctest::Approx(12.3));
+}
+
+TEST_CASE("Cia402Drive latches a drive fault and an EMCY and quick-stops until reset") {
+  Cia402Drive drive(Config(2));
+  drive.RequestPower(PowerTarget::kEnabled);
+  (void)drive.OnFrame(Tpdo(2, 0x0237, 0, kStart));
+  EmcyMessage emcy;
+  emcy.node_id = 2;
+  emcy.error_code = emcy_code::kOverCurrent;
+  CHECK(drive.OnFrame(MakeEmcyFrame(emcy)));
+  CHECK(drive.fault() == DriveFault::kEmcy);
+  CHECK(drive.last_emcy().error_code == 0x2310);
+  CHECK(drive.WriteTarget(1.0).code() == DriverCode::kFault);
+  CHECK(ReadU16(&drive.PrepareRpdo().data[0]) == controlword::kCommandQuickStop);
+  // The drive goes to fault; a reset sends the rising edge of bit 7.
+  (void)drive.OnFrame(Tpdo(2, 0x0218, 0, kStart));
+  drive.RequestFaultReset();
+  CHECK_FALSE(drive.faulted());
+  (void)drive.OnFrame(Tpdo(2, 0x0218, 0, kStart));
+  CHECK_FALSE(drive.faulted());  // the fault bit lingers while the reset is pending
+  CHECK(ReadU16(&drive.PrepareRpdo().data[0]) == 0x0080);
+  (void)drive.OnFrame(Tpdo(2, 0x0240, 0, kStart));
+  CHECK(ReadU16(&drive.PrepareRpdo().data[0]) == 0x0006);
+}
+
+TEST_CASE("Cia402Drive latches a statusword fault and a following error") {
+  Cia402Drive faulty(Config(2));
+  (void)faulty.OnFrame(Tpdo(2, 0x0218, 0, kStart));
+  CHECK(faulty.fault() == DriveFault::kDriveFault);
+  Cia402Drive lagging(Config(2));
+  (void)lagging.OnFrame(Tpdo(2, 0x2237, 0, kStart));
+  CHECK(lagging.fault() == DriveFault::kFollowingError);
+}
+
+TEST_CASE("Cia402Drive reports a silent drive as heartbeat lost and TPDO lost") {
+  Cia402Drive drive(Config(2));
+  drive.StartSupervision(kStart);
+  (void)drive.OnFrame(Heartbeat(2, NmtState::kOperational, kStart + 1ms));
+  (void)drive.OnFrame(Tpdo(2, 0x0237, 0, kStart + 1ms));
+  drive.Update(kStart + 5ms);
+  CHECK_FALSE(drive.faulted());
+  drive.Update(kStart + 7ms);
+  CHECK(drive.fault() == DriveFault::kTpdoLost);
+  Cia402Drive quiet(Config(3));
+  Cia402DriveConfig config = Config(3);
+  config.tpdo_timeout = 10s;
+  Cia402Drive heartbeat_only(config);
+  heartbeat_only.StartSupervision(kStart);
+  heartbeat_only.Update(kStart + 140ms);
+  CHECK_FALSE(heartbeat_only.faulted());
+  heartbeat_only.Update(kStart + 151ms);
+  CHECK(heartbeat_only.fault() == DriveFault::kHeartbeatLost);
+}
+
+TEST_CASE("Cia402Drive reports a drive that leaves operational or reboots") {
+  Cia402Drive drive(Config(2));
+  drive.StartSupervision(kStart);
+  (void)drive.OnFrame(Heartbeat(2, NmtState::kOperational, kStart));
+  CHECK_FALSE(drive.faulted());
+  (void)drive.OnFrame(Heartbeat(2, NmtState::kPreOperational, kStart + 1ms));
+  CHECK(drive.fault() == DriveFault::kNmtState);
+  CHECK(drive.nmt_state() == NmtState::kPreOperational);
+}
+
+TEST_CASE("Cia402Drive configures a simulated drive's PDOs, mode and heartbeat over SDO") {
+  testing::SimulatedNetwork network({2});
+  Cia402DriveConfig config = Config(2);
+  config.map_following_error_tpdo = true;
+  Cia402Drive drive(config);
+  SdoClient sdo(network.bus(), network, 2);
+  REQUIRE(drive.Configure(sdo).ok());
+  CHECK(network.drive(0).mode() == 8);
+  std::uint16_t heartbeat_ms = 0;
+  REQUIRE(sdo.ReadU16({od::kHeartbeatProducerTime, 0}, heartbeat_ms).ok());
+  CHECK(heartbeat_ms == 50);
+  std::uint32_t window = 0;
+  REQUIRE(sdo.ReadU32({od::kFollowingErrorWindow, 0}, window).ok());
+  CHECK(window == 2000);  // 200 um at 10 counts/um
+  CHECK(drive.power_state() == PowerState::kSwitchOnDisabled);
+}
+
+TEST_CASE("Cia402Drive::Configure refuses a device that is not a CiA 402 drive") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  bus.SetResponder([](const CanFrame& sent, hal::MockCanBus& b) {
+    CanFrame answer;
+    answer.id = cob::kSdoTx + 2;
+    answer.dlc = 8;
+    answer.data = {0x43, 0x00, 0x10, 0x00, 0x91, 0x01, 0x00, 0x00};  // device type 0x191 (I/O, CiA 401)
+    if (sent.data[0] == 0x40) b.Inject(answer);
+  });
+  Cia402Drive drive(Config(2));
+  SdoClient sdo(bus, clock, 2);
+  const DriverStatus status = drive.Configure(sdo);
+  CHECK(status.code() == DriverCode::kDevice);
+  CHECK(std::string(status.message()).find("not a CiA 402 drive") != std::string::npos);
+}

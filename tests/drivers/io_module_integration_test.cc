@@ -1,0 +1,90 @@
+// IoModule over libmodbus TCP against two servers in their own processes: our ioct-modbus-sim and an
+// independent implementation (python3-pymodbus) serving the same register map.
+#include <doctest/doctest.h>
+
+#include <chrono>
+#include <stdexcept>
+#include <thread>
+
+#include "../hal/test_ports.h"
+#include "../integration_can/child_process.h"
+#include "ioct/drivers/io_module.h"
+#include "ioct/hal/clock.h"
+#include "ioct/hal/libmodbus_port.h"
+
+using namespace ioct;
+using namespace ioct::drivers;
+using namespace std::chrono_literals;
+
+namespace {
+
+// Polls until `predicate(state)` holds or 3 s pass.
+template <typename Predicate>
+bool PollUntil(IoModule& module, IoModuleState& state, Predicate predicate) {
+  const auto deadline = std::chrono::steady_clock::now() + 3s;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (module.Poll(state).ok() && predicate(state)) return true;
+    std::this_thread::sleep_for(20ms);
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("IoModule follows pedal and E-stop changes on ioct-modbus-sim") {
+  const std::uint16_t port = testing::UniquePort();
+  testing::ChildProcess sim(
+      {IOCT_BINARY_DIR "/bin/ioct-modbus-sim", "--endpoint", "tcp:127.0.0.1:" + std::to_string(port)});
+  REQUIRE_FALSE(sim.WaitForLine("serving", 5s).empty());
+  hal::PosixClock clock;
+  hal::LibmodbusPort modbus(hal::ParseModbusEndpoint("tcp:127.0.0.1:" + std::to_string(port)));
+  IoModule module(modbus, clock);
+  REQUIRE(module.Open().ok());
+  IoModuleState state;
+  REQUIRE(PollUntil(module, state, [](const IoModuleState& s) { return s.valid && s.estop_chain_closed; }));
+  CHECK_FALSE(state.SafeToMove());  // dead-man not held
+  sim.Send("deadman 1");
+  REQUIRE(PollUntil(module, state, [](const IoModuleState& s) { return s.dead_man_pressed; }));
+  CHECK(state.SafeToMove());
+  // The simulator's control registers are writable by any Modbus client: press the E-stop.
+  REQUIRE(modbus.WriteRegister(102, 1).ok());
+  REQUIRE(PollUntil(module, state, [](const IoModuleState& s) { return !s.estop_chain_closed; }));
+  CHECK(state.EstopActive());
+  REQUIRE(module.SetOutput(io_map::kCoilLampMoving, true).ok());
+  std::array<std::uint8_t, 3> coils{};
+  REQUIRE(modbus.ReadCoils(0, coils).ok());
+  CHECK(coils[io_map::kCoilLampMoving] == 1);
+  // A frozen alive counter makes the module stale.
+  sim.Send("freeze 1");
+  std::this_thread::sleep_for(400ms);
+  IoModuleState frozen;
+  CHECK(module.Poll(frozen).code() == DriverCode::kDevice);
+  CHECK_FALSE(frozen.valid);
+  // The simulator going away is an E-stop too.
+  CHECK(sim.Stop() == 0);
+  IoModuleState gone;
+  CHECK_FALSE(module.Poll(gone).ok());
+  CHECK(gone.EstopActive());
+}
+
+TEST_CASE("IoModule reads the same register map from an independent pymodbus server") {
+  const std::uint16_t port = testing::UniquePort();
+  testing::ChildProcess server({IOCT_PYTHON, IOCT_SOURCE_DIR "/tests/drivers/pymodbus_io_server.py",
+                                std::to_string(port), "1", "1", "1"});
+  REQUIRE_FALSE(server.WaitForLine("ready", 10s).empty());
+  hal::PosixClock clock;
+  hal::LibmodbusPort modbus(hal::ParseModbusEndpoint("tcp:127.0.0.1:" + std::to_string(port)));
+  IoModule module(modbus, clock);
+  REQUIRE(module.Open().ok());
+  IoModuleState state;
+  REQUIRE(PollUntil(module, state, [](const IoModuleState& s) { return s.valid; }));
+  CHECK(state.approval_pressed);
+  CHECK(state.dead_man_pressed);
+  CHECK(state.estop_chain_closed);
+  CHECK(state.SafeToMove());
+  const std::uint16_t first = state.alive_counter;
+  std::this_thread::sleep_for(100ms);
+  REQUIRE(module.Poll(state).ok());
+  CHECK(state.alive_counter != first);
+  REQUIRE(module.SetOutput(io_map::kCoilLampReady, true).ok());
+}

@@ -1,0 +1,165 @@
+// Our CANopen master (drivers/) against ioct-drive-sim in its own process on the simulated bus
+// (udp_multicast, real sockets, real time): start-up over SDO, CSP motion of three joints at 1 kHz,
+// the truth file, and each injected fault (drive fault with EMCY, silent drive, bus-off).
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <thread>
+#include <vector>
+
+#include "../hal/test_ports.h"
+#include "child_process.h"
+#include "ioct/drivers/canopen_network.h"
+#include "ioct/hal/clock.h"
+#include "ioct/hal/udp_multicast_can_bus.h"
+
+using namespace ioct;
+using namespace ioct::drivers;
+using namespace std::chrono_literals;
+
+namespace {
+
+constexpr const char* kGroup = "239.74.163.2";
+
+struct Rig {
+  explicit Rig(std::vector<std::string> extra = {})
+      : port(testing::UniquePort()),
+        truth_path("/tmp/ioct-truth-" + std::to_string(::getpid()) + "-" + std::to_string(port) + ".json"),
+        bus(kGroup, port, {}),
+        network(bus) {
+    std::vector<std::string> argv = {IOCT_BINARY_DIR "/bin/ioct-drive-sim",
+                                     "--can",
+                                     std::string("udp_multicast:") + kGroup + ":" + std::to_string(port),
+                                     "--nodes",
+                                     "1,2,3",
+                                     "--seed",
+                                     "11",
+                                     "--truth-file",
+                                     truth_path};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    sim = std::make_unique<testing::ChildProcess>(argv);
+    REQUIRE_FALSE(sim->WaitForLine("serving", 5s).empty());
+    for (std::uint8_t node = 1; node <= 3; ++node) {
+      Cia402DriveConfig config;
+      config.node_id = node;
+      config.scaling.counts_per_um = 10.0;
+      config.tpdo_timeout = 100ms;  // generous: a loaded 2-core VM
+      config.heartbeat_producer_time = 20ms;
+      config.heartbeat_timeout = 200ms;
+      drives.push_back(std::make_unique<Cia402Drive>(config));
+      network.AddDrive(*drives.back());
+    }
+    REQUIRE(network.Nmt(NmtCommand::kResetNode, 0).ok());
+    std::this_thread::sleep_for(50ms);
+    const DriverStatus configured = network.ConfigureDrives(clock);
+    REQUIRE_MESSAGE(configured.ok(), configured.ToString());
+    REQUIRE(network.StartDrives(clock.Now()).ok());
+  }
+  ~Rig() { std::remove(truth_path.c_str()); }
+
+  // One controller tick at 1 kHz; `command` may write targets.
+  template <typename Command>
+  void Run(std::chrono::milliseconds duration, Command command) {
+    hal::TimePoint deadline = clock.Now();
+    const hal::TimePoint end = deadline + duration;
+    while (clock.Now() < end) {
+      (void)network.Poll(clock.Now());
+      command();
+      (void)network.SendRpdos();
+      (void)network.SendSync();
+      deadline += 1ms;
+      clock.SleepUntil(deadline);
+    }
+  }
+
+  std::uint16_t port;
+  std::string truth_path;
+  hal::PosixClock clock;
+  hal::UdpMulticastCanBus bus;
+  CanopenNetwork network;
+  std::vector<std::unique_ptr<Cia402Drive>> drives;
+  std::unique_ptr<testing::ChildProcess> sim;
+};
+
+nlohmann::json ReadTruth(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+}  // namespace
+
+TEST_CASE("Our master enables three simulated drives and moves them in CSP to within an encoder count") {
+  Rig rig;
+  for (auto& drive : rig.drives) drive->RequestPower(PowerTarget::kEnabled);
+  const double targets_um[] = {300.0, -120.0, 75.5};
+  rig.Run(1500ms, [&] {
+    for (std::size_t j = 0; j < 3; ++j) {
+      Cia402Drive& drive = *rig.drives[j];
+      if (!drive.operation_enabled()) continue;
+      const double step = std::clamp(targets_um[j] - drive.target_um(), -1.0, 1.0);  // 1000 um/s
+      REQUIRE(drive.WriteTarget(drive.target_um() + step).ok());
+    }
+  });
+  for (std::size_t j = 0; j < 3; ++j) {
+    CAPTURE(j);
+    INFO("fault: " << DriveFaultName(rig.drives[j]->fault()));
+    CHECK_FALSE(rig.drives[j]->faulted());
+    CHECK(rig.drives[j]->operation_enabled());
+    CHECK(std::abs(rig.drives[j]->position_actual_um() - targets_um[j]) <= 0.2);
+  }
+  std::this_thread::sleep_for(50ms);
+  const nlohmann::json truth = ReadTruth(rig.truth_path);
+  REQUIRE(truth["joints"].size() == 3);
+  for (std::size_t j = 0; j < 3; ++j) {
+    const double true_um = truth["joints"][j]["true_position_um"];
+    const double error_um = truth["joints"][j]["position_error_um"];
+    CHECK(std::abs(true_um - targets_um[j]) < 15.0);  // 5 +- 2 um positioning error, unseen by the encoder
+    CHECK(std::abs(error_um) > 0.0);
+    CHECK(truth["joints"][j]["power_state"] == "operation-enabled");
+  }
+}
+
+TEST_CASE("An injected drive fault arrives as EMCY and a fault state, and a reset recovers") {
+  Rig rig;
+  for (auto& drive : rig.drives) drive->RequestPower(PowerTarget::kEnabled);
+  rig.Run(200ms, [] {});
+  REQUIRE(rig.drives[1]->operation_enabled());
+  rig.sim->Send("fault 2 2310");
+  REQUIRE_FALSE(rig.sim->WaitForLine("ok", 2s).empty());
+  rig.Run(100ms, [] {});
+  CHECK(rig.drives[1]->fault() == DriveFault::kEmcy);
+  CHECK(rig.drives[1]->last_emcy().error_code == 0x2310);
+  CHECK(rig.drives[1]->power_state() == PowerState::kFault);
+  CHECK_FALSE(rig.drives[0]->faulted());
+  rig.drives[1]->RequestFaultReset();
+  rig.Run(200ms, [] {});
+  CHECK_FALSE(rig.drives[1]->faulted());
+  CHECK(rig.drives[1]->operation_enabled());
+}
+
+TEST_CASE("A drive that goes silent is reported lost within the TPDO timeout") {
+  Rig rig;
+  rig.Run(200ms, [] {});
+  REQUIRE_FALSE(rig.network.AnyFault());
+  rig.sim->Send("silent 3 on");
+  REQUIRE_FALSE(rig.sim->WaitForLine("ok", 2s).empty());
+  rig.Run(300ms, [] {});
+  CHECK(rig.drives[2]->fault() == DriveFault::kTpdoLost);
+  CHECK_FALSE(rig.drives[0]->faulted());
+}
+
+TEST_CASE("A bus-off episode makes our bus bus-off until the restart") {
+  Rig rig;
+  rig.Run(100ms, [] {});
+  rig.sim->Send("busoff 300");
+  REQUIRE_FALSE(rig.sim->WaitForLine("ok", 2s).empty());
+  bool saw_bus_off = false;
+  rig.Run(150ms, [&] { saw_bus_off |= rig.network.bus_state() == hal::CanBusState::kBusOff; });
+  CHECK(saw_bus_off);
+  CHECK(rig.network.AnyFault());
+  rig.Run(400ms, [] {});
+  CHECK(rig.network.bus_state() == hal::CanBusState::kErrorActive);
+}

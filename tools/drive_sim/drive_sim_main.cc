@@ -1,0 +1,275 @@
+// ioct-drive-sim: CiA 402 servo drives on a CAN bus (simulated or real), for tests, the demo and
+// bring-up rehearsal. See docs/can.md ("Drive simulator") for every option and run-time command.
+#include <arpa/inet.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "drive_sim_options.h"
+#include "fault_injector.h"
+#include "ioct/drivers/cia402.h"
+#include "ioct/hal/can_endpoint.h"
+#include "simulated_drive.h"
+
+namespace {
+
+using ioct::hal::TimePoint;
+using Clock = std::chrono::steady_clock;
+
+volatile std::sig_atomic_t g_stop = 0;
+void OnSignal(int) { g_stop = 1; }
+
+using ioct::tools::DriveSimOptions;
+using ioct::tools::TimedEvent;
+
+class Simulator {
+ public:
+  explicit Simulator(const DriveSimOptions& options)
+      : options_(options),
+        bus_(ioct::hal::OpenCanBus(ioct::hal::ParseCanEndpoint(options.can))),
+        faults_(*bus_, options.drive.seed) {
+    faults_.SetDropPercent(0, options.drop_percent);
+    faults_.SetDelay(0, std::chrono::milliseconds(options.delay_ms));
+    for (std::size_t i = 0; i < options.nodes.size(); ++i) {
+      ioct::tools::SimulatedDriveOptions drive = options.drive;
+      drive.node_id = static_cast<std::uint8_t>(options.nodes[i]);
+      if (!options.initial_um.empty()) drive.initial_position_um = options.initial_um[i];
+      const std::uint8_t node = drive.node_id;
+      drives_.push_back(std::make_unique<ioct::tools::SimulatedDrive>(
+          drive, [this, node](const ioct::hal::CanFrame& frame) { faults_.Emit(node, frame, now_); }));
+    }
+    if (options.control_port > 0) OpenControlSocket();
+  }
+
+  int Run() {
+    start_ = now_ = Clock::now();
+    for (auto& drive : drives_) drive->Boot(now_);
+    std::cout << "ioct-drive-sim: serving nodes";
+    for (int node : options_.nodes) std::cout << ' ' << node;
+    std::cout << " on " << bus_->Name() << std::endl;
+    const auto step = std::chrono::microseconds(options_.step_us);
+    const auto truth_period =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / options_.truth_hz));
+    TimePoint next_step = now_ + step;
+    TimePoint next_truth = now_;
+    while (!g_stop) {
+      ioct::hal::CanFrame frame;
+      const auto wait = std::chrono::duration_cast<std::chrono::microseconds>(next_step - Clock::now());
+      const ioct::hal::HalStatus status = bus_->Receive(frame, std::max(wait, std::chrono::microseconds(0)));
+      now_ = Clock::now();
+      if (status.ok()) {
+        for (auto& drive : drives_) {
+          if (!faults_.silent(drive->node_id()) && !faults_.bus_off()) drive->OnFrame(frame, now_);
+        }
+      } else if (status.code() != ioct::hal::HalCode::kTimeout) {
+        std::cerr << "ioct-drive-sim: receive: " << status.ToString() << std::endl;
+      }
+      if (now_ < next_step) continue;
+      next_step += step;
+      if (next_step < now_) next_step = now_ + step;  // overrun: do not try to catch up
+      for (auto& drive : drives_) drive->Step(now_);
+      faults_.Flush(now_);
+      RunTimedEvents();
+      PollCommands();
+      if (!options_.truth_file.empty() && now_ >= next_truth) {
+        WriteTruth();
+        next_truth += truth_period;
+        if (next_truth < now_) next_truth = now_ + truth_period;
+      }
+    }
+    std::cout << "ioct-drive-sim: stopped (" << faults_.dropped() << " frames dropped, "
+              << faults_.send_failures() << " send failures)" << std::endl;
+    return 0;
+  }
+
+ private:
+  ioct::tools::SimulatedDrive* Find(int node) {
+    for (auto& drive : drives_) {
+      if (drive->node_id() == node) return drive.get();
+    }
+    return nullptr;
+  }
+
+  nlohmann::json Status() const {
+    nlohmann::json joints = nlohmann::json::array();
+    for (const auto& drive : drives_) {
+      joints.push_back(
+          {{"node_id", drive->node_id()},
+           {"true_position_um", drive->true_position_um()},
+           {"encoder_position_um", drive->position_actual_counts() / options_.drive.counts_per_um},
+           {"position_actual_counts", drive->position_actual_counts()},
+           {"position_error_um", drive->position_error_um()},
+           {"power_state", ioct::drivers::PowerStateName(drive->power_state())},
+           {"nmt_state", ioct::drivers::NmtStateName(drive->nmt_state())},
+           {"mode", drive->mode()},
+           {"statusword", drive->statusword()},
+           {"silent", faults_.silent(drive->node_id())}});
+    }
+    return {{"time_s", std::chrono::duration<double>(now_ - start_).count()},
+            {"counts_per_um", options_.drive.counts_per_um},
+            {"bus_off", faults_.bus_off()},
+            {"joints", joints}};
+  }
+
+  void WriteTruth() {
+    const std::string temporary = options_.truth_file + ".tmp";
+    {
+      std::ofstream out(temporary, std::ios::trunc);
+      out << Status().dump() << '\n';
+      if (!out) {
+        std::cerr << "ioct-drive-sim: cannot write " << temporary << std::endl;
+        return;
+      }
+    }
+    if (std::rename(temporary.c_str(), options_.truth_file.c_str()) != 0) {
+      std::cerr << "ioct-drive-sim: rename to " << options_.truth_file << ": " << std::strerror(errno)
+                << std::endl;
+    }
+  }
+
+  void RunTimedEvents() {
+    const double elapsed_s = std::chrono::duration<double>(now_ - start_).count();
+    for (TimedEvent& event : events_) {
+      if (event.done || elapsed_s < event.at_s) continue;
+      event.done = true;
+      if (event.kind == TimedEvent::Kind::kBusOff) {
+        faults_.BusOff(std::chrono::milliseconds(event.value), now_);
+      } else if (auto* drive = Find(event.node)) {
+        if (event.kind == TimedEvent::Kind::kFault)
+          drive->InjectFault(static_cast<std::uint16_t>(event.value));
+        if (event.kind == TimedEvent::Kind::kSilent)
+          faults_.SetSilent(static_cast<std::uint8_t>(event.node), true);
+      }
+    }
+  }
+
+  std::string Execute(const std::string& line) {
+    std::istringstream in(line);
+    std::string command;
+    in >> command;
+    if (command.empty()) return "";
+    std::string a;
+    std::string b;
+    in >> a >> b;
+    try {
+      if (command == "status") return Status().dump();
+      if (command == "quit") {
+        g_stop = 1;
+        return "ok";
+      }
+      if (command == "busoff") {
+        faults_.BusOff(std::chrono::milliseconds(a.empty() ? 1000 : std::stoi(a)), now_);
+        return "ok";
+      }
+      const int node = std::stoi(a);
+      if (node != 0 && Find(node) == nullptr) return "error: no node " + a;
+      const auto id = static_cast<std::uint8_t>(node);
+      if (command == "fault") {
+        for (auto& drive : drives_) {
+          if (node == 0 || drive->node_id() == node) {
+            drive->InjectFault(static_cast<std::uint16_t>(b.empty() ? 0x1000 : std::stoul(b, nullptr, 16)));
+          }
+        }
+        return "ok";
+      }
+      if (command == "silent") {
+        if (b != "on" && b != "off") return "error: silent NODE on|off";
+        faults_.SetSilent(id, b == "on");
+        return "ok";
+      }
+      if (command == "drop") {
+        faults_.SetDropPercent(id, std::stod(b));
+        return "ok";
+      }
+      if (command == "delay") {
+        faults_.SetDelay(id, std::chrono::milliseconds(std::stoi(b)));
+        return "ok";
+      }
+    } catch (const std::exception&) {
+      return "error: bad arguments for '" + command + "'";
+    }
+    return "error: unknown command '" + command + "' (fault|silent|drop|delay|busoff|status|quit)";
+  }
+
+  void OpenControlSocket() {
+    control_fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_port = htons(static_cast<std::uint16_t>(options_.control_port));
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (control_fd_ < 0 || ::bind(control_fd_, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0) {
+      throw std::runtime_error("ioct-drive-sim: cannot bind control port 127.0.0.1:" +
+                               std::to_string(options_.control_port) + ": " + std::strerror(errno));
+    }
+  }
+
+  void PollCommands() {
+    if (options_.read_stdin && stdin_open_) {
+      pollfd descriptor{STDIN_FILENO, POLLIN, 0};
+      while (::poll(&descriptor, 1, 0) > 0 && (descriptor.revents & (POLLIN | POLLHUP))) {
+        char buffer[512];
+        const ssize_t size = ::read(STDIN_FILENO, buffer, sizeof(buffer));
+        if (size <= 0) {
+          stdin_open_ = false;  // EOF: keep running (started in the background)
+          break;
+        }
+        stdin_buffer_.append(buffer, static_cast<std::size_t>(size));
+        for (auto end = stdin_buffer_.find('\n'); end != std::string::npos; end = stdin_buffer_.find('\n')) {
+          const std::string reply = Execute(stdin_buffer_.substr(0, end));
+          stdin_buffer_.erase(0, end + 1);
+          if (!reply.empty()) std::cout << reply << std::endl;
+        }
+      }
+    }
+    if (control_fd_ >= 0) {
+      char buffer[512];
+      sockaddr_in source{};
+      socklen_t length = sizeof(source);
+      ssize_t size = 0;
+      while ((size = ::recvfrom(control_fd_, buffer, sizeof(buffer) - 1, 0,
+                                reinterpret_cast<sockaddr*>(&source), &length)) > 0) {
+        buffer[size] = '\0';
+        const std::string reply = Execute(std::string(buffer, static_cast<std::size_t>(size)));
+        ::sendto(control_fd_, reply.data(), reply.size(), 0, reinterpret_cast<sockaddr*>(&source), length);
+        length = sizeof(source);
+      }
+    }
+  }
+
+  DriveSimOptions options_;
+  std::unique_ptr<ioct::hal::CanBus> bus_;
+  ioct::tools::FaultInjector faults_;
+  std::vector<std::unique_ptr<ioct::tools::SimulatedDrive>> drives_;
+  std::vector<TimedEvent>& events_ = options_.events;
+  TimePoint start_{};
+  TimePoint now_{};
+  int control_fd_ = -1;
+  bool stdin_open_ = true;
+  std::string stdin_buffer_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const DriveSimOptions options = ioct::tools::ParseDriveSimOptions(argc, argv);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  try {
+    Simulator simulator(options);
+    return simulator.Run();
+  } catch (const std::exception& error) {
+    std::cerr << "ioct-drive-sim: " << error.what() << std::endl;
+    return 1;
+  }
+}
