@@ -1,15 +1,17 @@
-# libFuzzer targets (clang only): every parser of bytes from outside. Built by the `fuzz` preset.
+# libFuzzer targets (clang only): every parser of bytes from outside. Built by the `fuzz` preset and
+# run by tools/run_tests.sh for a bounded time each.
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "IOCT_BUILD_FUZZERS needs clang (the fuzz preset uses clang++-14); got ${CMAKE_CXX_COMPILER_ID}")
 endif()
-add_executable(ioct-fuzz-motion-frames motion_frames_fuzzer.cc)
-target_link_libraries(ioct-fuzz-motion-frames PRIVATE ioct_proto)
-target_compile_options(ioct-fuzz-motion-frames PRIVATE -fsanitize=fuzzer)
-target_link_options(ioct-fuzz-motion-frames PRIVATE -fsanitize=fuzzer)
-ioct_warnings(ioct-fuzz-motion-frames)
 
-add_executable(ioct-fuzz-bscan-frames bscan_frames_fuzzer.cc)
-target_link_libraries(ioct-fuzz-bscan-frames PRIVATE ioct_proto)
-target_compile_options(ioct-fuzz-bscan-frames PRIVATE -fsanitize=fuzzer)
-target_link_options(ioct-fuzz-bscan-frames PRIVATE -fsanitize=fuzzer)
-ioct_warnings(ioct-fuzz-bscan-frames)
+function(ioct_fuzzer name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE ${ARGN})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  ioct_warnings(${name})
+endfunction()
+
+ioct_fuzzer(ioct-fuzz-motion-frames motion_frames_fuzzer.cc ioct_proto)   # host -> controller bytes
+ioct_fuzzer(ioct-fuzz-bscan-frames bscan_frames_fuzzer.cc ioct_proto)     # microscope -> host bytes
+ioct_fuzzer(ioct-fuzz-udp-can-frames udp_can_frames_fuzzer.cc ioct_hal)   # simulated CAN datagrams

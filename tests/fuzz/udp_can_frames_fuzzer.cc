@@ -1,6 +1,5 @@
 // libFuzzer target for the python-can udp_multicast datagram decoder (bytes from the network).
-// Not built by tests/hal/CMakeLists.txt: register it in tests/fuzz (clang, -fsanitize=fuzzer) with
-// ioct_hal. Checks: no crash / sanitizer report, and a decoded frame re-encodes and decodes to itself.
+// Checks: no crash / sanitizer report, and a decoded frame re-encodes and decodes to itself.
 #include <array>
 #include <cstddef>
 #include <cstdint>
