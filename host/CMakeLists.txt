@@ -3,11 +3,21 @@
 # One concept per host/src/*.cc file; new files are picked up without editing this list.
 file(GLOB IOCT_HOST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 list(FILTER IOCT_HOST_SOURCES EXCLUDE REGEX ".*_main\\.cc$")
+if(NOT Torch_FOUND)
+  list(FILTER IOCT_HOST_SOURCES EXCLUDE REGEX ".*/libtorch_segmenter\\.cc$")
+endif()
 ioct_library(ioct_host
   SOURCES ${IOCT_HOST_SOURCES}
   PUBLIC_DEPS ioct_proto Eigen3::Eigen ${OpenCV_LIBS} ZLIB::ZLIB nlohmann_json::nlohmann_json)
 target_include_directories(ioct_host SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(ioct_host PUBLIC IOCT_HOST_MODELS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/models")
+# The libtorch segmenter (issue 4): only when find_package(Torch) succeeded (top-level CMakeLists).
+if(Torch_FOUND)
+  target_link_libraries(ioct_host PRIVATE ${TORCH_LIBRARIES})
+  target_include_directories(ioct_host SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+  target_compile_definitions(ioct_host PUBLIC IOCT_HAVE_LIBTORCH)
+  message(STATUS "ioct: libtorch segmenter enabled (Torch ${Torch_VERSION})")
+endif()
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/ioct_host_main.cc)
   ioct_executable(ioct-host SOURCES src/ioct_host_main.cc DEPS ioct_host)

@@ -1,0 +1,376 @@
+#include "ioct/host/needle_pose.h"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+
+namespace ioct::host {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MillisecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+double FullScale(const Volume& volume) {
+  return volume.sample_type() == SampleType::kUint8 ? 255.0 : 65535.0;
+}
+
+// Distance of an XY point from the nearest border of the volume's A-scan grid, um (negative outside).
+double EdgeDistanceUm(const VolumeGeometry& g, const Eigen::Vector2d& p) {
+  const Eigen::Vector4d e = VolumeExtentXyUm(g);
+  return std::min({p.x() - e[0], e[2] - p.x(), p.y() - e[1], e[3] - p.y()});
+}
+
+void Fail(NeedlePose* pose, PoseCode code, std::string message) {
+  pose->code = code;
+  pose->message = std::move(message);
+}
+
+}  // namespace
+
+const char* PoseCodeName(PoseCode code) {
+  switch (code) {
+    case PoseCode::kOk:
+      return "ok";
+    case PoseCode::kNeedleNotFound:
+      return "needle_not_found";
+    case PoseCode::kTipHidden:
+      return "tip_hidden";
+    case PoseCode::kTooManyLostBScans:
+      return "too_many_lost_bscans";
+    case PoseCode::kSegmentationFailed:
+      return "segmentation_failed";
+    case PoseCode::kFitFailed:
+      return "fit_failed";
+  }
+  return "unknown";
+}
+
+void NeedlePoseOptions::Validate() const {
+  auto fail = [](const std::string& what) {
+    throw std::invalid_argument("NeedlePoseOptions::Validate: " + what);
+  };
+  if (!(top_fraction > 0.0 && top_fraction <= 1.0))
+    fail("top_fraction = " + std::to_string(top_fraction) + "; expected (0, 1]");
+  if (!(min_probability > 0.0f && min_probability <= 1.0f))
+    fail("min_probability = " + std::to_string(min_probability) + "; expected (0, 1]");
+  if (min_projection_pixels < 2)
+    fail("min_projection_pixels = " + std::to_string(min_projection_pixels) + "; expected >= 2");
+  if (min_bscan_pixels < 2)
+    fail("min_bscan_pixels = " + std::to_string(min_bscan_pixels) + "; expected >= 2");
+  projection_fit.Validate();
+  bscan_fit.Validate();
+  if (!std::isfinite(column_pitch_um) || column_pitch_um < 0.0)
+    fail("column_pitch_um = " + std::to_string(column_pitch_um) +
+         "; expected 0 (auto) or a finite value > 0 um");
+  if (!std::isfinite(edge_margin_um) || edge_margin_um < 0.0)
+    fail("edge_margin_um = " + std::to_string(edge_margin_um) + "; expected a finite value >= 0 um");
+  if (!std::isfinite(bottom_margin_um) || bottom_margin_um < 0.0)
+    fail("bottom_margin_um = " + std::to_string(bottom_margin_um) + "; expected a finite value >= 0 um");
+  if (!(max_lost_fraction >= 0.0 && max_lost_fraction <= 1.0))
+    fail("max_lost_fraction = " + std::to_string(max_lost_fraction) + "; expected [0, 1]");
+  if (!(max_tip_bscan_span >= 1.0) || !std::isfinite(max_tip_bscan_span))
+    fail("max_tip_bscan_span = " + std::to_string(max_tip_bscan_span) + "; expected a finite value >= 1");
+  refraction.Validate();
+  layers.Validate();
+  if (threads < 1 || threads > 64) fail("threads = " + std::to_string(threads) + "; expected 1..64");
+}
+
+Eigen::Matrix3d RotationVNFromAngles(double theta_z_rad, double theta_y_rad) {
+  return (Eigen::AngleAxisd(std::numbers::pi / 2.0 - theta_z_rad, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(-theta_y_rad, Eigen::Vector3d::UnitY()))
+      .toRotationMatrix();
+}
+
+Eigen::Vector3d NeedleAxisFromAngles(double theta_z_rad, double theta_y_rad) {
+  return {std::cos(theta_y_rad) * std::sin(theta_z_rad), std::cos(theta_y_rad) * std::cos(theta_z_rad),
+          std::sin(theta_y_rad)};
+}
+
+NeedlePoseEstimator::NeedlePoseEstimator(std::unique_ptr<Segmenter> projection_network,
+                                         std::unique_ptr<Segmenter> bscan_network,
+                                         const NeedlePoseOptions& options)
+    : projection_network_(std::move(projection_network)),
+      bscan_network_(std::move(bscan_network)),
+      options_(options) {
+  options_.Validate();
+  if (!projection_network_ || !bscan_network_) {
+    throw std::invalid_argument("NeedlePoseEstimator: both networks are required (got null)");
+  }
+  if (projection_network_->class_count() < 2) {
+    throw std::invalid_argument("NeedlePoseEstimator: projection network has " +
+                                std::to_string(projection_network_->class_count()) +
+                                " classes; expected >= 2 (background, needle)");
+  }
+  if (bscan_network_->class_count() < 4) {
+    throw std::invalid_argument("NeedlePoseEstimator: B-scan network has " +
+                                std::to_string(bscan_network_->class_count()) +
+                                " classes; expected >= 4 (background, needle, ILM, RPE)");
+  }
+}
+
+void NeedlePoseEstimator::Estimate(const Volume& volume, const AxialProjection* projection,
+                                   NeedlePose* pose) {
+  const Clock::time_point start = Clock::now();
+  pose->code = PoseCode::kOk;
+  pose->message.clear();
+  pose->summary = PoseSummary{};
+  pose->timing = PoseTiming{};
+  pose->ilm_found_at_tip = false;
+  const VolumeGeometry& g = volume.geometry();
+
+  // Stage 2: the axial projection (or the assembler's, already complete).
+  Clock::time_point stage = Clock::now();
+  const AxialProjection* used = projection;
+  if (used == nullptr || !(used->geometry() == g) || used->image().empty()) {
+    projection_.Compute(volume, options_.threads);
+    used = &projection_;
+  }
+  pose->timing.projection_ms = MillisecondsSince(stage);
+  int lost = 0;
+  for (int j = 0; j < g.bscan_count; ++j) lost += volume.bscan_present(j) ? 0 : 1;
+  pose->summary.lost_bscans = lost;
+  if (g.bscan_count < 3 || g.ascan_count < 3) {
+    Fail(pose, PoseCode::kNeedleNotFound,
+         "a volume of " + std::to_string(g.ascan_count) + " x " + std::to_string(g.bscan_count) +
+             " A-scans has no axial projection to find a needle in; at least 3 x 3 needed");
+  } else if (lost > options_.max_lost_fraction * g.bscan_count) {
+    Fail(pose, PoseCode::kTooManyLostBScans,
+         std::to_string(lost) + " of " + std::to_string(g.bscan_count) + " B-scans lost; at most " +
+             std::to_string(static_cast<int>(options_.max_lost_fraction * g.bscan_count)) + " accepted");
+  } else if (FitProjection(volume, *used, pose)) {
+    FitVirtualBScan(volume, pose);
+  }
+  pose->timing.total_ms = MillisecondsSince(start);
+}
+
+bool NeedlePoseEstimator::FitProjection(const Volume& volume, const AxialProjection& projection,
+                                        NeedlePose* pose) {
+  const VolumeGeometry& g = volume.geometry();
+  Clock::time_point stage = Clock::now();
+  projection.FilledForNetwork(FullScale(volume), &projection_input_);
+  const SegmentStatus status = projection_network_->Segment(projection_input_, &projection_output_);
+  pose->timing.projection_network_ms = MillisecondsSince(stage);
+  if (!status.ok) {
+    Fail(pose, PoseCode::kSegmentationFailed, "projection network: " + status.message);
+    return false;
+  }
+  if (projection_output_.probability.size() < 2 || projection_output_.probability[1].type() != CV_32F) {
+    Fail(pose, PoseCode::kSegmentationFailed, "projection network returned no CV_32F needle map");
+    return false;
+  }
+
+  stage = Clock::now();
+  const cv::Mat& needle = projection_output_.probability[1];
+  SelectTopProbabilityPixels(needle, options_.top_fraction, options_.min_probability, &scratch_, &pixels_);
+  points_.clear();
+  weights_.clear();
+  for (const ProbablePixel& px : pixels_) {
+    const cv::Point2d q = projection_output_.InputFromNetwork(px.u, px.v);
+    const int row = std::clamp(static_cast<int>(std::lround(q.y)), 0, g.bscan_count - 1);
+    if (!projection.row_present(row)) continue;  // filled from neighbours: not evidence
+    points_.emplace_back(q.x * g.spacing_x_um, q.y * g.spacing_y_um);
+    weights_.push_back(px.probability);
+  }
+  pose->summary.projection_points = static_cast<int>(points_.size());
+  if (static_cast<int>(points_.size()) < options_.min_projection_pixels) {
+    pose->timing.projection_fit_ms = MillisecondsSince(stage);
+    Fail(pose, PoseCode::kNeedleNotFound,
+         "projection: " + std::to_string(points_.size()) +
+             " needle pixels at probability >= " + std::to_string(options_.min_probability) + "; at least " +
+             std::to_string(options_.min_projection_pixels) + " needed");
+    return false;
+  }
+  const LineFitResult fit = FitLineHuber(points_, weights_, options_.projection_fit);
+  pose->summary.projection_fit = fit.summary;
+  if (!fit.usable()) {
+    pose->timing.projection_fit_ms = MillisecondsSince(stage);
+    Fail(pose, PoseCode::kFitFailed,
+         std::string("projection line fit: ") + LineFitStopName(fit.summary.stop));
+    return false;
+  }
+  // Extent of the needle along the line: every needle pixel near it (not only the top fraction).
+  double t_min = std::numeric_limits<double>::infinity();
+  double t_max = -std::numeric_limits<double>::infinity();
+  for (int v = 0; v < needle.rows; ++v) {
+    const float* row = needle.ptr<float>(v);
+    for (int u = 0; u < needle.cols; ++u) {
+      if (!(row[u] >= options_.min_probability)) continue;
+      const cv::Point2d q = projection_output_.InputFromNetwork(u, v);
+      const Eigen::Vector2d p(q.x * g.spacing_x_um, q.y * g.spacing_y_um);
+      if (std::abs(fit.line.SignedDistanceUm(p)) > options_.projection_fit.inlier_threshold_um) continue;
+      const double t = fit.line.AlongUm(p);
+      t_min = std::min(t_min, t);
+      t_max = std::max(t_max, t);
+    }
+  }
+  line_xy_ = fit.line;
+  const bool near_low =
+      EdgeDistanceUm(g, line_xy_.point_um + t_min * line_xy_.direction) < options_.edge_margin_um;
+  const bool near_high =
+      EdgeDistanceUm(g, line_xy_.point_um + t_max * line_xy_.direction) < options_.edge_margin_um;
+  pose->summary.projection_ok = true;
+  pose->timing.projection_fit_ms = MillisecondsSince(stage);
+  if (near_low && near_high) {
+    Fail(pose, PoseCode::kTipHidden,
+         "the needle runs from edge to edge of the volume in the projection (" +
+             std::to_string(static_cast<int>(t_max - t_min)) + " um long): its tip is outside");
+    return false;
+  }
+  orientation_known_ = near_low || near_high;
+  if (near_high) line_xy_.direction = -line_xy_.direction;  // the tip is at the end away from the edge
+  pose->summary.orientation = orientation_known_ ? "edge" : "depth";
+  pose->theta_z_rad = std::atan2(line_xy_.direction.x(), line_xy_.direction.y());
+  return true;
+}
+
+bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose) {
+  const VolumeGeometry& g = volume.geometry();
+  Clock::time_point stage = Clock::now();
+  Eigen::Vector2d start_xy, end_xy;
+  if (!ClipLineToVolume(g, line_xy_.point_um, line_xy_.direction, &start_xy, &end_xy)) {
+    Fail(pose, PoseCode::kNeedleNotFound, "the projection's needle line misses the volume");
+    return false;
+  }
+  const double pitch = options_.column_pitch_um > 0.0 ? options_.column_pitch_um : g.spacing_x_um;
+  SampleVirtualBScan(volume, start_xy, end_xy, VirtualBScanOptions{.column_pitch_um = pitch},
+                     &virtual_bscan_);
+  pose->summary.virtual_bscan_columns = virtual_bscan_.columns();
+  bscan_input_.create(virtual_bscan_.image.size(), CV_32F);
+  const float scale = static_cast<float>(1.0 / FullScale(volume));
+  for (int r = 0; r < bscan_input_.rows; ++r) {
+    const float* in = virtual_bscan_.image.ptr<float>(r);
+    float* out = bscan_input_.ptr<float>(r);
+    for (int c = 0; c < bscan_input_.cols; ++c) out[c] = std::min(in[c] * scale, 1.0f);
+  }
+  pose->timing.virtual_bscan_ms = MillisecondsSince(stage);
+
+  stage = Clock::now();
+  const SegmentStatus status = bscan_network_->Segment(bscan_input_, &bscan_output_);
+  pose->timing.bscan_network_ms = MillisecondsSince(stage);
+  if (!status.ok) {
+    Fail(pose, PoseCode::kSegmentationFailed, "B-scan network: " + status.message);
+    return false;
+  }
+  if (bscan_output_.probability.size() < 4 || bscan_output_.probability[kBScanClassNeedle].type() != CV_32F) {
+    Fail(pose, PoseCode::kSegmentationFailed, "B-scan network returned fewer than 4 CV_32F maps");
+    return false;
+  }
+
+  stage = Clock::now();
+  const cv::Mat& needle = bscan_output_.probability[kBScanClassNeedle];
+  const double row_pitch = virtual_bscan_.row_pitch_um;
+  points_.clear();
+  weights_.clear();
+  for (int v = 0; v < needle.rows; ++v) {
+    const float* row = needle.ptr<float>(v);
+    for (int u = 0; u < needle.cols; ++u) {
+      if (!(row[u] >= options_.min_probability)) continue;
+      const cv::Point2d q = bscan_output_.InputFromNetwork(u, v);
+      const int column = std::clamp(static_cast<int>(std::lround(q.x)), 0, virtual_bscan_.columns() - 1);
+      if (!virtual_bscan_.column_valid[static_cast<std::size_t>(column)]) continue;
+      points_.emplace_back(q.x * pitch, q.y * row_pitch);
+      weights_.push_back(row[u]);
+    }
+  }
+  pose->summary.bscan_points = static_cast<int>(points_.size());
+  auto finish = [&] { pose->timing.bscan_fit_ms = MillisecondsSince(stage); };
+  if (static_cast<int>(points_.size()) < options_.min_bscan_pixels) {
+    finish();
+    Fail(pose, PoseCode::kNeedleNotFound,
+         "virtual B-scan: " + std::to_string(points_.size()) +
+             " needle pixels at probability >= " + std::to_string(options_.min_probability) + "; at least " +
+             std::to_string(options_.min_bscan_pixels) + " needed");
+    return false;
+  }
+  const LineFitResult fit = FitLineHuber(points_, weights_, options_.bscan_fit);
+  pose->summary.bscan_fit = fit.summary;
+  if (!fit.usable()) {
+    finish();
+    Fail(pose, PoseCode::kFitFailed,
+         std::string("virtual B-scan line fit: ") + LineFitStopName(fit.summary.stop));
+    return false;
+  }
+  // Orient (along-line s, depth z) towards the tip: larger s when the projection told the shaft end
+  // by the volume edge, otherwise the deeper end.
+  Eigen::Vector2d direction = fit.line.direction;
+  if (orientation_known_ ? direction.x() < 0.0 : direction.y() < 0.0) direction = -direction;
+  double t_tip = -std::numeric_limits<double>::infinity();
+  for (const Eigen::Vector2d& p : points_) {
+    if (std::abs(fit.line.SignedDistanceUm(p)) <= options_.bscan_fit.inlier_threshold_um) {
+      t_tip = std::max(t_tip, (p - fit.line.point_um).dot(direction));
+    }
+  }
+  const Eigen::Vector2d tip_sz = fit.line.point_um + t_tip * direction;
+  const Eigen::Vector2d xy_direction =
+      direction.x() >= 0.0 ? virtual_bscan_.direction_xy : Eigen::Vector2d(-virtual_bscan_.direction_xy);
+  pose->theta_z_rad = std::atan2(xy_direction.x(), xy_direction.y());
+  pose->theta_y_rad = std::atan2(direction.y(), std::abs(direction.x()));
+  pose->direction_V = NeedleAxisFromAngles(pose->theta_z_rad, pose->theta_y_rad);
+  pose->R_VN = RotationVNFromAngles(pose->theta_z_rad, pose->theta_y_rad);
+  const Eigen::Vector2d tip_xy = virtual_bscan_.start_xy_um + tip_sz.x() * virtual_bscan_.direction_xy;
+  pose->p_VN_um = {tip_xy.x(), tip_xy.y(), tip_sz.y()};
+  pose->tip_voxel = g.VoxelFromPoint(pose->p_VN_um);
+  pose->summary.bscan_ok = true;
+
+  // Layers along the slice and the ILM above the tip (nearest column with an ILM within 100 um).
+  const int columns = virtual_bscan_.columns();
+  const bool have_layers =
+      ExtractLayerBoundaries(bscan_output_, columns, virtual_bscan_.rows(), options_.layers, &boundaries_);
+  LayerProfile& profile = pose->layers;
+  profile.origin_V_um = virtual_bscan_.start_xy_um;
+  profile.direction_V = virtual_bscan_.direction_xy;
+  profile.column_spacing_um = pitch;
+  profile.ilm_depth_um.resize(static_cast<std::size_t>(columns));
+  profile.rpe_depth_um.resize(static_cast<std::size_t>(columns));
+  for (std::size_t c = 0; c < static_cast<std::size_t>(columns); ++c) {
+    profile.ilm_depth_um[c] =
+        have_layers ? boundaries_.ilm_px[c] * row_pitch : std::numeric_limits<double>::quiet_NaN();
+    profile.rpe_depth_um[c] =
+        have_layers ? boundaries_.rpe_inner_px[c] * row_pitch : std::numeric_limits<double>::quiet_NaN();
+  }
+  const int tip_column = std::clamp(static_cast<int>(std::lround(tip_sz.x() / pitch)), 0, columns - 1);
+  const int search = static_cast<int>(std::ceil(100.0 / pitch));
+  for (int offset = 0; offset <= search && !pose->ilm_found_at_tip; ++offset) {
+    for (int c : {tip_column + offset, tip_column - offset}) {
+      if (c < 0 || c >= columns || !std::isfinite(profile.ilm_depth_um[static_cast<std::size_t>(c)]))
+        continue;
+      pose->ilm_found_at_tip = true;
+      pose->ilm_depth_at_tip_um = profile.ilm_depth_um[static_cast<std::size_t>(c)];
+      break;
+    }
+  }
+  pose->p_VN_geometric_um = pose->p_VN_um;
+  pose->p_VN_geometric_um.z() = GeometricDepthFromOptical(
+      pose->p_VN_um.z(),
+      pose->ilm_found_at_tip ? std::optional<double>(pose->ilm_depth_at_tip_um) : std::nullopt,
+      options_.refraction);
+  finish();
+
+  // The tip must be inside the volume with B-scans on both sides of it.
+  const double edge = EdgeDistanceUm(g, tip_xy);
+  const double bottom_um = (g.samples_per_ascan - 1) * g.spacing_z_um;
+  if (edge < options_.edge_margin_um || tip_sz.y() > bottom_um - options_.bottom_margin_um ||
+      tip_sz.y() < 0.0) {
+    Fail(pose, PoseCode::kTipHidden,
+         "the tip found at (" + std::to_string(pose->p_VN_um.x()) + ", " + std::to_string(pose->p_VN_um.y()) +
+             ", " + std::to_string(pose->p_VN_um.z()) +
+             ") um is at the volume's border: the needle may go on outside");
+    return false;
+  }
+  pose->summary.tip_bscan_span_um = virtual_bscan_.column_bscan_span_um[static_cast<std::size_t>(tip_column)];
+  if (pose->summary.tip_bscan_span_um > options_.max_tip_bscan_span * g.spacing_y_um) {
+    Fail(pose, PoseCode::kTooManyLostBScans,
+         "B-scans lost next to the tip: the present B-scans around it are " +
+             std::to_string(pose->summary.tip_bscan_span_um) + " um apart; at most " +
+             std::to_string(options_.max_tip_bscan_span * g.spacing_y_um) + " um accepted");
+    return false;
+  }
+  return true;
+}
+
+}  // namespace ioct::host

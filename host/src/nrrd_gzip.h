@@ -1,0 +1,22 @@
+#pragma once
+// Internal to host/src (nrrd_io.cc): the gzip payload of NRRD files, streamed through zlib in 1 MiB
+// chunks. Not a public header.
+
+#include <cstdint>
+#include <cstdio>
+#include <span>
+#include <string>
+
+#include "ioct/host/nrrd_io.h"
+
+namespace ioct::host::nrrd_detail {
+
+/// Writes `data` gzip-compressed (zlib windowBits 15 + 16) at `level` to `file`. kIo on failure.
+NrrdStatus WriteGzip(std::FILE* file, std::span<const std::uint8_t> data, int level, const std::string& path);
+
+/// Inflates a gzip or zlib stream from `file`, skipping the first `byte_skip` decompressed bytes, into
+/// exactly out.size() bytes. kFormat when the data are corrupt or end early.
+NrrdStatus Inflate(std::FILE* file, std::span<std::uint8_t> out, long long byte_skip,
+                   const std::string& path);
+
+}  // namespace ioct::host::nrrd_detail

@@ -1,0 +1,137 @@
+#include "ioct/host/bscan_assembler.h"
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <random>
+
+namespace ioct::host {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+VolumeGeometry SmallGeometry() {
+  VolumeGeometry g;
+  g.ascan_count = 16;
+  g.bscan_count = 10;
+  g.samples_per_ascan = 40;
+  return g;
+}
+
+Volume SourceVolume(unsigned seed) {
+  Volume volume(SmallGeometry(), SampleType::kUint8);
+  std::mt19937 rng(seed);
+  for (auto& v : volume.u8()) v = static_cast<std::uint8_t>(rng());
+  return volume;
+}
+
+ioct::v1::BScan Message(const Volume& source, std::uint64_t volume_id, int j) {
+  const VolumeGeometry& g = source.geometry();
+  ioct::v1::BScan bscan;
+  bscan.set_volume_id(volume_id);
+  bscan.set_bscan_index(static_cast<std::uint32_t>(j));
+  bscan.set_bscan_count(static_cast<std::uint32_t>(g.bscan_count));
+  bscan.set_ascan_count(static_cast<std::uint32_t>(g.ascan_count));
+  bscan.set_samples_per_ascan(static_cast<std::uint32_t>(g.samples_per_ascan));
+  bscan.set_sample_type(ioct::v1::SAMPLE_TYPE_UINT8);
+  bscan.set_spacing_x_um(g.spacing_x_um);
+  bscan.set_spacing_y_um(g.spacing_y_um);
+  bscan.set_spacing_z_um(g.spacing_z_um);
+  const std::size_t per = static_cast<std::size_t>(g.ascan_count) * g.samples_per_ascan;
+  bscan.set_payload(reinterpret_cast<const char*>(source.u8().data() + per * j), per);
+  return bscan;
+}
+
+TEST_CASE("BScanAssembler rebuilds a volume from shuffled B-scans with its projection and lost B-scans") {
+  const Volume source = SourceVolume(1);
+  BScanAssembler assembler;
+  std::vector<int> order = {3, 9, 0, 1, 7, 5, 2, 8};  // 4 and 6 never arrive
+  const Clock::time_point t0 = Clock::now();
+  for (int j : order) REQUIRE(assembler.Add(Message(source, 7, j), t0).ok());
+  CHECK_FALSE(assembler.ready());
+  CHECK_FALSE(assembler.Poll(t0 + milliseconds(100)));
+  CHECK(assembler.Poll(t0 + milliseconds(200)));  // default timeout 200 ms after the first B-scan
+  Volume volume;
+  AxialProjection projection;
+  AssembledVolumeInfo info;
+  REQUIRE(assembler.TakeVolume(&volume, &projection, &info));
+  CHECK(info.volume_id == 7);
+  CHECK_FALSE(info.complete);
+  CHECK(info.present_count == 8);
+  CHECK(volume.LostBScans() == std::vector<int>{4, 6});
+  for (int j : order)
+    for (int i = 0; i < 16; ++i)
+      for (int k = 0; k < 40; ++k) REQUIRE(volume.At(i, j, k) == source.At(i, j, k));
+  // The incremental projection equals the whole-volume one of the assembled volume.
+  AxialProjection reference;
+  reference.Compute(volume, 1);
+  CHECK(cv::norm(reference.image(), projection.image(), cv::NORM_INF) == 0.0);
+  CHECK_FALSE(projection.row_present(4));
+}
+
+TEST_CASE("BScanAssembler hands out a complete volume at its last B-scan, reusing buffers") {
+  BScanAssembler assembler;
+  Volume volume;
+  AxialProjection projection;
+  AssembledVolumeInfo info;
+  const std::uint8_t* first_buffer = nullptr;
+  for (std::uint64_t id = 1; id <= 4; ++id) {
+    const Volume source = SourceVolume(static_cast<unsigned>(id));
+    for (int j = 0; j < 10; ++j) {
+      CHECK_FALSE(assembler.ready());
+      REQUIRE(assembler.Add(Message(source, id, j), Clock::now()).ok());
+    }
+    REQUIRE(assembler.TakeVolume(&volume, &projection, &info));
+    CHECK(info.complete);
+    CHECK(info.volume_id == id);
+    CHECK(std::equal(volume.u8().begin(), volume.u8().end(), source.u8().begin()));
+    if (id == 1) first_buffer = volume.u8().data();
+    // Three buffers rotate (filling, ready, the caller's): the fourth volume reuses the first's memory.
+    if (id == 4) CHECK(volume.u8().data() == first_buffer);
+  }
+}
+
+TEST_CASE("BScanAssembler hands out the old volume when a newer one starts and rejects stale B-scans") {
+  const Volume a = SourceVolume(1), b = SourceVolume(2);
+  BScanAssembler assembler;
+  const Clock::time_point now = Clock::now();
+  REQUIRE(assembler.Add(Message(a, 10, 0), now).ok());
+  REQUIRE(assembler.Add(Message(a, 10, 1), now).ok());
+  REQUIRE(assembler.Add(Message(b, 11, 0), now).ok());
+  REQUIRE(assembler.ready());
+  const AssemblerStatus stale = assembler.Add(Message(a, 10, 2), now);
+  CHECK(stale.code == AssemblerCode::kStale);
+  CHECK(assembler.Add(Message(b, 11, 0), now).code == AssemblerCode::kDuplicate);
+  Volume volume;
+  AxialProjection projection;
+  AssembledVolumeInfo info;
+  REQUIRE(assembler.TakeVolume(&volume, &projection, &info));
+  CHECK(info.volume_id == 10);
+  CHECK(info.present_count == 2);
+  CHECK(assembler.filling_volume_id() == 11);
+}
+
+TEST_CASE("BScanAssembler rejects malformed B-scans with the reason") {
+  const Volume source = SourceVolume(1);
+  BScanAssembler assembler;
+  ioct::v1::BScan bad = Message(source, 1, 0);
+  bad.mutable_payload()->pop_back();
+  AssemblerStatus status = assembler.Add(bad, Clock::now());
+  CHECK(status.code == AssemblerCode::kInvalid);
+  CHECK(status.message.find("payload") != std::string::npos);
+  bad = Message(source, 1, 0);
+  bad.set_bscan_index(10);
+  CHECK(assembler.Add(bad, Clock::now()).code == AssemblerCode::kInvalid);
+  bad = Message(source, 1, 0);
+  bad.set_spacing_y_um(-1.0);
+  CHECK(assembler.Add(bad, Clock::now()).code == AssemblerCode::kInvalid);
+  bad = Message(source, 1, 0);
+  bad.set_sample_type(ioct::v1::SAMPLE_TYPE_UNSPECIFIED);
+  CHECK(assembler.Add(bad, Clock::now()).code == AssemblerCode::kInvalid);
+  CHECK_THROWS_AS(BScanAssembler(BScanAssemblerOptions{.volume_timeout = milliseconds(0)}),
+                  std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ioct::host

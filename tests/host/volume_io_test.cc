@@ -1,0 +1,68 @@
+#include "ioct/host/volume_io.h"
+
+#include <doctest/doctest.h>
+
+#include <filesystem>
+
+#include "ioct/host/nrrd_io.h"
+
+namespace ioct::host {
+namespace {
+
+TEST_CASE("VolumeFormatFromPath dispatches by extension, case-insensitively") {
+  VolumeFormat format;
+  REQUIRE(VolumeFormatFromPath("/a/b/scan.NRRD", &format));
+  CHECK(format == VolumeFormat::kNrrd);
+  REQUIRE(VolumeFormatFromPath("x.npz", &format));
+  CHECK(format == VolumeFormat::kNpz);
+  REQUIRE(VolumeFormatFromPath("x.vol", &format));
+  CHECK(format == VolumeFormat::kHeidelbergVol);
+  CHECK_FALSE(VolumeFormatFromPath("x.tif", &format));
+}
+
+TEST_CASE("ReadVolumeFile reads an NRRD written by WriteNrrd and names unknown extensions") {
+  VolumeGeometry g;
+  g.ascan_count = 5;
+  g.bscan_count = 4;
+  g.samples_per_ascan = 6;
+  Volume written(g, SampleType::kUint8);
+  for (std::size_t n = 0; n < written.u8().size(); ++n) written.u8()[n] = static_cast<std::uint8_t>(n);
+  written.set_bscan_present(2, false);
+  const std::string path = (std::filesystem::temp_directory_path() / "ioct_volume_io_test.nrrd").string();
+  REQUIRE(WriteNrrd(path, written).ok());
+  Volume read;
+  VolumeFileInfo info;
+  REQUIRE(ReadVolumeFile(path, {}, &read, &info).ok());
+  CHECK(info.format == VolumeFormat::kNrrd);
+  CHECK(read.geometry() == g);
+  CHECK(read.LostBScans() == std::vector<int>{2});
+  CHECK(read.At(4, 3, 5) == written.At(4, 3, 5));
+  std::filesystem::remove(path);
+  const FileStatus unknown = ReadVolumeFile("scan.tif", {}, &read);
+  CHECK(unknown.code() == FileCode::kUnsupported);
+  CHECK(unknown.message().find(".npz") != std::string::npos);
+  CHECK(ReadVolumeFile("/nonexistent.npz", {}, &read).code() == FileCode::kIo);
+}
+
+TEST_CASE("ReadVolumeFile reads the real .vol and .npz files of the shared data") {
+  const std::filesystem::path data = std::filesystem::path(IOCT_SOURCE_DIR) / ".." / "shared" / "data";
+  const std::filesystem::path vol = data / "heidelberg_vol" / "Willis_B_716_0.vol";
+  const std::filesystem::path npz = data / "laves_needle_oct" / "volumes" / "1565077565.9816186.npz";
+  if (!std::filesystem::exists(vol) || !std::filesystem::exists(npz)) {
+    MESSAGE("skipped: shared data not present");
+    return;
+  }
+  Volume volume;
+  VolumeFileInfo info;
+  REQUIRE(ReadVolumeFile(vol.string(), {}, &volume, &info).ok());
+  CHECK(volume.geometry().ascan_count == 768);
+  CHECK(volume.geometry().samples_per_ascan == 496);
+  CHECK(info.heidelberg.bscans.size() == 1);
+  REQUIRE(ReadVolumeFile(npz.string(), {}, &volume, &info).ok());
+  CHECK(info.format == VolumeFormat::kNpz);
+  CHECK(volume.geometry().spacing_z_um == doctest::Approx(3000.0 / 512.0));
+  CHECK(info.robot_pose.present);
+}
+
+}  // namespace
+}  // namespace ioct::host

@@ -1,0 +1,251 @@
+// ioct-eval-pose: accuracy and speed of the needle pose pipeline (issue 5).
+//   ioct-eval-pose [--count N] [--seed S] [--lost-fraction F] [--width-scale W] [--projection-model M]
+//                  [--bscan-model M] [--engine opencv|libtorch] [--threads T] [--real-npz-dir DIR] [--json]
+// Renders N simulated volumes (tools/sim RandomScene, alternating air and tissue scenes, each seed its
+// own eye, needle pose and speckle) twice: with no B-scan lost and with F (default 0.2) lost, runs the
+// pipeline with the trained networks, and prints the tip error (3-D, um, in V with optical depth
+// against the simulator's optical tip), the theta_z / theta_y errors (deg; theta_y against the pitch as
+// it appears in optical depth), the geometric-depth tip error, the status counts and the timing
+// (volume complete -> pose; for ok poses and for every volume), and the theta_z error of the projection
+// stage alone wherever it fitted a line. With --real-npz-dir it also runs the real needle volumes and fits
+// one rigid transform between the robot's poses and the estimated tips (rigid_fit.h).
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <numeric>
+#include <string>
+#include <vector>
+
+#include "ioct/host/needle_pose.h"
+#include "ioct/host/segmenter.h"
+#include "ioct/host/volume_io.h"
+#include "ioct/sim/renderer.h"
+#include "ioct/sim/scene_parameters.h"
+#include "rigid_fit.h"
+
+namespace {
+
+using nlohmann::json;
+
+struct Options {
+  int count = 200;
+  std::uint64_t seed = 1000;
+  double lost_fraction = 0.2;
+  double width_scale = 1.0;  // < 1 shrinks the A-scan count (faster smoke runs), spacing kept
+  std::string projection_model = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
+  std::string bscan_model = std::string(IOCT_HOST_MODELS_DIR) + "/bscan.onnx";
+  ioct::host::SegmenterEngine engine = ioct::host::SegmenterEngine::kOpenCvDnn;
+  int threads = 2;
+  std::string real_npz_dir;
+  bool json = false;
+};
+
+double Quantile(std::vector<double> values, double q) {
+  if (values.empty()) return std::nan("");
+  std::sort(values.begin(), values.end());
+  const double position = q * static_cast<double>(values.size() - 1);
+  const std::size_t low = static_cast<std::size_t>(std::floor(position));
+  const std::size_t high = std::min(low + 1, values.size() - 1);
+  return values[low] + (position - static_cast<double>(low)) * (values[high] - values[low]);
+}
+
+json Stats(const std::vector<double>& values) {
+  if (values.empty()) return {{"count", 0}};
+  return {{"count", values.size()},
+          {"median", Quantile(values, 0.5)},
+          {"p95", Quantile(values, 0.95)},
+          {"mean", std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size())},
+          {"max", *std::max_element(values.begin(), values.end())}};
+}
+
+std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& options) {
+  ioct::host::SegmenterOptions projection{
+      .model_path = options.projection_model, .engine = options.engine, .threads = options.threads};
+  ioct::host::SegmenterOptions bscan = projection;
+  bscan.model_path = options.bscan_model;
+  ioct::host::NeedlePoseOptions pose;
+  pose.threads = options.threads;
+  return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(projection),
+                                                           ioct::host::MakeSegmenter(bscan), pose);
+}
+
+json EvaluateSimulated(const Options& options, double lost_fraction,
+                       ioct::host::NeedlePoseEstimator* estimator) {
+  std::vector<double> tip_um, tip_geometric_um, theta_z_deg, theta_y_deg, total_ms, all_ms,
+      projection_theta_z_deg;
+  std::map<std::string, int> statuses;
+  ioct::host::Volume volume;
+  ioct::sim::GroundTruth truth;
+  ioct::host::NeedlePose pose;
+  for (int n = 0; n < options.count; ++n) {
+    const auto kind = n % 2 == 0 ? ioct::sim::SceneKind::kTissue : ioct::sim::SceneKind::kAir;
+    ioct::sim::SceneParameters scene =
+        ioct::sim::RandomScene(kind, options.seed + static_cast<std::uint64_t>(n));
+    scene.imaging.lost_bscan_fraction = lost_fraction;
+    if (options.width_scale < 1.0) {
+      scene.geometry.ascan_count =
+          std::max(64, static_cast<int>(scene.geometry.ascan_count * options.width_scale));
+    }
+    ioct::sim::RenderVolume(scene, &volume, &truth, {.threads = options.threads});
+    estimator->Estimate(volume, nullptr, &pose);
+    ++statuses[ioct::host::PoseCodeName(pose.code)];
+    all_ms.push_back(pose.timing.total_ms);
+    if (pose.summary.projection_ok) {
+      // Stage 3 alone (the projection line), whatever the later stages did.
+      projection_theta_z_deg.push_back(
+          std::abs(std::remainder(pose.theta_z_rad - truth.theta_z_rad, 2.0 * std::numbers::pi)) * 180.0 /
+          std::numbers::pi);
+    }
+    if (!pose.ok()) continue;
+    const Eigen::Vector3d truth_optical(truth.p_VN_um.x(), truth.p_VN_um.y(), truth.tip_optical_depth_um);
+    tip_um.push_back((pose.p_VN_um - truth_optical).norm());
+    tip_geometric_um.push_back((pose.p_VN_geometric_um - truth.p_VN_um).norm());
+    theta_z_deg.push_back(
+        std::abs(std::remainder(pose.theta_z_rad - truth.theta_z_rad, 2.0 * std::numbers::pi)) * 180.0 /
+        std::numbers::pi);
+    theta_y_deg.push_back(std::abs(pose.theta_y_rad - truth.theta_y_optical_rad) * 180.0 / std::numbers::pi);
+    total_ms.push_back(pose.timing.total_ms);
+    if (!options.json && n % 20 == 0) {
+      std::cerr << "volume " << n << ": tip error " << tip_um.back() << " um, " << pose.timing.total_ms
+                << " ms\n";
+    }
+  }
+  return {{"lost_fraction", lost_fraction},
+          {"volumes", options.count},
+          {"statuses", statuses},
+          {"tip_error_um", Stats(tip_um)},
+          {"tip_error_geometric_um", Stats(tip_geometric_um)},
+          {"theta_z_error_deg", Stats(theta_z_deg)},
+          {"theta_y_error_deg", Stats(theta_y_deg)},
+          {"total_ms", Stats(total_ms)},
+          {"total_ms_all_volumes", Stats(all_ms)},
+          {"projection_theta_z_error_deg", Stats(projection_theta_z_deg)}};
+}
+
+// The hexapod's rotations (U, V, W about X, Y, Z, degrees, applied as Rz(W) Ry(V) Rx(U)): an assumption
+// about the upstream dataset, stated in docs/vision.md.
+Eigen::Matrix3d HexapodRotation(const std::array<double, 6>& pose) {
+  const double k = std::numbers::pi / 180.0;
+  return (Eigen::AngleAxisd(pose[5] * k, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(pose[4] * k, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(pose[3] * k, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estimator) {
+  std::vector<std::filesystem::path> files;
+  for (const auto& entry : std::filesystem::directory_iterator(options.real_npz_dir)) {
+    if (entry.path().extension() == ".npz") files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  json per_file = json::array();
+  std::vector<Eigen::Vector3d> t_RF, p_VN;
+  std::vector<Eigen::Matrix3d> R_RF;
+  ioct::host::Volume volume;
+  ioct::host::NeedlePose pose;
+  for (const auto& file : files) {
+    ioct::host::VolumeFileInfo info;
+    const ioct::host::FileStatus status = ioct::host::ReadVolumeFile(file.string(), {}, &volume, &info);
+    if (!status.ok()) {
+      per_file.push_back(
+          {{"file", file.filename().string()}, {"status", "file_error"}, {"message", status.message()}});
+      continue;
+    }
+    estimator->Estimate(volume, nullptr, &pose);
+    json row = {{"file", file.filename().string()}, {"status", ioct::host::PoseCodeName(pose.code)}};
+    if (pose.ok()) {
+      row["p_VN_um"] = {pose.p_VN_um.x(), pose.p_VN_um.y(), pose.p_VN_um.z()};
+      if (info.robot_pose.present) {
+        const auto& v = info.robot_pose.values;
+        t_RF.emplace_back(1000.0 * v[0], 1000.0 * v[1], 1000.0 * v[2]);  // mm -> um
+        R_RF.push_back(HexapodRotation(v));
+        p_VN.push_back(pose.p_VN_um);
+      }
+    } else {
+      row["message"] = pose.message;
+    }
+    per_file.push_back(row);
+  }
+  json out = {{"files", per_file}, {"tips_found", p_VN.size()}, {"volumes", files.size()}};
+  if (p_VN.size() >= 3) {
+    const auto translation_only = ioct::eval::FitRobotToVolume(t_RF, {}, p_VN);
+    const auto with_offset = ioct::eval::FitRobotToVolume(t_RF, R_RF, p_VN);
+    out["rigid_fit_translations_rms_um"] = translation_only.residual_rms_um;
+    out["rigid_fit_with_tip_offset_rms_um"] = with_offset.residual_rms_um;
+    out["tip_offset_um"] = {with_offset.p_FN_um.x(), with_offset.p_FN_um.y(), with_offset.p_FN_um.z()};
+  }
+  return out;
+}
+
+Options Parse(int argc, char** argv) {
+  Options options;
+  for (int n = 1; n < argc; ++n) {
+    const std::string flag = argv[n];
+    auto value = [&]() -> std::string {
+      if (n + 1 >= argc) throw std::invalid_argument(flag + " needs a value");
+      return argv[++n];
+    };
+    if (flag == "--count") {
+      options.count = std::stoi(value());
+    } else if (flag == "--seed") {
+      options.seed = std::stoull(value());
+    } else if (flag == "--lost-fraction") {
+      options.lost_fraction = std::stod(value());
+    } else if (flag == "--width-scale") {
+      options.width_scale = std::stod(value());
+    } else if (flag == "--projection-model") {
+      options.projection_model = value();
+    } else if (flag == "--bscan-model") {
+      options.bscan_model = value();
+    } else if (flag == "--engine") {
+      const std::string engine = value();
+      if (engine != "opencv" && engine != "libtorch")
+        throw std::invalid_argument("--engine: opencv or libtorch");
+      options.engine = engine == "opencv" ? ioct::host::SegmenterEngine::kOpenCvDnn
+                                          : ioct::host::SegmenterEngine::kLibTorch;
+    } else if (flag == "--threads") {
+      options.threads = std::stoi(value());
+    } else if (flag == "--real-npz-dir") {
+      options.real_npz_dir = value();
+    } else if (flag == "--json") {
+      options.json = true;
+    } else {
+      throw std::invalid_argument("unknown argument " + flag);
+    }
+  }
+  if (options.count < 0 || options.count > 100000) throw std::invalid_argument("--count: expected 0..100000");
+  if (!(options.lost_fraction >= 0.0 && options.lost_fraction <= 0.9)) {
+    throw std::invalid_argument("--lost-fraction: expected 0..0.9");
+  }
+  if (!(options.width_scale > 0.0 && options.width_scale <= 1.0))
+    throw std::invalid_argument("--width-scale: (0, 1]");
+  return options;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Options options = Parse(argc, argv);
+    auto estimator = MakeEstimator(options);
+    json out;
+    out["networks"] = {{"projection", options.projection_model}, {"bscan", options.bscan_model}};
+    if (options.count > 0) {
+      out["simulated"] = json::array({EvaluateSimulated(options, 0.0, estimator.get())});
+      if (options.lost_fraction > 0.0) {
+        out["simulated"].push_back(EvaluateSimulated(options, options.lost_fraction, estimator.get()));
+      }
+    }
+    if (!options.real_npz_dir.empty()) out["real"] = EvaluateReal(options, estimator.get());
+    std::cout << (options.json ? out.dump() : out.dump(2)) << std::endl;
+    return 0;
+  } catch (const std::exception& error) {
+    std::cerr << "ioct-eval-pose: " << error.what() << "\n";
+    return 2;
+  }
+}
