@@ -2,7 +2,9 @@
 # Depends on proto/, hal/, drivers/; never on host/.
 file(GLOB IOCT_FIRMWARE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 list(FILTER IOCT_FIRMWARE_SOURCES EXCLUDE REGEX ".*_main\\.cc$")
-ioct_library(ioct_firmware SOURCES ${IOCT_FIRMWARE_SOURCES} PUBLIC_DEPS ioct_proto ioct_drivers Eigen3::Eigen)
+ioct_library(ioct_firmware SOURCES ${IOCT_FIRMWARE_SOURCES}
+             PUBLIC_DEPS ioct_proto ioct_drivers Eigen3::Eigen Threads::Threads
+             PRIVATE_DEPS nlohmann_json::nlohmann_json)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/ioct_controller_main.cc)
   ioct_executable(ioct-controller SOURCES src/ioct_controller_main.cc DEPS ioct_firmware)
 endif()

@@ -1,0 +1,38 @@
+#pragma once
+/// @file The controller's fault vocabulary: what stopped the robot, reported to the host in
+/// ControllerState.faults with a stable code (docs/controller.md, "Fault reactions").
+
+#include <cstddef>
+#include <cstdint>
+
+namespace ioct::firmware {
+
+/// Why the controller stopped or refuses to move.
+enum class FaultCode : std::uint8_t {
+  kNone,
+  kHeartbeatLost,   ///< the host's heartbeats stopped: controlled stop, then hold
+  kFollowingError,  ///< |setpoint - measured| of a joint above the configured limit: quick stop
+  kDriveFault,      ///< a drive reported a fault (statusword fault bit, EMCY) or left operational
+  kDriveSilent,     ///< a drive's CANopen heartbeat stopped
+  kTpdoLost,        ///< a drive's TPDO1 did not arrive within the configured cycles
+  kBusOff,          ///< the CAN controller went bus-off
+  kEmergencyStop,   ///< the E-stop chain is open: drives disabled at once (reported while open)
+  kIoLost,          ///< the safety I/O module does not answer or is stale: treated as an E-stop
+};
+
+/// "HEARTBEAT_LOST", "FOLLOWING_ERROR", "DRIVE_FAULT", "DRIVE_SILENT", "TPDO_LOST", "BUS_OFF",
+/// "E_STOP", "IO_LOST" (the stable codes of ioct.v1.Fault.code), "NONE".
+const char* FaultCodeName(FaultCode code);
+
+/// One active fault with the numbers the operator message needs. Plain value, no heap.
+struct FaultRecord {
+  FaultCode code = FaultCode::kNone;
+  std::uint8_t node_id = 0;  ///< CANopen node, 0 when not drive related
+  double value = 0.0;        ///< e.g. the following error in um
+  double limit = 0.0;        ///< e.g. the configured limit in um
+};
+
+/// Most faults reported at once.
+inline constexpr std::size_t kMaxFaults = 8;
+
+}  // namespace ioct::firmware

@@ -1,0 +1,101 @@
+#pragma once
+/// @file MotionController: one tick of the deterministic cyclic path. Reads the drives, takes the
+/// commands of the communication thread and the samples of the I/O thread from their queues, runs the
+/// safety supervision and the state machine, advances the profile of the active segment and writes the
+/// joint setpoints. Publishes a StateSnapshot every state period. No heap allocation, no blocking, no
+/// unbounded loop: every queue is drained at most its capacity per tick.
+///
+/// State machine and fault reactions (docs/controller.md has the diagram):
+///   E-stop chain open or I/O lost   -> DISABLED at once: power off, plan dropped (E_STOP / IO_LOST
+///                                      reported while it lasts); re-enables when the chain closes.
+///   bus-off, drive fault, drive silent, lost TPDO, following error
+///                                   -> FAULT: every joint quick-stopped, plan dropped, fault latched.
+///   host heartbeat lost             -> FAULT: controlled stop at stop_decel_um_per_s2 beginning in the
+///                                      tick that detects it, then hold position (drives stay enabled).
+///   pedal released while moving     -> PAUSED: controlled stop, hold; pedal pressed again -> resume.
+///   Latched faults clear when a host starts a new session (Hello); a persisting cause latches again.
+///
+/// Frames and units: tip setpoint p_R = q + tip_offset_R_um (R, um); joint positions q in Q, um.
+
+#include <chrono>
+#include <cstdint>
+
+#include "ioct/firmware/controller_channels.h"
+#include "ioct/firmware/controller_config.h"
+#include "ioct/firmware/joint_bus.h"
+#include "ioct/firmware/profile_generator.h"
+#include "ioct/proto/heartbeat.h"
+
+namespace ioct::firmware {
+
+/// Thread safety: Tick() runs on the cyclic thread only; the channels are the only shared state.
+class MotionController {
+ public:
+  /// `config` must be Validate()d (copied). `bus` and `channels` must outlive the controller.
+  /// `safety_io_present`: false when no safety I/O module is configured; then E-stop reads closed and
+  /// the pedal pressed (a warning for the operator; the hardware E-stop chain still cuts power).
+  MotionController(const ControllerConfig& config, JointBus& bus, ControllerChannels& channels,
+                   bool safety_io_present);
+
+  /// One cycle at `now` (the tick's start on the monotonic clock).
+  void Tick(TimePoint now);
+
+  OperatingState operating_state() const { return snapshot_.operating_state; }
+  /// The latest state (also what was last published).
+  const StateSnapshot& snapshot() const { return snapshot_; }
+  /// Tip setpoint in R, um.
+  const Vec3& setpoint_R_um() const { return setpoint_R_um_; }
+  bool busy() const { return has_plan_; }
+  std::uint64_t tick_count() const { return tick_count_; }
+
+ private:
+  void DrainCommands(TimePoint now);
+  void DrainSafety();
+  void StartPlan(const PlanSegments& plan);
+  void DropPlan(FaultCode cause);
+  void Latch(FaultCode code, std::uint8_t node_id, double value, double limit);
+  bool HasLatched(FaultCode code) const;
+  void Supervise(TimePoint now);
+  void Emit(const ControllerEvent& event);
+  void AdvanceMotion();
+  /// Updates the snapshot; pushes it to the communication thread when `send`.
+  void Publish(TimePoint now, bool send);
+  void SetpointFromMeasured();
+
+  ControllerConfig config_;
+  JointBus& bus_;
+  ControllerChannels& channels_;
+  bool safety_io_present_;
+  ProfileGenerator profile_;
+  ioct::proto::HeartbeatWatchdog watchdog_;
+  std::int64_t publish_every_ticks_;
+
+  JointFeedback feedback_[kMaxJoints];
+  double q_setpoint_um_[kMaxJoints] = {};
+  Vec3 setpoint_R_um_ = Vec3::Zero();
+  Vec3 measured_R_um_ = Vec3::Zero();
+  double following_error_um_ = 0.0;
+  SafetyInputs safety_;
+  bool contact_input_ = false;
+  bool contact_seen_in_plan_ = false;
+
+  // The plan being executed (a copy: the command queue's slot is reused).
+  PlanSegments plan_;
+  bool has_plan_ = false;
+  std::size_t segment_index_ = 0;
+  bool aborting_ = false;  ///< stopping because of Abort or heartbeat loss; drop when stopped
+  FaultCode abort_cause_ = FaultCode::kNone;
+
+  // Latched faults (cleared on a new session) and the non-latched E-stop / I/O conditions.
+  FaultRecord latched_[kMaxFaults];
+  std::size_t latched_count_ = 0;
+  bool estop_ = false;
+  bool io_lost_ = false;
+  bool was_enabled_ = false;
+
+  StateSnapshot snapshot_;
+  std::uint64_t plans_completed_ = 0;
+  std::uint64_t tick_count_ = 0;
+};
+
+}  // namespace ioct::firmware

@@ -1,0 +1,222 @@
+// ioct-controller: the deterministic motion controller process (docs/controller.md).
+//   ioct-controller --config FILE --listen tcp:127.0.0.1:PORT --can udp_multicast:GROUP:PORT
+//                   [--modbus tcp:127.0.0.1:PORT] [--stats-json FILE] [--rt-priority N] [--run-seconds S]
+// Threads: the cyclic (real-time) thread owns the drives; the communication thread serves the host; the
+// I/O thread polls the safety I/O module. They share only lock-free queues (controller_channels.h).
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "ioct/drivers/io_module.h"
+#include "ioct/firmware/bus_load.h"
+#include "ioct/firmware/canopen_joint_bus.h"
+#include "ioct/firmware/controller_config.h"
+#include "ioct/firmware/cyclic_loop.h"
+#include "ioct/firmware/host_link.h"
+#include "ioct/firmware/motion_controller.h"
+#include "ioct/firmware/safety_io_poller.h"
+#include "ioct/hal/can_endpoint.h"
+#include "ioct/hal/clock.h"
+#include "ioct/hal/libmodbus_port.h"
+#include "ioct/proto/approval_token.h"
+#include "ioct/proto/connection.h"
+#include "ioct/proto/frame_codec.h"
+
+namespace {
+
+constexpr const char* kUsage =
+    R"(usage: ioct-controller --config FILE --listen ENDPOINT --can ENDPOINT [options]
+  --config FILE        controller configuration (JSON, docs/controller.md)
+  --listen ENDPOINT    where the host connects: tcp:HOST:PORT (PORT 0: any free port) or unix:PATH
+  --can ENDPOINT       socketcan:IFACE | udp_multicast:GROUP:PORT | udp_multicast
+  --modbus ENDPOINT    safety I/O module: tcp:HOST:PORT or rtu:DEVICE:BAUD:PARITY:DATA:STOP
+                       (without it E-stop and pedal are NOT monitored: a warning is printed)
+  --stats-json FILE    write tick compute time / wake-up latency / period jitter percentiles at exit
+  --rt-priority N      SCHED_FIFO priority of the cyclic thread, 1..99 (default 80)
+  --run-seconds S      exit after S seconds (default: run until SIGINT/SIGTERM)
+)";
+
+std::atomic<bool> g_stop{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
+
+extern "C" void OnSignal(int) { g_stop.store(true); }
+
+[[noreturn]] void Usage(const std::string& error) {
+  std::cerr << "ioct-controller: " << error << "\n\n" << kUsage;
+  std::exit(2);
+}
+
+struct Options {
+  std::string config_path;
+  std::string listen;
+  std::string can;
+  std::string modbus;
+  std::string stats_json;
+  int rt_priority = 80;
+  double run_seconds = 0.0;
+};
+
+Options ParseOptions(int argc, char** argv) {
+  Options options;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "--help" || flag == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    }
+    if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
+    const std::string value = argv[++i];
+    if (flag == "--config") {
+      options.config_path = value;
+    } else if (flag == "--listen") {
+      options.listen = value;
+    } else if (flag == "--can") {
+      options.can = value;
+    } else if (flag == "--modbus") {
+      options.modbus = value;
+    } else if (flag == "--stats-json") {
+      options.stats_json = value;
+    } else if (flag == "--rt-priority") {
+      try {
+        options.rt_priority = std::stoi(value);
+      } catch (const std::exception&) {
+        Usage("--rt-priority '" + value + "': expected an integer 1..99");
+      }
+      if (options.rt_priority < 1 || options.rt_priority > 99)
+        Usage("--rt-priority '" + value + "': expected 1..99");
+    } else if (flag == "--run-seconds") {
+      try {
+        options.run_seconds = std::stod(value);
+      } catch (const std::exception&) {
+        Usage("--run-seconds '" + value + "': expected a number of seconds > 0");
+      }
+      if (!(options.run_seconds > 0.0))
+        Usage("--run-seconds '" + value + "': expected a number of seconds > 0");
+    } else {
+      Usage("unknown option " + flag);
+    }
+  }
+  if (options.config_path.empty()) Usage("--config is required");
+  if (options.listen.empty()) Usage("--listen is required");
+  if (options.can.empty()) Usage("--can is required (the controller always talks CAN; use ioct-drive-sim)");
+  return options;
+}
+
+void Log(const char* level, const std::string& text) {
+  std::fprintf(stderr, "ioct-controller: %s: %s\n", level, text.c_str());
+  std::fflush(stderr);
+}
+
+int Run(const Options& options) {
+  using namespace ioct;
+  const firmware::ControllerConfig config = firmware::LoadControllerConfig(options.config_path);
+  if (config.approval_key_file.empty()) {
+    throw std::invalid_argument("ioct-controller: approval_key_file is required in " + options.config_path +
+                                " (the key shared with the host, ioct/proto/approval_token.h)");
+  }
+  proto::ApprovalKey key = proto::ApprovalKey::FromFile(config.approval_key_file);
+  const firmware::BusLoad load =
+      firmware::ComputeBusLoad({.joint_count = static_cast<int>(config.joints.size()),
+                                .period = config.period,
+                                .bitrate_bit_per_s = config.can_bitrate_bit_per_s,
+                                .drive_heartbeat_period = config.drive_heartbeat_period});
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "cycle %lld us, %d frames / %d bits per cycle, bus load %.1f %% of %u bit/s",
+                static_cast<long long>(config.period.count()), load.frames_per_cycle, load.bits_per_cycle,
+                100.0 * load.load, config.can_bitrate_bit_per_s);
+  Log("info", line);
+
+  hal::PosixClock clock;
+  std::unique_ptr<hal::CanBus> can = hal::OpenCanBus(hal::ParseCanEndpoint(options.can));
+  firmware::CanopenJointBus joints(config, *can);
+  if (const drivers::DriverStatus started = joints.Start(clock); !started.ok()) {
+    Log("error", "drive start-up on " + options.can + " failed: " + started.ToString());
+    return 1;
+  }
+  Log("info", "drives configured and started on " + options.can);
+
+  std::unique_ptr<hal::LibmodbusPort> modbus_port;
+  std::unique_ptr<drivers::IoModule> io_module;
+  if (!options.modbus.empty()) {
+    modbus_port = std::make_unique<hal::LibmodbusPort>(hal::ParseModbusEndpoint(options.modbus));
+    io_module = std::make_unique<drivers::IoModule>(*modbus_port, clock);
+    if (const drivers::DriverStatus opened = io_module->Open(); !opened.ok()) {
+      Log("warning", "safety I/O module on " + options.modbus + " not answering yet (" + opened.ToString() +
+                         "): drives stay disabled until it does");
+    }
+  } else {
+    Log("warning", "no --modbus: E-stop and foot pedal are NOT monitored by this controller");
+  }
+
+  proto::LinkResult<proto::Endpoint> endpoint = proto::Endpoint::Parse(options.listen);
+  if (!endpoint.ok()) Usage("--listen: " + endpoint.status().ToString());
+  proto::LinkResult<proto::Listener> listener =
+      proto::Listener::Listen(endpoint.value(), proto::kMaxMotionMessageBytes);
+  if (!listener.ok()) {
+    Log("error", "cannot listen on " + options.listen + ": " + listener.status().ToString());
+    return 1;
+  }
+
+  auto channels = std::make_unique<firmware::ControllerChannels>();
+  firmware::MotionController controller(config, joints, *channels, io_module != nullptr);
+  firmware::HostLink link(std::move(listener.value()), config, std::move(key), *channels);
+  Log("info", "listening on " + link.endpoint().ToString());
+
+  firmware::CyclicLoop loop(clock, controller, config.period);
+  std::thread cyclic([&] {
+    const firmware::RealtimeStatus realtime = firmware::EnableRealtime(options.rt_priority);
+    if (!realtime.warning.empty()) Log("warning", "real-time: " + realtime.warning);
+    loop.Run(g_stop);
+  });
+  std::thread communication([&] { link.Run(g_stop); });
+  std::optional<firmware::SafetyIoPoller> poller;
+  std::thread io;
+  if (io_module) {
+    poller.emplace(*io_module, *channels);
+    io = std::thread([&] { poller->Run(g_stop); });
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  while (!g_stop.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (options.run_seconds > 0.0 &&
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >=
+            options.run_seconds) {
+      g_stop.store(true);
+    }
+  }
+  cyclic.join();
+  communication.join();
+  if (io.joinable()) io.join();
+
+  Log("info", "timing: " + loop.statistics().ToText());
+  if (joints.send_failures() > 0) Log("info", "CAN send failures: " + std::to_string(joints.send_failures()));
+  if (!options.stats_json.empty()) {
+    std::ofstream out(options.stats_json);
+    out << loop.statistics().ToJson(config.period) << "\n";
+    if (!out) Log("error", "cannot write " + options.stats_json);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options options = ParseOptions(argc, argv);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  try {
+    return Run(options);
+  } catch (const std::exception& error) {
+    Log("error", error.what());
+    return 1;
+  }
+}

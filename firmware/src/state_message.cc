@@ -1,0 +1,139 @@
+#include "ioct/firmware/state_message.h"
+
+#include <chrono>
+#include <sstream>
+
+#include "ioct/firmware/plan_acceptance.h"
+
+namespace ioct::firmware {
+namespace {
+
+std::string Num(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
+}
+
+void SetPoint(const Vec3& p, ioct::v1::Point3Um* out) {
+  out->set_x_um(p.x());
+  out->set_y_um(p.y());
+  out->set_z_um(p.z());
+}
+
+}  // namespace
+
+ioct::v1::OperatingState ToProtoOperatingState(OperatingState state) {
+  switch (state) {
+    case OperatingState::kDisabled:
+      return ioct::v1::OPERATING_STATE_DISABLED;
+    case OperatingState::kEnabled:
+      return ioct::v1::OPERATING_STATE_ENABLED;
+    case OperatingState::kPaused:
+      return ioct::v1::OPERATING_STATE_PAUSED;
+    case OperatingState::kFault:
+      return ioct::v1::OPERATING_STATE_FAULT;
+  }
+  return ioct::v1::OPERATING_STATE_UNSPECIFIED;
+}
+
+std::string FaultMessage(const FaultRecord& fault) {
+  const std::string node = "drive on node " + std::to_string(fault.node_id);
+  switch (fault.code) {
+    case FaultCode::kHeartbeatLost:
+      return "no heartbeat from the host within " + Num(fault.limit) +
+             " ms: controlled stop, holding position";
+    case FaultCode::kFollowingError:
+      return node + ": following error " + Num(fault.value) + " um exceeds the limit of " + Num(fault.limit) +
+             " um: all joints quick-stopped";
+    case FaultCode::kDriveFault:
+      return node + " reported a fault or left operation: all joints quick-stopped";
+    case FaultCode::kDriveSilent:
+      return node + " stopped sending its heartbeat: all joints quick-stopped";
+    case FaultCode::kTpdoLost:
+      return node + ": position feedback (TPDO1) lost: all joints quick-stopped";
+    case FaultCode::kBusOff:
+      return "CAN controller is bus-off: all joints stopped";
+    case FaultCode::kEmergencyStop:
+      return "E-stop pressed: drives disabled";
+    case FaultCode::kIoLost:
+      return "safety I/O module not answering or stale: drives disabled";
+    case FaultCode::kNone:
+      break;
+  }
+  return "no fault";
+}
+
+void ToControllerState(const StateSnapshot& s, const ControllerConfig& config,
+                       ioct::v1::ControllerState* out) {
+  out->Clear();
+  out->set_operating_state(ToProtoOperatingState(s.operating_state));
+  out->set_is_homed(s.is_homed);
+  out->set_is_busy(s.is_busy);
+  for (std::size_t i = 0; i < s.joint_count && i < config.joints.size(); ++i)
+    out->add_measured_jp_um(s.measured_jp_um[i]);
+  SetPoint(s.measured_cp_R_um, out->mutable_measured_cp_r_um());
+  SetPoint(s.setpoint_cp_R_um, out->mutable_setpoint_cp_r_um());
+  out->set_following_error_um(s.following_error_um);
+  out->set_active_plan_id(s.active_plan_id);
+  out->set_active_segment_sequence_number(s.active_segment_sequence_number);
+  out->set_active_phase(s.has_active_segment ? ToProtoPhase(s.active_phase) : ioct::v1::PHASE_UNSPECIFIED);
+  for (std::size_t i = 0; i < s.fault_count; ++i) {
+    ioct::v1::Fault* fault = out->add_faults();
+    fault->set_code(FaultCodeName(s.faults[i].code));
+    fault->set_message(FaultMessage(s.faults[i]));
+    fault->set_node_id(s.faults[i].node_id);
+  }
+  out->set_contact_detected(s.contact_detected);
+  out->set_controller_time_ns(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(s.time.time_since_epoch()).count());
+  out->set_plans_completed(s.plans_completed);
+}
+
+ioct::v1::Reject ToReject(const ControllerEvent& event) {
+  ioct::v1::Reject reject;
+  reject.set_plan_id(event.plan_id);
+  const std::string id = "plan " + std::to_string(event.plan_id) + ": ";
+  switch (event.reason) {
+    case ControllerEvent::Reason::kBusy:
+      reject.set_code(ioct::v1::REJECT_CODE_BUSY);
+      reject.set_message(id + "another plan is executing; send Abort first or wait for it to finish");
+      break;
+    case ControllerEvent::Reason::kNotEnabled:
+      reject.set_code(ioct::v1::REJECT_CODE_FAULT);
+      reject.set_message(
+          id + "the controller is not ENABLED (disabled, E-stop or a latched fault; see the state)");
+      break;
+    case ControllerEvent::Reason::kStartMismatch:
+      reject.set_code(ioct::v1::REJECT_CODE_OUT_OF_LIMITS);
+      reject.set_message(id + "the first segment starts " + Num(event.value) +
+                         " um from the current setpoint; accepted at most plan_start_tolerance_um = " +
+                         Num(event.limit) + " um");
+      break;
+    case ControllerEvent::Reason::kNone:
+      reject.set_code(ioct::v1::REJECT_CODE_UNSPECIFIED);
+      reject.set_message(id + "rejected");
+      break;
+  }
+  return reject;
+}
+
+std::string DescribeEvent(const ControllerEvent& event) {
+  const std::string id = "plan " + std::to_string(event.plan_id);
+  switch (event.kind) {
+    case ControllerEvent::Kind::kPlanRejected:
+      return ToReject(event).message();
+    case ControllerEvent::Kind::kPlanStarted:
+      return id + " started";
+    case ControllerEvent::Kind::kPlanCompleted:
+      return id + " completed";
+    case ControllerEvent::Kind::kPlanAborted:
+      return id + " aborted" +
+             (event.fault.code == FaultCode::kNone ? std::string(" by the host")
+                                                   : std::string(" by ") + FaultCodeName(event.fault.code));
+    case ControllerEvent::Kind::kFaultRaised:
+      return std::string("fault ") + FaultCodeName(event.fault.code) + ": " + FaultMessage(event.fault);
+  }
+  return "event";
+}
+
+}  // namespace ioct::firmware

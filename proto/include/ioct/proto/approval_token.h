@@ -1,0 +1,99 @@
+#pragma once
+/// @file The surgeon's approval token of a Plan: HMAC-SHA256 (RFC 2104, FIPS 198-1) keyed with a secret
+/// shared by the host and the motion controller, over a canonical encoding of the plan id and every field
+/// of every segment. The host computes it after the surgeon approves the plan; the controller recomputes
+/// it and refuses a plan whose token does not match. A token therefore binds the approval to exactly the
+/// motion that was shown to the surgeon: any change of a segment, of their order or of the plan id
+/// invalidates it. Replay (the same plan id or token twice) is refused by the controller, not here.
+///
+/// SHA-256 is implemented here (FIPS 180-4, formerly 180-2) so the controller needs no crypto library;
+/// it is tested against the FIPS 180-2 and RFC 4231 vectors (tests/proto/approval_token_test.cc).
+///
+/// Canonical encoding (all integers big-endian, doubles as their IEEE-754 binary64 bit pattern
+/// big-endian, -0.0 written as +0.0):
+///   "ioct.v1.approval" (16 ASCII bytes), plan_id (u64), segment count (u32), then per segment:
+///   sequence_number (u32), phase (u32), start_R_um x,y,z (f64), end_R_um x,y,z (f64),
+///   max_speed_um_per_s, max_accel_um_per_s2, contact_arc_length_um, contact_speed_um_per_s (f64),
+///   hold_duration_ms (u32).
+/// The approval_token and target_R_um fields are not part of it (the target is for logs only).
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "ioct/proto/status.h"
+
+namespace ioct::v1 {
+class Plan;
+}
+
+namespace ioct::proto {
+
+/// A SHA-256 digest (32 bytes).
+using Sha256Digest = std::array<std::uint8_t, 32>;
+
+/// Incremental SHA-256 (FIPS 180-4). Feed any number of Update() calls, then Finish() once.
+/// No heap allocation. Not thread-safe (one hasher per thread).
+class Sha256 {
+ public:
+  Sha256();
+  /// Appends `data` to the message.
+  void Update(std::span<const std::uint8_t> data);
+  /// Pads, finishes and returns the digest. The hasher must not be used afterwards.
+  Sha256Digest Finish();
+
+  /// One-shot digest of `data`.
+  static Sha256Digest Of(std::span<const std::uint8_t> data);
+
+ private:
+  void Compress(const std::uint8_t* block);
+  std::array<std::uint32_t, 8> state_;
+  std::array<std::uint8_t, 64> block_{};
+  std::size_t block_bytes_ = 0;
+  std::uint64_t message_bytes_ = 0;
+};
+
+/// HMAC-SHA256 (RFC 2104) of `message` under `key` (any length; keys over 64 bytes are hashed first).
+Sha256Digest HmacSha256(std::span<const std::uint8_t> key, std::span<const std::uint8_t> message);
+
+/// Shortest accepted approval key: the digest length, as RFC 2104 section 3 recommends.
+inline constexpr std::size_t kMinApprovalKeyBytes = 32;
+/// Length of an approval token (the raw HMAC-SHA256 output) in Plan.approval_token.
+inline constexpr std::size_t kApprovalTokenBytes = 32;
+
+/// The secret shared by host and controller. Configuration-time object: the factories throw
+/// std::invalid_argument (bad text) or std::runtime_error (unreadable file) naming the problem and the
+/// accepted form. Never logged.
+class ApprovalKey {
+ public:
+  /// From hexadecimal text: at least 2 * kMinApprovalKeyBytes hex digits (an even number), surrounding
+  /// whitespace ignored. Example: the output of `openssl rand -hex 32`.
+  static ApprovalKey FromHex(const std::string& hex);
+  /// Reads a key file holding the hexadecimal text described in FromHex.
+  static ApprovalKey FromFile(const std::string& path);
+  /// From raw bytes; at least kMinApprovalKeyBytes.
+  static ApprovalKey FromBytes(std::vector<std::uint8_t> bytes);
+
+  std::span<const std::uint8_t> bytes() const { return bytes_; }
+
+ private:
+  explicit ApprovalKey(std::vector<std::uint8_t> bytes) : bytes_(std::move(bytes)) {}
+  std::vector<std::uint8_t> bytes_;
+};
+
+/// The canonical encoding described in the file comment (deterministic, independent of protobuf's
+/// serialisation).
+std::string CanonicalPlanEncoding(const ioct::v1::Plan& plan);
+
+/// The token for `plan` under `key`: kApprovalTokenBytes raw bytes for Plan.approval_token.
+/// plan.approval_token itself is ignored, so a plan can be signed in place.
+std::string ComputeApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& key);
+
+/// Ok when plan.approval_token equals ComputeApprovalToken(plan, key) (constant-time comparison).
+/// kInvalid otherwise, saying whether the token is missing, has the wrong length or does not match.
+LinkStatus VerifyApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& key);
+
+}  // namespace ioct::proto

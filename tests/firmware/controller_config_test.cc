@@ -1,0 +1,107 @@
+#include "ioct/firmware/controller_config.h"
+
+#include <doctest/doctest.h>
+
+#include <fstream>
+#include <stdexcept>
+
+using namespace ioct::firmware;
+
+namespace {
+const char* kMinimal = R"({
+  "joints": [
+    {"axis": "x", "node_id": 1, "counts_per_um": 10, "min_position_um": -1000, "max_position_um": 1000},
+    {"axis": "y", "node_id": 2, "counts_per_um": 10, "min_position_um": -1000, "max_position_um": 1000},
+    {"axis": "z", "node_id": 3, "counts_per_um": -4, "min_position_um": -500, "max_position_um": 2000}
+  ],
+  "tip_offset_R_um": [10, 20, 30],
+  "phase_limits": {"INSERTION": {"max_speed_um_per_s": 150, "max_accel_um_per_s2": 1000}},
+  "period_us": 2000,
+  "approval_key_file": "key.hex"
+})";
+}  // namespace
+
+TEST_CASE("The default configuration is valid and runs at 500 Hz") {
+  const ControllerConfig config = DefaultControllerConfig();
+  CHECK_NOTHROW(config.Validate());
+  CHECK(config.period == std::chrono::microseconds(2000));
+}
+
+TEST_CASE("ParseControllerConfig reads joints, offsets and per-phase limits") {
+  const ControllerConfig config = ParseControllerConfig(kMinimal);
+  REQUIRE(config.joints.size() == 3);
+  CHECK(config.joints[2].counts_per_um == -4.0);
+  CHECK(config.joints[2].name == "z");
+  CHECK(config.tip_offset_R_um == Vec3(10, 20, 30));
+  CHECK(config.Limits(Phase::kInsertion).max_speed_um_per_s == 150.0);
+  CHECK(config.Limits(Phase::kFreeSpace).max_speed_um_per_s == 2000.0);  // default kept
+  CHECK(config.approval_key_file == "key.hex");
+}
+
+TEST_CASE("Tip and joint positions differ by the tip offset along each axis") {
+  const ControllerConfig config = ParseControllerConfig(kMinimal);
+  double q[3];
+  config.TipToJoints(Vec3(110, 220, 330), q);
+  CHECK(q[0] == 100.0);
+  CHECK(q[1] == 200.0);
+  CHECK(q[2] == 300.0);
+  CHECK(config.JointsToTip(q) == Vec3(110, 220, 330));
+}
+
+TEST_CASE("Validate names the field and the accepted range") {
+  ControllerConfig config = DefaultControllerConfig();
+  config.joints[1].node_id = 0;
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("joints[1].node_id = 0; accepted [1, 127]"),
+                       std::invalid_argument);
+  config = DefaultControllerConfig();
+  config.joints[0].min_position_um = 5;
+  config.joints[0].max_position_um = 5;
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("joints[0].min_position_um"),
+                       std::invalid_argument);
+  config = DefaultControllerConfig();
+  config.phase_limits[PhaseIndex(Phase::kApproach)].max_speed_um_per_s = -1;
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("phase_limits.APPROACH.max_speed_um_per_s = -1"),
+                       std::invalid_argument);
+  config = DefaultControllerConfig();
+  config.can_bitrate_bit_per_s = 300000;
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("125000, 250000, 500000, 800000, 1000000"),
+                       std::invalid_argument);
+  config = DefaultControllerConfig();
+  config.joints[2].axis = Axis::kX;
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("axis"), std::invalid_argument);
+  config = DefaultControllerConfig();
+  config.heartbeat_timeout = std::chrono::milliseconds(5);
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("heartbeat_timeout_ms = 5"),
+                       std::invalid_argument);
+}
+
+TEST_CASE("Validate refuses a bus load above 70 percent and says how to fix it") {
+  ControllerConfig config = DefaultControllerConfig();
+  config.period = std::chrono::microseconds(1000);  // 3 joints at 1 kHz: about 75 %
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("exceeds the accepted 70 %"),
+                       std::invalid_argument);
+  config.can_bitrate_bit_per_s = 500'000;
+  config.period = std::chrono::microseconds(4000);
+  CHECK_NOTHROW(config.Validate());
+}
+
+TEST_CASE("ParseControllerConfig refuses unknown keys, wrong types and roll/tilt joints") {
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"period_ms": 2})"),
+                       doctest::Contains("unknown key 'period_ms'"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"period_us": "fast"})"), doctest::Contains("period_us"),
+                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"joints": [{"axis": "roll", "node_id": 4, "counts_per_um": 1,
+                       "min_position_um": 0, "max_position_um": 1}]})"),
+                       doctest::Contains("configured off"), std::invalid_argument);
+  CHECK_THROWS_AS(ParseControllerConfig("{not json"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"tip_offset_R_um": [1, 2]})"),
+                       doctest::Contains("3 numbers"), std::invalid_argument);
+}
+
+TEST_CASE("LoadControllerConfig resolves the key file against the configuration's folder") {
+  const std::string path = std::string(IOCT_BINARY_DIR) + "/controller_config_test.json";
+  std::ofstream(path) << kMinimal;
+  const ControllerConfig config = LoadControllerConfig(path);
+  CHECK(config.approval_key_file == std::string(IOCT_BINARY_DIR) + "/key.hex");
+  CHECK_THROWS_AS(LoadControllerConfig("/nonexistent/controller.json"), std::runtime_error);
+}

@@ -1,0 +1,173 @@
+#include "ioct/firmware/host_link.h"
+
+#include <doctest/doctest.h>
+
+#include <memory>
+#include <thread>
+
+#include "ioct/proto/frame_codec.h"
+#include "ioct/proto/protocol_version.h"
+
+using namespace ioct::firmware;
+using std::chrono::milliseconds;
+
+namespace {
+
+const ioct::proto::ApprovalKey& Key() {
+  static const ioct::proto::ApprovalKey key = ioct::proto::ApprovalKey::FromHex(std::string(64, 'c'));
+  return key;
+}
+
+// A HostLink serving on a free loopback port in its own thread; the test is the host.
+struct LinkRig {
+  std::unique_ptr<ControllerChannels> channels = std::make_unique<ControllerChannels>();
+  std::atomic<bool> stop{false};
+  std::unique_ptr<HostLink> link;
+  std::thread thread;
+
+  LinkRig() {
+    auto endpoint = ioct::proto::Endpoint::Parse("tcp:127.0.0.1:0");
+    auto listener = ioct::proto::Listener::Listen(endpoint.value(), ioct::proto::kMaxMotionMessageBytes);
+    REQUIRE(listener.ok());
+    link =
+        std::make_unique<HostLink>(std::move(listener.value()), DefaultControllerConfig(), Key(), *channels);
+    thread = std::thread([this] { link->Run(stop); });
+  }
+  ~LinkRig() {
+    stop = true;
+    thread.join();
+  }
+  ioct::proto::Connection Connect() {
+    auto connection = ioct::proto::Connection::Connect(link->endpoint(), ioct::proto::kMaxMotionMessageBytes,
+                                                       milliseconds(2000));
+    REQUIRE(connection.ok());
+    ioct::v1::ControllerToHost hello;
+    REQUIRE(connection.value().Receive(&hello, milliseconds(2000)).ok());
+    CHECK(hello.has_hello());
+    CHECK(hello.hello().role() == ioct::v1::ROLE_CONTROLLER);
+    return std::move(connection.value());
+  }
+  static void SendHello(ioct::proto::Connection& connection) {
+    ioct::v1::HostToController hello;
+    hello.mutable_hello()->set_protocol_version(ioct::proto::kProtocolVersion);
+    hello.mutable_hello()->set_role(ioct::v1::ROLE_HOST);
+    REQUIRE(connection.Send(hello).ok());
+  }
+  // Waits for the next command the link queues for the cyclic thread.
+  bool NextCommand(HostCommand* command) {
+    for (int i = 0; i < 200; ++i) {
+      if (channels->commands.TryPop(command)) return true;
+      std::this_thread::sleep_for(milliseconds(5));
+    }
+    return false;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("HostLink rejects a host that sends anything before Hello and closes the connection") {
+  LinkRig rig;
+  ioct::proto::Connection connection = rig.Connect();
+  ioct::v1::HostToController heartbeat;
+  heartbeat.mutable_heartbeat()->set_counter(1);
+  REQUIRE(connection.Send(heartbeat).ok());
+  ioct::v1::ControllerToHost answer;
+  REQUIRE(connection.Receive(&answer, milliseconds(2000)).ok());
+  REQUIRE(answer.has_reject());
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_PROTOCOL);
+  CHECK(connection.Receive(&answer, milliseconds(2000)).code() == ioct::proto::LinkCode::kClosed);
+}
+
+TEST_CASE("HostLink rejects another protocol version") {
+  LinkRig rig;
+  ioct::proto::Connection connection = rig.Connect();
+  ioct::v1::HostToController hello;
+  hello.mutable_hello()->set_protocol_version(ioct::proto::kProtocolVersion + 1);
+  hello.mutable_hello()->set_role(ioct::v1::ROLE_HOST);
+  REQUIRE(connection.Send(hello).ok());
+  ioct::v1::ControllerToHost answer;
+  REQUIRE(connection.Receive(&answer, milliseconds(2000)).ok());
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_UNSUPPORTED_VERSION);
+}
+
+TEST_CASE("HostLink starts a session, forwards heartbeats and accepted plans, and rejects unapproved ones") {
+  LinkRig rig;
+  ioct::proto::Connection connection = rig.Connect();
+  LinkRig::SendHello(connection);
+  HostCommand command;
+  REQUIRE(rig.NextCommand(&command));
+  CHECK(command.kind == HostCommand::Kind::kSessionStarted);
+
+  ioct::v1::HostToController message;
+  message.mutable_heartbeat()->set_counter(1);
+  REQUIRE(connection.Send(message).ok());
+  REQUIRE(rig.NextCommand(&command));
+  CHECK(command.kind == HostCommand::Kind::kHeartbeat);
+
+  ioct::v1::Plan* plan = message.mutable_plan();
+  plan->set_plan_id(77);
+  ioct::v1::TrajectorySegment* segment = plan->add_segments();
+  segment->set_sequence_number(1);
+  segment->set_phase(ioct::v1::PHASE_FREE_SPACE);
+  segment->mutable_start_r_um()->set_x_um(0);
+  segment->mutable_end_r_um()->set_x_um(100);
+  segment->set_max_speed_um_per_s(100);
+  segment->set_max_accel_um_per_s2(1000);
+  segment->set_contact_arc_length_um(-1);
+  plan->set_approval_token(std::string(32, 'z'));
+  REQUIRE(connection.Send(message).ok());
+  ioct::v1::ControllerToHost answer;
+  REQUIRE(connection.Receive(&answer, milliseconds(2000)).ok());
+  REQUIRE(answer.has_reject());
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  CHECK(answer.reject().plan_id() == 77);
+
+  plan->set_approval_token(ioct::proto::ComputeApprovalToken(*plan, Key()));
+  REQUIRE(connection.Send(message).ok());
+  REQUIRE(rig.NextCommand(&command));
+  CHECK(command.kind == HostCommand::Kind::kStartPlan);
+  CHECK(command.plan.plan_id == 77);
+  CHECK(command.plan.segments[0].end_R_um.x() == 100.0);
+}
+
+TEST_CASE("HostLink sends the cyclic thread's snapshots as ControllerState and its refusals as Reject") {
+  LinkRig rig;
+  ioct::proto::Connection connection = rig.Connect();
+  LinkRig::SendHello(connection);
+  HostCommand command;
+  REQUIRE(rig.NextCommand(&command));
+  StateSnapshot snapshot;
+  snapshot.operating_state = OperatingState::kFault;
+  snapshot.joint_count = 3;
+  snapshot.fault_count = 1;
+  snapshot.faults[0] = FaultRecord{FaultCode::kFollowingError, 2, 120.5, 100.0};
+  REQUIRE(rig.channels->states.TryPush(snapshot));
+  ControllerEvent event;
+  event.kind = ControllerEvent::Kind::kPlanRejected;
+  event.reason = ControllerEvent::Reason::kStartMismatch;
+  event.plan_id = 5;
+  event.value = 42.0;
+  event.limit = 10.0;
+  REQUIRE(rig.channels->events.TryPush(event));
+  bool saw_state = false, saw_reject = false;
+  ioct::v1::ControllerToHost answer;
+  for (int i = 0; i < 10 && !(saw_state && saw_reject); ++i) {
+    if (!connection.Receive(&answer, milliseconds(500)).ok()) continue;
+    if (answer.has_state()) {
+      saw_state = true;
+      CHECK(answer.state().operating_state() == ioct::v1::OPERATING_STATE_FAULT);
+      REQUIRE(answer.state().faults_size() == 1);
+      CHECK(answer.state().faults(0).code() == "FOLLOWING_ERROR");
+      CHECK(answer.state().faults(0).node_id() == 2);
+      CHECK(answer.state().faults(0).message().find("120.5 um exceeds the limit of 100 um") !=
+            std::string::npos);
+    }
+    if (answer.has_reject()) {
+      saw_reject = true;
+      CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_OUT_OF_LIMITS);
+      CHECK(answer.reject().message().find("42 um from the current setpoint") != std::string::npos);
+    }
+  }
+  CHECK(saw_state);
+  CHECK(saw_reject);
+}

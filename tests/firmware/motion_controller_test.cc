@@ -1,0 +1,353 @@
+#include "ioct/firmware/motion_controller.h"
+
+#include <doctest/doctest.h>
+
+#include <memory>
+#include <vector>
+
+#include "ioct/firmware/mock_joint_bus.h"
+
+namespace {
+
+using namespace ioct::firmware;
+using std::chrono::milliseconds;
+
+// A controller on a mock bus with a stepped clock, and helpers to talk to it through its channels.
+struct Rig {
+  ControllerConfig config = DefaultControllerConfig();
+  std::unique_ptr<ControllerChannels> channels = std::make_unique<ControllerChannels>();
+  std::unique_ptr<MockJointBus> bus;
+  std::unique_ptr<MotionController> controller;
+  TimePoint now = TimePoint{} + std::chrono::seconds(10);
+  std::vector<ControllerEvent> events;
+
+  explicit Rig(bool safety_io = false, int lag_ticks = 1) {
+    config.heartbeat_timeout = milliseconds(100);
+    const double q0[3] = {100.0, -200.0, 300.0};
+    bus = std::make_unique<MockJointBus>(3, q0, lag_ticks);
+    controller = std::make_unique<MotionController>(config, *bus, *channels, safety_io);
+  }
+  void Tick(int count = 1) {
+    for (int i = 0; i < count; ++i) {
+      now += config.period;
+      controller->Tick(now);
+      ControllerEvent event;
+      while (channels->events.TryPop(&event)) events.push_back(event);
+    }
+  }
+  void Send(HostCommand::Kind kind) {
+    HostCommand command;
+    command.kind = kind;
+    REQUIRE(channels->commands.TryPush(command));
+  }
+  void SendPlan(const PlanSegments& plan) {
+    HostCommand command;
+    command.kind = HostCommand::Kind::kStartPlan;
+    command.plan = plan;
+    REQUIRE(channels->commands.TryPush(command));
+  }
+  void Safety(bool estop, bool pedal, bool valid = true) {
+    REQUIRE(channels->safety.TryPush(
+        SafetyInputs{.valid = valid, .estop_active = estop, .pedal_pressed = pedal}));
+  }
+  bool Saw(ControllerEvent::Kind kind) const {
+    for (const ControllerEvent& e : events) {
+      if (e.kind == kind) return true;
+    }
+    return false;
+  }
+  bool Reports(FaultCode code) const {
+    const StateSnapshot& s = controller->snapshot();
+    for (std::size_t i = 0; i < s.fault_count; ++i) {
+      if (s.faults[i].code == code) return true;
+    }
+    return false;
+  }
+  // A one-segment plan from the current setpoint, `dz_um` along +z.
+  PlanSegments Line(std::uint64_t id, double dz_um, double speed = 500.0, double accel = 5000.0,
+                    Phase phase = Phase::kFreeSpace) const {
+    PlanSegments plan;
+    plan.plan_id = id;
+    plan.segment_count = 1;
+    Segment& s = plan.segments[0];
+    s.sequence_number = 1;
+    s.phase = phase;
+    s.start_R_um = controller->setpoint_R_um();
+    s.end_R_um = s.start_R_um + Vec3(0, 0, dz_um);
+    s.max_speed_um_per_s = speed;
+    s.max_accel_um_per_s2 = accel;
+    return plan;
+  }
+  // Runs until the plan is done or `max_ticks` passed.
+  int RunUntilIdle(int max_ticks = 100000) {
+    int ticks = 0;
+    do {
+      Tick();
+      ++ticks;
+    } while (controller->busy() && ticks < max_ticks);
+    return ticks;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("MotionController enables the drives and then holds the measured position") {
+  Rig rig;
+  rig.Tick();
+  CHECK(rig.controller->operating_state() == OperatingState::kDisabled);
+  CHECK(rig.bus->last_power() == JointPower::kEnabled);
+  rig.Tick(2);
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+  CHECK(rig.controller->setpoint_R_um().isApprox(Vec3(100.0, -200.0, 300.0)));
+  CHECK(rig.bus->last_setpoint_um(2) == doctest::Approx(300.0));
+}
+
+TEST_CASE("MotionController runs an accepted plan exactly to its end point and reports completion") {
+  Rig rig;
+  rig.Tick(3);
+  const PlanSegments plan = rig.Line(7, 1500.0);
+  rig.SendPlan(plan);
+  rig.RunUntilIdle();
+  CHECK(rig.Saw(ControllerEvent::Kind::kPlanStarted));
+  CHECK(rig.Saw(ControllerEvent::Kind::kPlanCompleted));
+  CHECK(rig.controller->setpoint_R_um() == plan.segments[0].end_R_um);
+  rig.Tick(2);
+  CHECK(rig.bus->position_um(2) == doctest::Approx(1800.0));
+  CHECK(rig.controller->snapshot().plans_completed == 1);
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+}
+
+TEST_CASE("MotionController refuses a plan that does not start at the current setpoint") {
+  Rig rig;
+  rig.Tick(3);
+  PlanSegments plan = rig.Line(8, 100.0);
+  plan.segments[0].start_R_um += Vec3(50.0, 0, 0);
+  plan.segments[0].end_R_um += Vec3(50.0, 0, 0);
+  rig.SendPlan(plan);
+  rig.Tick();
+  REQUIRE(rig.Saw(ControllerEvent::Kind::kPlanRejected));
+  CHECK(rig.events.back().reason == ControllerEvent::Reason::kStartMismatch);
+  CHECK(rig.events.back().value == doctest::Approx(50.0));
+  CHECK_FALSE(rig.controller->busy());
+}
+
+TEST_CASE("MotionController refuses a second plan while busy and any plan while disabled") {
+  Rig rig;
+  rig.SendPlan(rig.Line(1, 100.0));
+  rig.Tick();
+  CHECK(rig.events.back().reason == ControllerEvent::Reason::kNotEnabled);
+  rig.Tick(3);
+  rig.SendPlan(rig.Line(2, 1000.0));
+  rig.Tick();
+  rig.SendPlan(rig.Line(3, 1000.0));
+  rig.Tick();
+  CHECK(rig.events.back().kind == ControllerEvent::Kind::kPlanRejected);
+  CHECK(rig.events.back().reason == ControllerEvent::Reason::kBusy);
+  CHECK(rig.events.back().plan_id == 3);
+}
+
+TEST_CASE("The heartbeat watchdog starts a controlled stop within two periods of the timeout, then holds") {
+  Rig rig;
+  rig.Tick(3);
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.SendPlan(rig.Line(9, 5000.0, 1000.0, 5000.0));
+  rig.Tick();
+  // Heartbeats every 20 ms for 0.5 s: moving at full speed.
+  for (int i = 0; i < 25; ++i) {
+    rig.Send(HostCommand::Kind::kHeartbeat);
+    rig.Tick(10);
+  }
+  const TimePoint last_heartbeat = rig.now - 10 * rig.config.period;
+  REQUIRE(rig.controller->busy());
+  double previous_z = rig.controller->setpoint_R_um().z();
+  double speed_at_detection = -1.0;
+  TimePoint detected{};
+  for (int i = 0; i < 500 && speed_at_detection < 0.0; ++i) {
+    rig.Tick();
+    const double z = rig.controller->setpoint_R_um().z();
+    if (rig.Reports(FaultCode::kHeartbeatLost)) {
+      detected = rig.now;
+      speed_at_detection = (z - previous_z) / 0.002;
+    }
+    previous_z = z;
+  }
+  REQUIRE(speed_at_detection >= 0.0);
+  CHECK(detected - last_heartbeat <= rig.config.heartbeat_timeout + 2 * rig.config.period);
+  CHECK(rig.controller->operating_state() == OperatingState::kFault);
+  // Decelerates at stop_decel (10000 um/s^2) at least: from 1000 um/s stopped within 0.1 s + a period.
+  double speed = speed_at_detection;
+  int ticks = 0;
+  while (speed > 0.0 && ticks < 200) {
+    rig.Tick();
+    const double z = rig.controller->setpoint_R_um().z();
+    const double new_speed = (z - previous_z) / 0.002;
+    CHECK(new_speed <= speed + 1e-6);
+    speed = new_speed;
+    previous_z = z;
+    ++ticks;
+  }
+  CHECK(ticks <= 51);
+  CHECK_FALSE(rig.controller->busy());
+  CHECK(rig.Saw(ControllerEvent::Kind::kPlanAborted));
+  const Vec3 held = rig.controller->setpoint_R_um();
+  rig.Tick(100);
+  CHECK(rig.controller->setpoint_R_um() == held);
+  CHECK(rig.bus->last_power() == JointPower::kEnabled);  // holding, drives still enabled
+}
+
+TEST_CASE("A new host session clears the heartbeat fault and a plan can run again") {
+  Rig rig;
+  rig.Tick(3);
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.Tick(100);  // 200 ms without heartbeats
+  CHECK(rig.Reports(FaultCode::kHeartbeatLost));
+  rig.SendPlan(rig.Line(10, 10.0));
+  rig.Tick();
+  CHECK(rig.events.back().reason == ControllerEvent::Reason::kNotEnabled);
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.Tick();
+  CHECK_FALSE(rig.Reports(FaultCode::kHeartbeatLost));
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+}
+
+TEST_CASE("Each drive-side fault quick-stops every joint and is reported with its node id") {
+  const FaultCode faults[] = {FaultCode::kDriveFault, FaultCode::kTpdoLost, FaultCode::kDriveSilent};
+  for (FaultCode fault : faults) {
+    CAPTURE(FaultCodeName(fault));
+    Rig rig;
+    rig.Tick(3);
+    rig.SendPlan(rig.Line(11, 3000.0));
+    rig.Tick(100);
+    REQUIRE(rig.controller->busy());
+    rig.bus->InjectFault(1, fault);
+    rig.Tick();
+    CHECK(rig.bus->last_power() == JointPower::kQuickStop);
+    CHECK(rig.controller->operating_state() == OperatingState::kFault);
+    CHECK_FALSE(rig.controller->busy());
+    REQUIRE(rig.Reports(fault));
+    CHECK(rig.controller->snapshot().faults[0].node_id == 2);
+    CHECK(rig.Saw(ControllerEvent::Kind::kFaultRaised));
+    CHECK(rig.Saw(ControllerEvent::Kind::kPlanAborted));
+  }
+}
+
+TEST_CASE("Bus-off quick-stops every joint and is reported") {
+  Rig rig;
+  rig.Tick(3);
+  rig.SendPlan(rig.Line(12, 3000.0));
+  rig.Tick(50);
+  rig.bus->SetBusOff(true);
+  rig.Tick();
+  CHECK(rig.Reports(FaultCode::kBusOff));
+  CHECK(rig.controller->operating_state() == OperatingState::kFault);
+  CHECK_FALSE(rig.controller->busy());
+}
+
+TEST_CASE("A following error above the limit latches a fault naming the joint and the values") {
+  Rig rig;
+  rig.Tick(3);
+  rig.bus->SetMeasuredOffset(0, 99.0);
+  rig.Tick(5);
+  CHECK_FALSE(rig.Reports(FaultCode::kFollowingError));
+  rig.bus->SetMeasuredOffset(0, 101.0);
+  rig.Tick();
+  REQUIRE(rig.Reports(FaultCode::kFollowingError));
+  const FaultRecord& record = rig.controller->snapshot().faults[0];
+  CHECK(record.node_id == 1);
+  CHECK(record.value == doctest::Approx(101.0));
+  CHECK(record.limit == doctest::Approx(100.0));
+  CHECK(rig.bus->last_power() == JointPower::kQuickStop);
+}
+
+TEST_CASE("The E-stop disables the drives in the same tick and re-enables when released") {
+  Rig rig(/*safety_io=*/true);
+  rig.Safety(false, true);
+  rig.Tick(3);
+  rig.SendPlan(rig.Line(13, 3000.0));
+  rig.Tick(50);
+  REQUIRE(rig.controller->busy());
+  rig.Safety(true, true);
+  rig.Tick();
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
+  CHECK(rig.controller->operating_state() == OperatingState::kDisabled);
+  CHECK(rig.Reports(FaultCode::kEmergencyStop));
+  CHECK_FALSE(rig.controller->busy());
+  rig.Safety(false, true);
+  rig.Tick(3);
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+  CHECK_FALSE(rig.Reports(FaultCode::kEmergencyStop));
+}
+
+TEST_CASE("A silent safety I/O module counts as an E-stop") {
+  Rig rig(/*safety_io=*/true);
+  rig.Safety(false, true, /*valid=*/false);
+  rig.Tick(3);
+  CHECK(rig.Reports(FaultCode::kIoLost));
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
+}
+
+TEST_CASE("Releasing the pedal pauses the motion and pressing it resumes to the end point") {
+  Rig rig(/*safety_io=*/true);
+  rig.Safety(false, true);
+  rig.Tick(3);
+  const PlanSegments plan = rig.Line(14, 2000.0);
+  rig.SendPlan(plan);
+  rig.Tick(200);
+  rig.Safety(false, false);
+  rig.Tick(100);
+  CHECK(rig.controller->operating_state() == OperatingState::kPaused);
+  const Vec3 held = rig.controller->setpoint_R_um();
+  rig.Tick(50);
+  CHECK(rig.controller->setpoint_R_um() == held);
+  CHECK(rig.controller->busy());
+  rig.Safety(false, true);
+  rig.RunUntilIdle();
+  CHECK(rig.controller->setpoint_R_um() == plan.segments[0].end_R_um);
+  CHECK(rig.Saw(ControllerEvent::Kind::kPlanCompleted));
+}
+
+TEST_CASE("Contact detected before the expected point switches to the contact speed at once") {
+  Rig rig;
+  rig.Tick(3);
+  PlanSegments plan = rig.Line(15, 2000.0, 400.0, 2000.0, Phase::kApproach);
+  plan.segments[0].contact_arc_length_um = 1500.0;
+  plan.segments[0].contact_speed_um_per_s = 50.0;
+  rig.SendPlan(plan);
+  rig.Tick(300);  // 0.6 s: cruising at 400 um/s
+  double previous_z = rig.controller->setpoint_R_um().z();
+  rig.bus->SetContact(true);
+  rig.Tick();
+  double z = rig.controller->setpoint_R_um().z();
+  CHECK((z - previous_z) / 0.002 < 400.0);  // braking already in the detecting tick
+  rig.Tick(200);
+  previous_z = rig.controller->setpoint_R_um().z();
+  rig.Tick();
+  z = rig.controller->setpoint_R_um().z();
+  CHECK((z - previous_z) / 0.002 <= 50.0 + 1e-6);
+  CHECK(rig.controller->snapshot().contact_detected);
+  rig.RunUntilIdle();
+  CHECK(rig.controller->setpoint_R_um() == plan.segments[0].end_R_um);
+}
+
+TEST_CASE("Abort stops under control and drops the plan without a fault") {
+  Rig rig;
+  rig.Tick(3);
+  rig.SendPlan(rig.Line(16, 3000.0));
+  rig.Tick(200);
+  rig.Send(HostCommand::Kind::kAbort);
+  const int ticks = rig.RunUntilIdle(1000);
+  CHECK(ticks <= 60);
+  CHECK(rig.Saw(ControllerEvent::Kind::kPlanAborted));
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+  CHECK(rig.controller->snapshot().fault_count == 0);
+}
+
+TEST_CASE("MotionController publishes a state snapshot every state period") {
+  Rig rig;
+  rig.Tick(100);  // 200 ms at 2 ms, state every 20 ms
+  StateSnapshot state;
+  int count = 0;
+  while (rig.channels->states.TryPop(&state)) ++count;
+  CHECK(count == 10);
+  CHECK(state.joint_count == 3);
+}

@@ -1,0 +1,201 @@
+// The cyclic path must never allocate (DESIGN.md, firmware; STYLE.md, tests). This executable replaces
+// the global operator new/delete with counting versions; a guard counts every allocation made while it is
+// armed, and the test fails on any. It drives the tick through every branch: enabling, a plan of several
+// segments, contact, pedal pause/resume, abort, heartbeat loss, each drive fault, bus-off, E-stop, state
+// publication, and the cyclic loop with its statistics on a simulated clock.
+
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <memory>
+#include <new>
+
+#include "ioct/firmware/cyclic_loop.h"
+#include "ioct/firmware/mock_joint_bus.h"
+#include "ioct/firmware/motion_controller.h"
+#include "ioct/hal/simulated_clock.h"
+
+namespace {
+std::atomic<bool> guard_armed{false};
+std::atomic<long> guarded_allocations{0};
+
+void* CountedAllocate(std::size_t size) {
+  if (guard_armed.load(std::memory_order_relaxed))
+    guarded_allocations.fetch_add(1, std::memory_order_relaxed);
+  void* memory = std::malloc(size == 0 ? 1 : size);
+  if (memory == nullptr) throw std::bad_alloc();
+  return memory;
+}
+
+// Arms the guard for its lifetime.
+class AllocationGuard {
+ public:
+  AllocationGuard() {
+    guarded_allocations = 0;
+    guard_armed = true;
+  }
+  ~AllocationGuard() { guard_armed = false; }
+  AllocationGuard(const AllocationGuard&) = delete;
+  AllocationGuard& operator=(const AllocationGuard&) = delete;
+};
+}  // namespace
+
+void* operator new(std::size_t size) { return CountedAllocate(size); }
+void* operator new[](std::size_t size) { return CountedAllocate(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  if (guard_armed.load(std::memory_order_relaxed))
+    guarded_allocations.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(size == 0 ? 1 : size);
+}
+void operator delete(void* memory) noexcept { std::free(memory); }
+void operator delete[](void* memory) noexcept { std::free(memory); }
+void operator delete(void* memory, std::size_t) noexcept { std::free(memory); }
+void operator delete[](void* memory, std::size_t) noexcept { std::free(memory); }
+
+namespace {
+
+using namespace ioct::firmware;
+
+PlanSegments ThreeSegmentPlan(const Vec3& start) {
+  PlanSegments plan;
+  plan.plan_id = 1;
+  plan.segment_count = 3;
+  Segment& lateral = plan.segments[0];
+  lateral.sequence_number = 1;
+  lateral.phase = Phase::kFreeSpace;
+  lateral.start_R_um = start;
+  lateral.end_R_um = start + Vec3(300, 200, 0);
+  lateral.max_speed_um_per_s = 1000;
+  lateral.max_accel_um_per_s2 = 10000;
+  Segment& approach = plan.segments[1];
+  approach.sequence_number = 2;
+  approach.phase = Phase::kApproach;
+  approach.start_R_um = lateral.end_R_um;
+  approach.end_R_um = lateral.end_R_um + Vec3(0, 0, 400);
+  approach.max_speed_um_per_s = 400;
+  approach.max_accel_um_per_s2 = 4000;
+  approach.contact_arc_length_um = 300;
+  approach.contact_speed_um_per_s = 50;
+  Segment& hold = plan.segments[2];
+  hold.sequence_number = 3;
+  hold.phase = Phase::kHold;
+  hold.start_R_um = hold.end_R_um = approach.end_R_um;
+  hold.hold_duration = std::chrono::milliseconds(40);
+  return plan;
+}
+
+}  // namespace
+
+TEST_CASE("The allocation guard counts allocations (self-test)") {
+  {
+    AllocationGuard guard;
+    auto leak_check = std::make_unique<int>(3);
+    (void)leak_check;
+  }
+  CHECK(guarded_allocations.load() == 1);
+}
+
+TEST_CASE("MotionController::Tick never allocates on any path") {
+  ControllerConfig config = DefaultControllerConfig();
+  config.heartbeat_timeout = std::chrono::milliseconds(50);
+  auto channels = std::make_unique<ControllerChannels>();
+  const double q0[3] = {0.0, 0.0, 0.0};
+  MockJointBus bus(3, q0);
+  MotionController controller(config, bus, *channels, /*safety_io_present=*/true);
+  auto command = std::make_unique<HostCommand>();
+  TimePoint now = TimePoint{} + std::chrono::seconds(1);
+  StateSnapshot state;
+  ControllerEvent event;
+  long ticks = 0;
+  auto tick = [&](int count) {
+    for (int i = 0; i < count; ++i) {
+      now += config.period;
+      controller.Tick(now);
+      ++ticks;
+      while (channels->states.TryPop(&state)) {
+      }
+      while (channels->events.TryPop(&event)) {
+      }
+    }
+  };
+  auto send = [&](HostCommand::Kind kind) {
+    command->kind = kind;
+    (void)channels->commands.TryPush(*command);
+  };
+  const SafetyInputs safe{.valid = true, .estop_active = false, .pedal_pressed = true};
+  const SafetyInputs pedal_up{.valid = true, .estop_active = false, .pedal_pressed = false};
+  const SafetyInputs estop{.valid = true, .estop_active = true, .pedal_pressed = true};
+  command->plan = ThreeSegmentPlan(Vec3::Zero());
+  {
+    AllocationGuard guard;
+    (void)channels->safety.TryPush(safe);
+    tick(3);
+    send(HostCommand::Kind::kSessionStarted);
+    command->kind = HostCommand::Kind::kStartPlan;
+    (void)channels->commands.TryPush(*command);
+    for (int i = 0; i < 40; ++i) {
+      send(HostCommand::Kind::kHeartbeat);
+      tick(5);
+    }
+    (void)channels->safety.TryPush(pedal_up);  // pause
+    for (int i = 0; i < 12; ++i) {
+      send(HostCommand::Kind::kHeartbeat);
+      tick(5);
+    }
+    (void)channels->safety.TryPush(safe);  // resume; runs to the end (contact point passed on the way)
+    for (int i = 0; i < 500; ++i) {
+      send(HostCommand::Kind::kHeartbeat);
+      tick(5);
+    }
+    tick(100);  // heartbeat lost: controlled stop, hold
+    send(HostCommand::Kind::kSessionStarted);
+    command->plan = ThreeSegmentPlan(controller.setpoint_R_um());
+    command->plan.plan_id = 2;
+    command->kind = HostCommand::Kind::kStartPlan;
+    (void)channels->commands.TryPush(*command);
+    tick(200);
+    bus.SetContact(true);  // early contact during the approach
+    tick(20);
+    bus.SetContact(false);
+    send(HostCommand::Kind::kAbort);
+    tick(60);
+    bus.InjectFault(0, FaultCode::kDriveFault);
+    tick(5);
+    send(HostCommand::Kind::kSessionStarted);
+    bus.InjectFault(2, FaultCode::kTpdoLost);
+    tick(5);
+    send(HostCommand::Kind::kSessionStarted);
+    bus.SetBusOff(true);
+    tick(5);
+    bus.SetBusOff(false);
+    send(HostCommand::Kind::kSessionStarted);
+    bus.SetMeasuredOffset(1, 500.0);
+    tick(5);
+    bus.SetMeasuredOffset(1, 0.0);
+    send(HostCommand::Kind::kSessionStarted);
+    (void)channels->safety.TryPush(estop);
+    tick(5);
+    (void)channels->safety.TryPush(safe);
+    tick(5);
+  }
+  CHECK(guarded_allocations.load() == 0);
+  CHECK(ticks > 3000);
+  CHECK(controller.snapshot().plans_completed >= 1);
+}
+
+TEST_CASE("CyclicLoop ticks and records its statistics without allocating") {
+  ControllerConfig config = DefaultControllerConfig();
+  auto channels = std::make_unique<ControllerChannels>();
+  MockJointBus bus(3);
+  MotionController controller(config, bus, *channels, false);
+  ioct::hal::SimulatedClock clock;
+  CyclicLoop loop(clock, controller, config.period);
+  {
+    AllocationGuard guard;
+    loop.RunTicks(5000);
+  }
+  CHECK(guarded_allocations.load() == 0);
+  CHECK(loop.statistics().compute.count() == 5000);
+  CHECK(loop.statistics().overruns == 0);
+}

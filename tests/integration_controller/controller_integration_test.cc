@@ -1,0 +1,296 @@
+// Multi-process test of the motion controller (issue 6): ioct-controller and ioct-drive-sim on the
+// simulated CAN bus (python-can udp_multicast format), ioct-modbus-sim as the safety I/O module, and a
+// host-side MotionClient streaming a signed Plan over TCP loopback. Each case starts its own processes on
+// its own multicast port and TCP ports, and fails on any error line in the controller's log.
+
+#include <doctest/doctest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+
+#include "child_process.h"
+#include "motion_client.h"
+
+namespace {
+
+using ioct::testing::ChildProcess;
+using ioct::tools::MotionClient;
+using std::chrono::milliseconds;
+
+const std::string kBin = std::string(IOCT_BINARY_DIR) + "/bin/";
+const std::string kKeyHex = "6b65792d666f722d7468652d636f6e74726f6c6c65722d696e746567726174696f6e";
+
+int test_counter = 0;
+
+double Distance(const ioct::v1::Point3Um& a, double x, double y, double z) {
+  return std::hypot(a.x_um() - x, a.y_um() - y, a.z_um() - z);
+}
+
+bool HasFault(const ioct::v1::ControllerState& state, const std::string& code, std::uint32_t node_id = 0) {
+  for (const ioct::v1::Fault& fault : state.faults()) {
+    if (fault.code() == code && (node_id == 0 || fault.node_id() == node_id)) return true;
+  }
+  return false;
+}
+
+// The processes of one case and the host's client.
+struct System {
+  std::string dir;
+  std::string can;
+  int listen_port = 0;
+  std::unique_ptr<ChildProcess> drives;
+  std::unique_ptr<ChildProcess> io;
+  std::unique_ptr<ChildProcess> controller;
+  std::unique_ptr<MotionClient> client;
+  ioct::v1::ControllerToHost message;
+
+  System() {
+    const int n = ++test_counter;
+    dir = std::string(IOCT_BINARY_DIR) + "/tests/integration_controller_" + std::to_string(::getpid()) + "_" +
+          std::to_string(n);
+    REQUIRE(std::system(("mkdir -p " + dir).c_str()) == 0);
+    std::ofstream(dir + "/approval.key") << kKeyHex << "\n";
+    const nlohmann::json config = {
+        {"joints",
+         {{{"name", "x"},
+           {"axis", "x"},
+           {"node_id", 1},
+           {"counts_per_um", 10},
+           {"min_position_um", -20000},
+           {"max_position_um", 20000}},
+          {{"name", "y"},
+           {"axis", "y"},
+           {"node_id", 2},
+           {"counts_per_um", 10},
+           {"min_position_um", -20000},
+           {"max_position_um", 20000}},
+          {{"name", "z"},
+           {"axis", "z"},
+           {"node_id", 3},
+           {"counts_per_um", 10},
+           {"min_position_um", -20000},
+           {"max_position_um", 20000}}}},
+        {"period_us", 2000},
+        {"heartbeat_timeout_ms", 300},
+        // Generous on a shared 2-core machine: the drive simulator is another process on a loaded host.
+        {"tpdo_timeout_cycles", 50},
+        {"drive_heartbeat_period_ms", 100},
+        {"approval_key_file", "approval.key"}};
+    std::ofstream(dir + "/controller.json") << config.dump(2);
+    const int udp_port = 20000 + (::getpid() * 13 + n * 101) % 20000;
+    can = "udp_multicast:239.74.163." + std::to_string(100 + n) + ":" + std::to_string(udp_port);
+    listen_port = ioct::testing::FreeTcpPort();
+    const int modbus_port = ioct::testing::FreeTcpPort();
+    drives = std::make_unique<ChildProcess>(
+        kBin + "ioct-drive-sim",
+        std::vector<std::string>{"--can", can, "--nodes", "1,2,3", "--heartbeat-ms", "100"},
+        dir + "/drive_sim.log");
+    io = std::make_unique<ChildProcess>(
+        kBin + "ioct-modbus-sim",
+        std::vector<std::string>{"--endpoint", "tcp:127.0.0.1:" + std::to_string(modbus_port), "--deadman",
+                                 "1", "--approval", "1"},
+        dir + "/modbus_sim.log");
+    std::this_thread::sleep_for(milliseconds(300));
+    controller = std::make_unique<ChildProcess>(
+        kBin + "ioct-controller",
+        std::vector<std::string>{"--config", dir + "/controller.json", "--listen",
+                                 "tcp:127.0.0.1:" + std::to_string(listen_port), "--can", can, "--modbus",
+                                 "tcp:127.0.0.1:" + std::to_string(modbus_port), "--stats-json",
+                                 dir + "/stats.json"},
+        dir + "/controller.log");
+    REQUIRE_MESSAGE(controller->WaitForLog("listening on", milliseconds(20000)), controller->Log());
+    auto endpoint = ioct::proto::Endpoint::Parse("tcp:127.0.0.1:" + std::to_string(listen_port));
+    REQUIRE(endpoint.ok());
+    auto connected = MotionClient::Connect(endpoint.value(), milliseconds(3000), milliseconds(20));
+    REQUIRE_MESSAGE(connected.ok(), connected.status().ToString());
+    client = std::make_unique<MotionClient>(std::move(connected.value()));
+    REQUIRE_MESSAGE(WaitFor(
+                        [](const ioct::v1::ControllerState& s) {
+                          return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
+                        },
+                        milliseconds(10000)),
+                    controller->Log());
+  }
+
+  ~System() {
+    client.reset();
+    const int status = controller->Stop();
+    (void)drives->Stop();
+    (void)io->Stop();
+    CHECK_MESSAGE(status == 0, controller->Log());
+    const std::string log = controller->Log();
+    CHECK_MESSAGE(log.find(": error:") == std::string::npos, log);
+  }
+
+  // Receives until `predicate(state)` holds; false on timeout. Rejects are kept in `last_reject`.
+  template <typename Predicate>
+  bool WaitFor(Predicate predicate, milliseconds timeout) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < deadline) {
+      const ioct::proto::LinkStatus status = client->Receive(&message, milliseconds(50));
+      if (status.code() == ioct::proto::LinkCode::kTimeout) continue;
+      if (!status.ok()) return false;
+      if (message.has_reject()) last_reject = message.reject();
+      if (message.has_state() && predicate(message.state())) return true;
+    }
+    return false;
+  }
+
+  ioct::v1::Plan SignedPlan(const nlohmann::json& json) {
+    ioct::v1::Plan plan = ioct::tools::PlanFromJson(json, client->last_state().setpoint_cp_r_um());
+    ioct::tools::SignPlan(&plan, ioct::proto::ApprovalKey::FromHex(kKeyHex));
+    return plan;
+  }
+
+  // A long move along +z: 3000 um at 500 um/s takes about 6 s.
+  ioct::v1::Plan LongPlan(std::uint64_t id) {
+    return SignedPlan({{"plan_id", id},
+                       {"segments",
+                        {{{"phase", "FREE_SPACE"},
+                          {"end_R_um", {0, 0, 3000}},
+                          {"max_speed_um_per_s", 500},
+                          {"max_accel_um_per_s2", 5000}}}}});
+  }
+
+  // Sends `plan`, waits until it moves, then returns the z of the tip.
+  double StartAndMove(const ioct::v1::Plan& plan) {
+    REQUIRE(client->SendPlan(plan).ok());
+    REQUIRE(WaitFor(
+        [](const ioct::v1::ControllerState& s) { return s.is_busy() && s.measured_cp_r_um().z_um() > 300.0; },
+        milliseconds(5000)));
+    return client->last_state().measured_cp_r_um().z_um();
+  }
+
+  // Receives everything for `duration` (the states queue up in the socket otherwise).
+  void Drain(milliseconds duration) {
+    const auto until = std::chrono::steady_clock::now() + duration;
+    while (std::chrono::steady_clock::now() < until)
+      (void)WaitFor([](const auto&) { return false; }, milliseconds(20));
+  }
+
+  // After a stop: the tip stays put (within 1 um over 300 ms, after the stop ramp) and short of the end.
+  void CheckStoppedShortOfEnd() {
+    Drain(milliseconds(400));
+    const double z1 = client->last_state().measured_cp_r_um().z_um();
+    Drain(milliseconds(300));
+    const double z2 = client->last_state().measured_cp_r_um().z_um();
+    CHECK(std::abs(z2 - z1) < 1.0);
+    CHECK(z2 < 2900.0);
+    CHECK_FALSE(client->last_state().is_busy());
+  }
+
+  ioct::v1::Reject last_reject;
+};
+
+}  // namespace
+
+TEST_CASE("The controller drives the simulated joints to the plan's end within tolerance") {
+  System system;
+  const ioct::v1::Plan plan = system.SignedPlan({{"plan_id", 1},
+                                                 {"segments",
+                                                  {{{"phase", "FREE_SPACE"},
+                                                    {"end_R_um", {500, 300, 0}},
+                                                    {"max_speed_um_per_s", 1000},
+                                                    {"max_accel_um_per_s2", 5000}},
+                                                   {{"phase", "APPROACH"},
+                                                    {"end_R_um", {500, 300, 400}},
+                                                    {"max_speed_um_per_s", 400},
+                                                    {"max_accel_um_per_s2", 4000},
+                                                    {"contact_arc_length_um", 300},
+                                                    {"contact_speed_um_per_s", 50}},
+                                                   {{"phase", "HOLD"}, {"hold_duration_ms", 100}}}}});
+  REQUIRE(system.client->SendPlan(plan).ok());
+  REQUIRE(system.WaitFor(
+      [](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
+      milliseconds(15000)));
+  system.Drain(milliseconds(200));
+  const ioct::v1::ControllerState& state = system.client->last_state();
+  CHECK(Distance(state.setpoint_cp_r_um(), 500, 300, 400) < 1e-9);
+  CHECK(Distance(state.measured_cp_r_um(), 500, 300, 400) < 1.0);  // 0.1 um encoder counts
+  CHECK(state.faults_size() == 0);
+
+  // The same plan again is a replay; an unsigned plan is not approved.
+  REQUIRE(system.client->SendPlan(plan).ok());
+  REQUIRE(system.WaitFor([&](const auto&) { return system.last_reject.code() != 0; }, milliseconds(2000)));
+  CHECK(system.last_reject.code() == ioct::v1::REJECT_CODE_REPLAY);
+  ioct::v1::Plan unsigned_plan = system.LongPlan(2);
+  unsigned_plan.set_approval_token(std::string(32, 'x'));
+  system.last_reject.Clear();
+  REQUIRE(system.client->SendPlan(unsigned_plan).ok());
+  REQUIRE(system.WaitFor([&](const auto&) { return system.last_reject.code() != 0; }, milliseconds(2000)));
+  CHECK(system.last_reject.code() == ioct::v1::REJECT_CODE_NOT_APPROVED);
+}
+
+TEST_CASE("Losing the host heartbeat stops the motion and is reported as HEARTBEAT_LOST") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(10));
+  system.client->set_heartbeats_enabled(false);
+  const auto silent_since = std::chrono::steady_clock::now();
+  REQUIRE(system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "HEARTBEAT_LOST"); },
+                         milliseconds(3000)));
+  // Timeout 300 ms + heartbeat period + state period + transport: well under a second.
+  CHECK(std::chrono::steady_clock::now() - silent_since < milliseconds(1000));
+  CHECK(system.client->last_state().operating_state() == ioct::v1::OPERATING_STATE_FAULT);
+  system.CheckStoppedShortOfEnd();
+}
+
+TEST_CASE("A drive fault stops every joint and is reported with the drive's node id") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(20));
+  system.drives->Send("fault 2");
+  REQUIRE(system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "DRIVE_FAULT", 2); },
+                         milliseconds(3000)));
+  CHECK(system.client->last_state().operating_state() == ioct::v1::OPERATING_STATE_FAULT);
+  system.CheckStoppedShortOfEnd();
+}
+
+TEST_CASE("Bus-off stops every joint and is reported as BUS_OFF") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(30));
+  system.drives->Send("busoff 1000");
+  REQUIRE(system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "BUS_OFF"); },
+                         milliseconds(3000)));
+  CHECK(system.client->last_state().operating_state() == ioct::v1::OPERATING_STATE_FAULT);
+  system.CheckStoppedShortOfEnd();
+}
+
+TEST_CASE("The E-stop disables the drives, stops the motion and is reported as E_STOP") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(40));
+  system.io->Send("estop 1");
+  REQUIRE(system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "E_STOP"); },
+                         milliseconds(3000)));
+  CHECK(system.client->last_state().operating_state() == ioct::v1::OPERATING_STATE_DISABLED);
+  system.CheckStoppedShortOfEnd();
+  system.io->Send("estop 0");
+  CHECK(system.WaitFor(
+      [](const ioct::v1::ControllerState& s) {
+        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
+      },
+      milliseconds(5000)));
+}
+
+TEST_CASE("ioct-motion-client exchanges Hello, a Plan, Heartbeats and ControllerState with the controller") {
+  System system;
+  system.client.reset();  // one host at a time: make room for the tool
+  std::ofstream(system.dir + "/plan.json") << R"({"plan_id": 50, "segments": [
+    {"phase": "FREE_SPACE", "end_R_um": [200, -100, 0], "max_speed_um_per_s": 1000, "max_accel_um_per_s2": 5000},
+    {"phase": "HOLD", "hold_duration_ms": 50}]})";
+  std::this_thread::sleep_for(milliseconds(200));
+  ChildProcess tool(kBin + "ioct-motion-client",
+                    {"--connect", "tcp:127.0.0.1:" + std::to_string(system.listen_port), "--plan",
+                     system.dir + "/plan.json", "--key", system.dir + "/approval.key", "--print-every", "10",
+                     "--timeout-s", "20"},
+                    system.dir + "/motion_client.log");
+  REQUIRE_MESSAGE(tool.WaitForLog("completed:", milliseconds(25000)), tool.Log());
+  CHECK(tool.Stop() == 0);
+  const std::string log = tool.Log();
+  CHECK(log.find("Hello exchanged") != std::string::npos);
+  CHECK(log.find("\"operating_state\":\"OPERATING_STATE_ENABLED\"") != std::string::npos);
+  CHECK(log.find("\"setpoint_cp_R_um\":[200.0,-100.0,0.0]") != std::string::npos);
+}

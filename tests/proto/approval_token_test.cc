@@ -1,0 +1,179 @@
+#include "ioct/proto/approval_token.h"
+
+#include <doctest/doctest.h>
+
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "ioct/v1/motion.pb.h"
+
+namespace {
+
+using ioct::proto::ApprovalKey;
+using ioct::proto::HmacSha256;
+using ioct::proto::LinkCode;
+using ioct::proto::Sha256;
+using ioct::proto::Sha256Digest;
+
+std::string Hex(const Sha256Digest& digest) {
+  std::string out;
+  char buffer[3];
+  for (std::uint8_t byte : digest) {
+    std::snprintf(buffer, sizeof buffer, "%02x", byte);
+    out += buffer;
+  }
+  return out;
+}
+
+std::span<const std::uint8_t> Bytes(const std::string& text) {
+  return {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()};
+}
+
+const std::string kKeyHex = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff";
+
+ioct::v1::Plan TwoSegmentPlan() {
+  ioct::v1::Plan plan;
+  plan.set_plan_id(42);
+  for (int i = 0; i < 2; ++i) {
+    ioct::v1::TrajectorySegment* segment = plan.add_segments();
+    segment->set_sequence_number(static_cast<std::uint32_t>(i + 1));
+    segment->set_phase(i == 0 ? ioct::v1::PHASE_FREE_SPACE : ioct::v1::PHASE_APPROACH);
+    segment->mutable_start_r_um()->set_x_um(100.0 * i);
+    segment->mutable_end_r_um()->set_x_um(100.0 * (i + 1));
+    segment->set_max_speed_um_per_s(500.0);
+    segment->set_max_accel_um_per_s2(2000.0);
+    segment->set_contact_arc_length_um(i == 0 ? -1.0 : 50.0);
+    segment->set_contact_speed_um_per_s(i == 0 ? 0.0 : 100.0);
+  }
+  return plan;
+}
+
+}  // namespace
+
+TEST_CASE("Sha256 matches the FIPS 180-2 appendix vectors") {
+  CHECK(Hex(Sha256::Of(Bytes("abc"))) == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  CHECK(Hex(Sha256::Of(Bytes(""))) == "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  CHECK(Hex(Sha256::Of(Bytes("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"))) ==
+        "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+}
+
+TEST_CASE("Sha256 of a million 'a' fed in uneven pieces matches FIPS 180-2") {
+  Sha256 hasher;
+  const std::string chunk(997, 'a');  // a prime-sized chunk crosses block boundaries everywhere
+  std::size_t fed = 0;
+  while (fed < 1000000) {
+    const std::size_t take = std::min<std::size_t>(chunk.size(), 1000000 - fed);
+    hasher.Update(Bytes(chunk).first(take));
+    fed += take;
+  }
+  CHECK(Hex(hasher.Finish()) == "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
+TEST_CASE("Sha256 padding is right for every message length around the block boundary") {
+  // Lengths 55, 56 and 64 take the one-block and two-block padding paths; compare one-shot against
+  // byte-at-a-time feeding and against the known digest of 56 and 64 'a's.
+  for (std::size_t length = 50; length <= 70; ++length) {
+    const std::string message(length, 'a');
+    Sha256 bytewise;
+    for (char c : message) bytewise.Update(Bytes(std::string(1, c)));
+    CHECK(Hex(bytewise.Finish()) == Hex(Sha256::Of(Bytes(message))));
+  }
+  CHECK(Hex(Sha256::Of(Bytes(std::string(64, 'a')))) ==
+        "ffe054fe7ae0cb6dc65c3af9b61d5209f439851db43d0ba5997337df154668eb");
+}
+
+TEST_CASE("HmacSha256 matches the RFC 4231 test cases") {
+  CHECK(Hex(HmacSha256(std::vector<std::uint8_t>(20, 0x0b), Bytes("Hi There"))) ==
+        "b0344c61d8db38535ca8afceaf0bf12b881dc200c9833da726e9376c2e32cff7");
+  CHECK(Hex(HmacSha256(Bytes("Jefe"), Bytes("what do ya want for nothing?"))) ==
+        "5bdcc146bf60754e6a042426089575c75a003f089d2739839dec58b964ec3843");
+  CHECK(Hex(HmacSha256(std::vector<std::uint8_t>(20, 0xaa), std::vector<std::uint8_t>(50, 0xdd))) ==
+        "773ea91e36800e46854db8ebd09181a72959098b3ef8c122d9635514ced565fe");
+  std::vector<std::uint8_t> key4;
+  for (std::uint8_t b = 1; b <= 25; ++b) key4.push_back(b);
+  CHECK(Hex(HmacSha256(key4, std::vector<std::uint8_t>(50, 0xcd))) ==
+        "82558a389a443c0ea4cc819899f2083a85f0faa3e578f8077a2e3ff46729665b");
+  const std::vector<std::uint8_t> long_key(131, 0xaa);
+  CHECK(Hex(HmacSha256(long_key, Bytes("Test Using Larger Than Block-Size Key - Hash Key First"))) ==
+        "60e431591ee0b67f0d8a26aacbf5b77f8e0bc6213728c5140546040f0ee37f54");
+  CHECK(Hex(HmacSha256(long_key, Bytes("This is a test using a larger than block-size key and a larger than "
+                                       "block-size data. The key needs to be hashed before being used by "
+                                       "the HMAC algorithm."))) ==
+        "9b09ffa71b942fcb27635fbcd5b0e944bfdc63644f0713938a7f51535c3a35e2");
+}
+
+TEST_CASE("ApprovalKey refuses short, odd-length and non-hex keys and names the accepted form") {
+  CHECK_THROWS_WITH_AS(ApprovalKey::FromHex("0011"), doctest::Contains(">= 64"), std::invalid_argument);
+  CHECK_THROWS_AS(ApprovalKey::FromHex(kKeyHex + "0"), std::invalid_argument);
+  std::string bad = kKeyHex;
+  bad[10] = 'g';
+  CHECK_THROWS_WITH_AS(ApprovalKey::FromHex(bad), doctest::Contains("offset 10"), std::invalid_argument);
+  CHECK_THROWS_AS(ApprovalKey::FromBytes(std::vector<std::uint8_t>(31, 1)), std::invalid_argument);
+  CHECK(ApprovalKey::FromHex("  " + kKeyHex + "\n").bytes().size() == 32);
+  CHECK_THROWS_AS(ApprovalKey::FromFile("/nonexistent/ioct/key"), std::runtime_error);
+}
+
+TEST_CASE("ApprovalKey reads a hex key file") {
+  const std::string path = std::string(IOCT_BINARY_DIR) + "/approval_token_test.key";
+  std::ofstream(path) << kKeyHex << "\n";
+  const ApprovalKey key = ApprovalKey::FromFile(path);
+  CHECK(key.bytes()[0] == 0x00);
+  CHECK(key.bytes()[31] == 0xff);
+  std::remove(path.c_str());
+}
+
+TEST_CASE("An approval token verifies for its plan and fails for any change of a segment or plan id") {
+  const ApprovalKey key = ApprovalKey::FromHex(kKeyHex);
+  ioct::v1::Plan plan = TwoSegmentPlan();
+  plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key));
+  CHECK(plan.approval_token().size() == ioct::proto::kApprovalTokenBytes);
+  CHECK(ioct::proto::VerifyApprovalToken(plan, key).ok());
+
+  ioct::v1::Plan other_id = plan;
+  other_id.set_plan_id(43);
+  CHECK(ioct::proto::VerifyApprovalToken(other_id, key).code() == LinkCode::kInvalid);
+
+  ioct::v1::Plan moved = plan;
+  moved.mutable_segments(1)->mutable_end_r_um()->set_z_um(1e-9);
+  CHECK_FALSE(ioct::proto::VerifyApprovalToken(moved, key).ok());
+
+  ioct::v1::Plan faster = plan;
+  faster.mutable_segments(0)->set_max_speed_um_per_s(501.0);
+  CHECK_FALSE(ioct::proto::VerifyApprovalToken(faster, key).ok());
+
+  ioct::v1::Plan contact = plan;
+  contact.mutable_segments(1)->set_contact_speed_um_per_s(100.5);
+  CHECK_FALSE(ioct::proto::VerifyApprovalToken(contact, key).ok());
+
+  ioct::v1::Plan dropped = plan;
+  dropped.mutable_segments()->RemoveLast();
+  CHECK_FALSE(ioct::proto::VerifyApprovalToken(dropped, key).ok());
+
+  const ApprovalKey other_key = ApprovalKey::FromHex(std::string(64, '7'));
+  CHECK_FALSE(ioct::proto::VerifyApprovalToken(plan, other_key).ok());
+
+  // The target is for logs and checks only and is not signed.
+  ioct::v1::Plan target = plan;
+  target.mutable_target_r_um()->set_x_um(5.0);
+  CHECK(ioct::proto::VerifyApprovalToken(target, key).ok());
+}
+
+TEST_CASE("VerifyApprovalToken says whether the token is missing or has the wrong length") {
+  const ApprovalKey key = ApprovalKey::FromHex(kKeyHex);
+  ioct::v1::Plan plan = TwoSegmentPlan();
+  const ioct::proto::LinkStatus missing = ioct::proto::VerifyApprovalToken(plan, key);
+  CHECK(missing.code() == LinkCode::kInvalid);
+  CHECK(missing.message().find("no approval token") != std::string::npos);
+  plan.set_approval_token("short");
+  CHECK(ioct::proto::VerifyApprovalToken(plan, key).message().find("5 bytes") != std::string::npos);
+}
+
+TEST_CASE("The canonical encoding treats -0.0 like +0.0 and has a fixed size per segment") {
+  ioct::v1::Plan plan = TwoSegmentPlan();
+  const std::string encoding = ioct::proto::CanonicalPlanEncoding(plan);
+  CHECK(encoding.size() == 16 + 8 + 4 + 2 * (4 + 4 + 6 * 8 + 4 * 8 + 4));
+  plan.mutable_segments(0)->mutable_start_r_um()->set_y_um(-0.0);
+  CHECK(ioct::proto::CanonicalPlanEncoding(plan) == encoding);
+}

@@ -1,0 +1,179 @@
+// ioct-motion-client: a host-side client of ioct-controller (issue 2's loopback demonstration and a
+// bring-up tool). Connects, exchanges Hello, signs and sends a JSON-described Plan, streams Heartbeats
+// and prints the ControllerState stream until the plan completes, is rejected, or stops on a fault.
+//   ioct-motion-client --connect tcp:127.0.0.1:PORT --plan plan.json --key approval.key
+// Exit status: 0 completed, 3 rejected, 4 stopped before its end (fault, E-stop, abort), 5 timeout,
+// 1 link or input error, 2 usage.
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "motion_client.h"
+
+namespace {
+
+constexpr const char* kUsage =
+    R"(usage: ioct-motion-client --connect ENDPOINT --plan FILE --key FILE [options]
+  --connect ENDPOINT            the controller: tcp:HOST:PORT or unix:PATH
+  --plan FILE                   JSON plan (docs/controller.md, "Motion client"); the first segment
+                                starts at the controller's current setpoint unless start_R_um is given
+  --key FILE                    hex approval key shared with the controller (signs the plan)
+  --heartbeat-ms N              heartbeat period (default 20)
+  --timeout-s S                 give up after S seconds (default 60)
+  --stop-heartbeats-after-s S   stop sending heartbeats S seconds after the plan was sent (tests)
+  --abort-after-s S             send Abort S seconds after the plan was sent
+  --print-every N               print every Nth ControllerState (default 5; 0: none)
+)";
+
+[[noreturn]] void Usage(const std::string& error) {
+  std::cerr << "ioct-motion-client: " << error << "\n\n" << kUsage;
+  std::exit(2);
+}
+
+double Number(const std::string& flag, const std::string& text) {
+  try {
+    return std::stod(text);
+  } catch (const std::exception&) {
+    Usage(flag + " '" + text + "': expected a number");
+  }
+}
+
+std::string StateLine(const ioct::v1::ControllerState& s) {
+  nlohmann::json line{
+      {"operating_state", ioct::v1::OperatingState_Name(s.operating_state())},
+      {"is_busy", s.is_busy()},
+      {"active_plan_id", s.active_plan_id()},
+      {"segment", s.active_segment_sequence_number()},
+      {"phase", ioct::v1::Phase_Name(s.active_phase())},
+      {"setpoint_cp_R_um",
+       {s.setpoint_cp_r_um().x_um(), s.setpoint_cp_r_um().y_um(), s.setpoint_cp_r_um().z_um()}},
+      {"measured_cp_R_um",
+       {s.measured_cp_r_um().x_um(), s.measured_cp_r_um().y_um(), s.measured_cp_r_um().z_um()}},
+      {"following_error_um", s.following_error_um()},
+      {"contact_detected", s.contact_detected()},
+      {"plans_completed", s.plans_completed()}};
+  for (const ioct::v1::Fault& fault : s.faults())
+    line["faults"].push_back(fault.code() + ": " + fault.message());
+  return line.dump();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string connect, plan_path, key_path;
+  double heartbeat_ms = 20, timeout_s = 60, stop_heartbeats_s = -1, abort_s = -1, print_every = 5;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "--help" || flag == "-h") {
+      std::cout << kUsage;
+      return 0;
+    }
+    if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
+    const std::string value = argv[++i];
+    if (flag == "--connect")
+      connect = value;
+    else if (flag == "--plan")
+      plan_path = value;
+    else if (flag == "--key")
+      key_path = value;
+    else if (flag == "--heartbeat-ms")
+      heartbeat_ms = Number(flag, value);
+    else if (flag == "--timeout-s")
+      timeout_s = Number(flag, value);
+    else if (flag == "--stop-heartbeats-after-s")
+      stop_heartbeats_s = Number(flag, value);
+    else if (flag == "--abort-after-s")
+      abort_s = Number(flag, value);
+    else if (flag == "--print-every")
+      print_every = Number(flag, value);
+    else
+      Usage("unknown option " + flag);
+  }
+  if (connect.empty() || plan_path.empty() || key_path.empty())
+    Usage("--connect, --plan and --key are required");
+  if (!(heartbeat_ms >= 1 && heartbeat_ms <= 10000)) Usage("--heartbeat-ms: expected 1..10000");
+  try {
+    const ioct::proto::ApprovalKey key = ioct::proto::ApprovalKey::FromFile(key_path);
+    std::ifstream plan_file(plan_path);
+    if (!plan_file) throw std::runtime_error("cannot read " + plan_path);
+    const nlohmann::json plan_json = nlohmann::json::parse(plan_file);
+    auto endpoint = ioct::proto::Endpoint::Parse(connect);
+    if (!endpoint.ok()) Usage("--connect: " + endpoint.status().ToString());
+    auto connected =
+        ioct::tools::MotionClient::Connect(endpoint.value(), std::chrono::milliseconds(3000),
+                                           std::chrono::milliseconds(static_cast<int>(heartbeat_ms)));
+    if (!connected.ok()) {
+      std::cerr << "ioct-motion-client: " << connected.status().ToString() << "\n";
+      return 1;
+    }
+    ioct::tools::MotionClient& client = connected.value();
+    std::cout << "connected to " << connect << " (Hello exchanged)\n";
+    ioct::v1::ControllerToHost message;
+    const auto start = std::chrono::steady_clock::now();
+    auto elapsed_s = [&] {
+      return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    };
+    while (!client.has_state()) {
+      if (auto status = client.Receive(&message, std::chrono::milliseconds(100));
+          !status.ok() && status.code() != ioct::proto::LinkCode::kTimeout) {
+        std::cerr << "ioct-motion-client: " << status.ToString() << "\n";
+        return 1;
+      }
+      if (elapsed_s() > timeout_s) return 5;
+    }
+    ioct::v1::Plan plan = ioct::tools::PlanFromJson(plan_json, client.last_state().setpoint_cp_r_um());
+    ioct::tools::SignPlan(&plan, key);
+    const std::uint64_t completed_before = client.last_state().plans_completed();
+    if (auto sent = client.SendPlan(plan); !sent.ok()) {
+      std::cerr << "ioct-motion-client: sending the plan: " << sent.ToString() << "\n";
+      return 1;
+    }
+    std::cout << "plan " << plan.plan_id() << " sent (" << plan.segments_size() << " segments, signed)\n";
+    const auto sent_at = std::chrono::steady_clock::now();
+    auto since_sent_s = [&] {
+      return std::chrono::duration<double>(std::chrono::steady_clock::now() - sent_at).count();
+    };
+    bool started = false, aborted = false;
+    long states = 0;
+    while (elapsed_s() < timeout_s) {
+      if (stop_heartbeats_s >= 0 && since_sent_s() >= stop_heartbeats_s) client.set_heartbeats_enabled(false);
+      if (abort_s >= 0 && !aborted && since_sent_s() >= abort_s) {
+        aborted = true;
+        (void)client.SendAbort("ioct-motion-client --abort-after-s");
+      }
+      const ioct::proto::LinkStatus status = client.Receive(&message, std::chrono::milliseconds(50));
+      if (status.code() == ioct::proto::LinkCode::kTimeout) continue;
+      if (!status.ok()) {
+        std::cerr << "ioct-motion-client: " << status.ToString() << "\n";
+        return 1;
+      }
+      if (message.has_reject()) {
+        std::cout << "REJECT " << ioct::v1::RejectCode_Name(message.reject().code()) << ": "
+                  << message.reject().message() << "\n";
+        if (message.reject().plan_id() == plan.plan_id()) return 3;
+        continue;
+      }
+      if (!message.has_state()) continue;
+      const ioct::v1::ControllerState& state = message.state();
+      if (print_every > 0 && states++ % static_cast<long>(print_every) == 0)
+        std::cout << StateLine(state) << "\n";
+      if (state.active_plan_id() == plan.plan_id()) started = true;
+      if (state.plans_completed() > completed_before && !state.is_busy()) {
+        std::cout << "completed: " << StateLine(state) << "\n";
+        return 0;
+      }
+      if (started && !state.is_busy()) {
+        std::cout << "stopped before the end: " << StateLine(state) << "\n";
+        return 4;
+      }
+    }
+    std::cout << "timeout after " << timeout_s << " s\n";
+    return 5;
+  } catch (const std::exception& error) {
+    std::cerr << "ioct-motion-client: " << error.what() << "\n";
+    return 1;
+  }
+}
