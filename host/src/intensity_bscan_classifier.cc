@@ -34,6 +34,7 @@ class IntensityBScanClassifier final : public Segmenter {
     const int tissue_rows = rows_of(options_.tissue_depth_um);
     const int band_rows = rows_of(options_.band_thickness_um);
     const int search_rows = rows_of(options_.retina_search_um);
+    const int max_needle_rows = rows_of(options_.max_needle_thickness_um);
     column_.resize(static_cast<std::size_t>(rows));
     prefix_.resize(static_cast<std::size_t>(rows) + 1);
     for (int c = 0; c < cols; ++c) {
@@ -60,6 +61,10 @@ class IntensityBScanClassifier final : public Segmenter {
         int end = r;
         while (end + 1 < rows && image.at<float>(end + 1, c) >= 0.5f * options_.needle_level) ++end;
         const int gap = band_rows;  // skip the surface's blur before testing the shadow
+        if (end - r + 1 > max_needle_rows) {
+          r = end;
+          continue;
+        }
         if (end + gap + shadow_rows <= rows &&
             mean(end + gap, end + gap + shadow_rows) < options_.shadow_level) {
           for (int k = r; k <= end; ++k) output->probability[1].at<float>(k, c) = 1.0f;
@@ -130,6 +135,7 @@ void IntensityBScanOptions::Validate() const {
   check("needle_level", needle_level, 0.0, 1.0, false);
   check("shadow_level", shadow_level, 0.0, 1.0, true);
   check("shadow_depth_um", shadow_depth_um, 0.0, 2000.0, false);
+  check("max_needle_thickness_um", max_needle_thickness_um, 0.0, 1000.0, false);
   check("tissue_level", tissue_level, 0.0, 1.0, true);
   check("tissue_depth_um", tissue_depth_um, 0.0, 1000.0, false);
   check("band_thickness_um", band_thickness_um, 0.0, 100.0, false);

@@ -3,8 +3,9 @@
 /// network's classes {background, needle, ILM band, RPE band}. A baseline for the pipeline and the
 /// demo while the trained network does not find the needle: it uses the image formation of a metal
 /// needle and of the retina in OCT instead of training data.
-///   needle: a saturated run of rows (the needle's specular top surface) followed by a shadow (the
-///           metal blocks the beam: mean intensity below `shadow_level` over the next rows);
+///   needle: a thin bright run of rows (the needle's specular top surface, at most
+///           `max_needle_thickness_um`) followed by a shadow (the metal blocks the beam: mean
+///           intensity below `shadow_level` over the next rows);
 ///   ILM:    the first row below any needle where the intensity rises above `tissue_level` and stays
 ///           there on average over the next rows (the top of the retina's bright band);
 ///   RPE:    the deepest run of rows within `retina_search_um` below the ILM brighter than
@@ -26,8 +27,11 @@ struct IntensityBScanOptions {
   float needle_level = 0.6f;       ///< needle surface (tissue bands reach it too: the shadow decides), (0, 1]
   float shadow_level = 0.15f;      ///< mean below the needle surface, (0, 1)
   double shadow_depth_um = 150.0;  ///< extent of the shadow test below the surface, (0, 2000]
-  float tissue_level = 0.3f;       ///< ILM rise, (0, 1)
-  double tissue_depth_um = 60.0;   ///< the band must stay bright on average over this, (0, 1000]
+  /// The specular surface is thin: a longer bright run (e.g. the RPE over the choroid) is no needle, (0,
+  /// 1000].
+  double max_needle_thickness_um = 40.0;
+  float tissue_level = 0.3f;        ///< ILM rise, (0, 1)
+  double tissue_depth_um = 60.0;    ///< the band must stay bright on average over this, (0, 1000]
   double band_thickness_um = 10.0;  ///< thickness of the ILM band written to the map, (0, 100]
   double retina_search_um = 600.0;  ///< RPE search below the ILM (optical), (0, 3000]
   float rpe_fraction = 0.6f;        ///< of the brightest row in the search window, (0, 1)

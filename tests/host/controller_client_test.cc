@@ -1,0 +1,133 @@
+#include "ioct/host/controller_client.h"
+
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <thread>
+
+#include "ioct/proto/frame_codec.h"
+#include "ioct/proto/protocol_version.h"
+
+namespace ioct::host {
+namespace {
+
+using namespace std::chrono_literals;
+
+// A minimal controller peer: Hello, then counts heartbeats, rejects unsigned plans and reports a
+// signed one as completed.
+class FakeController {
+ public:
+  FakeController() {
+    auto endpoint = proto::Endpoint::Parse("tcp:127.0.0.1:0");
+    REQUIRE(endpoint.ok());
+    auto listener = proto::Listener::Listen(endpoint.value(), proto::kMaxMotionMessageBytes);
+    REQUIRE(listener.ok());
+    listener_ = std::make_unique<proto::Listener>(std::move(listener.value()));
+    thread_ = std::thread([this] { Run(); });
+  }
+  ~FakeController() {
+    stop_ = true;
+    thread_.join();
+  }
+  std::string endpoint() const { return listener_->endpoint().ToString(); }
+  std::atomic<int> heartbeats{0};
+  std::atomic<int> plans{0};
+  std::atomic<int> aborts{0};
+
+ private:
+  void Run() {
+    auto accepted = listener_->Accept(3000ms);
+    if (!accepted.ok()) return;
+    proto::Connection& link = accepted.value();
+    ioct::v1::HostToController in;
+    if (!link.Receive(&in, 2000ms).ok() || !in.has_hello()) return;
+    ioct::v1::ControllerToHost hello;
+    hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+    hello.mutable_hello()->set_role(ioct::v1::ROLE_CONTROLLER);
+    hello.mutable_hello()->set_name("fake-controller");
+    if (!link.Send(hello).ok()) return;
+    while (!stop_) {
+      const proto::LinkStatus got = link.Receive(&in, 20ms);
+      if (got.code() == proto::LinkCode::kTimeout) continue;
+      if (!got.ok()) return;
+      ioct::v1::ControllerToHost out;
+      if (in.has_heartbeat()) {
+        ++heartbeats;
+        continue;
+      }
+      if (in.has_abort()) {
+        ++aborts;
+        continue;
+      }
+      if (!in.has_plan()) continue;
+      ++plans;
+      if (in.plan().approval_token().empty()) {
+        out.mutable_reject()->set_code(ioct::v1::REJECT_CODE_NOT_APPROVED);
+        out.mutable_reject()->set_message("missing approval token");
+        out.mutable_reject()->set_plan_id(in.plan().plan_id());
+      } else {
+        auto* state = out.mutable_state();
+        state->set_operating_state(ioct::v1::OPERATING_STATE_ENABLED);
+        state->set_active_plan_id(in.plan().plan_id());
+        state->set_plans_completed(1);
+      }
+      if (!link.Send(out).ok()) return;
+    }
+  }
+  std::unique_ptr<proto::Listener> listener_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed plan completed") {
+  FakeController controller;
+  ControllerClientOptions options;
+  options.endpoint = controller.endpoint();
+  options.heartbeat_period = 10ms;
+  auto client = ControllerClient::Connect(options);
+  REQUIRE_MESSAGE(client.ok(), client.status().ToString());
+  CHECK(client.value()->controller_name() == "fake-controller");
+  std::this_thread::sleep_for(300ms);
+  // 30 periods: allow for scheduling jitter on a loaded machine, but not for a missing sender.
+  CHECK(controller.heartbeats.load() >= 10);
+  CHECK(controller.heartbeats.load() <= 32);
+  ioct::v1::Plan plan;
+  plan.set_plan_id(42);
+  plan.set_approval_token("signed");
+  REQUIRE(client.value()->SendPlan(plan).ok());
+  const proto::LinkStatus done = client.value()->WaitForState(
+      [](const ioct::v1::ControllerState& state) { return state.plans_completed() >= 1; }, 42, 2000ms);
+  CHECK_MESSAGE(done.ok(), done.ToString());
+  CHECK(client.value()->latest_state()->active_plan_id() == 42);
+  REQUIRE(client.value()->SendAbort("test over").ok());
+  std::this_thread::sleep_for(50ms);
+  CHECK(controller.aborts.load() == 1);
+}
+
+TEST_CASE("ControllerClient reports the controller's reject of an unapproved plan") {
+  FakeController controller;
+  ControllerClientOptions options;
+  options.endpoint = controller.endpoint();
+  auto client = ControllerClient::Connect(options);
+  REQUIRE(client.ok());
+  ioct::v1::Plan plan;
+  plan.set_plan_id(43);
+  REQUIRE(client.value()->SendPlan(plan).ok());
+  const proto::LinkStatus status =
+      client.value()->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 43, 2000ms);
+  CHECK(status.code() == proto::LinkCode::kInvalid);
+  CHECK(status.message().find("missing approval token") != std::string::npos);
+  CHECK(client.value()->rejects().size() == 1);
+}
+
+TEST_CASE("ControllerClient fails to connect where no controller listens") {
+  ControllerClientOptions options;
+  options.endpoint = "tcp:127.0.0.1:1";
+  options.connect_timeout = 200ms;
+  CHECK_FALSE(ControllerClient::Connect(options).ok());
+  options.heartbeat_period = 0ms;
+  CHECK_THROWS_AS((void)ControllerClient::Connect(options), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ioct::host

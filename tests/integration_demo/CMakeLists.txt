@@ -1,0 +1,9 @@
+# tests/integration_demo/: a short run of ioct-demo (two trials per experiment) and a check of its JSON
+# contract (scene, error_um, error_after_correction_um, timing_ms) and of the errors. Label integration.
+if(IOCT_BUILD_TESTS AND TARGET ioct-demo)
+  find_package(Python3 REQUIRED COMPONENTS Interpreter)
+  add_test(NAME integration_demo.short_run
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/run_short_demo.py
+                   $<TARGET_FILE:ioct-demo> ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(integration_demo.short_run PROPERTIES LABELS "integration" TIMEOUT 900)
+endif()

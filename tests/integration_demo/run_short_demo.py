@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""Runs ioct-demo for a few trials and checks its output: exit status, the printed table, the JSON
+contract (per-trial scene, error_um, error_after_correction_um, timing_ms) and bounds on the errors.
+Usage: run_short_demo.py IOCT_DEMO WORK_DIR"""
+import json
+import math
+import os
+import subprocess
+import sys
+
+# Generous bounds for a short run: the goal of the full run is <= 10 um (air) and <= 12 um (tissue);
+# measured 17.5 +- 5.0 and 38.0 +- 18.2 um (docs/results.md). Trials whose pose estimate fails are
+# reported by ioct-demo (exit status 3) and tolerated here as long as one trial per scene completes.
+MAX_MEAN_ERROR_AFTER_CORRECTION_UM = {"air": 40.0, "tissue": 80.0}
+TRIALS = 3
+
+
+def main():
+    demo, work = sys.argv[1], sys.argv[2]
+    os.makedirs(work, exist_ok=True)
+    json_path = os.path.join(work, "short_demo.json")
+    plot_path = os.path.join(work, "short_demo.png")
+    command = [demo, "--trials", str(TRIALS), "--seed", "5", "--experiments", "accuracy,air,tissue",
+               "--json", json_path, "--plot", plot_path]
+    run = subprocess.run(command, capture_output=True, text=True, timeout=850)
+    sys.stdout.write(run.stdout)
+    sys.stderr.write(run.stderr)
+    failures = []
+    if run.returncode not in (0, 3):
+        failures.append(f"ioct-demo exited with {run.returncode}")
+    for line in ("navigation in air", "insertion near the RPE", "robot accuracy x"):
+        if line not in run.stdout:
+            failures.append(f"table row '{line}' missing")
+    if not os.path.exists(plot_path):
+        failures.append("no plot written")
+    with open(json_path) as f:
+        result = json.load(f)
+    errors = {"air": [], "tissue": []}
+    for record in result["trials"]:
+        for key in ("scene", "error_um", "error_after_correction_um", "timing_ms"):
+            if key not in record:
+                failures.append(f"trial record without '{key}': {record}")
+        if not record.get("ok"):
+            print(f"note: {record['scene']} trial {record.get('trial')} did not complete: {record.get('failure')}")
+            continue
+        for key in ("pose", "planning", "execution"):
+            if not record["timing_ms"].get(key, -1) >= 0:
+                failures.append(f"timing_ms.{key} missing or negative")
+        error = record["error_after_correction_um"]
+        if not (isinstance(error, (int, float)) and math.isfinite(error)):
+            failures.append(f"error_after_correction_um not a finite number: {error}")
+            continue
+        errors[record["scene"]].append(error)
+    for scene, values in errors.items():
+        if not values:
+            failures.append(f"{scene}: no completed trial out of {TRIALS}")
+            continue
+        mean = sum(values) / len(values)
+        if mean > MAX_MEAN_ERROR_AFTER_CORRECTION_UM[scene]:
+            failures.append(f"{scene}: mean error after correction {mean:.1f} um > "
+                            f"{MAX_MEAN_ERROR_AFTER_CORRECTION_UM[scene]} um")
+    if len(result["accuracy"]) != 3 * TRIALS:
+        failures.append(f"accuracy: {len(result['accuracy'])} moves, expected {3 * TRIALS}")
+    for failure in failures:
+        print("FAIL:", failure)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

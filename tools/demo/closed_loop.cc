@@ -1,0 +1,285 @@
+#include "closed_loop.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <sstream>
+
+#include "ioct/host/operator_script.h"
+#include "ioct/host/registration.h"
+#include "ioct/sim/renderer.h"
+#include "ioct/sim/tissue_model.h"
+
+namespace ioct::demo {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using ioct::host::WorkflowEvent;
+
+double MsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+std::string Format(const Eigen::Vector3d& p) {
+  std::ostringstream out;
+  out.precision(1);
+  out << std::fixed << "(" << p.x() << ", " << p.y() << ", " << p.z() << ") um";
+  return out.str();
+}
+
+// Confidence of a pose in [0, 1]: the smaller inlier fraction of its two line fits.
+double PoseQuality(const ioct::host::NeedlePose& pose) {
+  auto fraction = [](const ioct::host::LineFitSummary& fit) {
+    return fit.point_count > 0 ? static_cast<double>(fit.inlier_count) / fit.point_count : 0.0;
+  };
+  return std::min(fraction(pose.summary.projection_fit), fraction(pose.summary.bscan_fit));
+}
+
+// What the planner needs from one volume: layers near the target and the anchored registration.
+struct PlanningContext {
+  ioct::host::LayerMap layers{15.0};
+  ioct::host::PlanningRequest request;
+};
+
+}  // namespace
+
+double OpticalDepthOf(const ioct::sim::SceneParameters& scene, const Eigen::Vector3d& p_true_V_um) {
+  const ioct::sim::TissueModel model(scene);
+  ioct::sim::AScanAnatomy anatomy;
+  model.Evaluate(p_true_V_um.x(), p_true_V_um.y(), 0.0, &anatomy);
+  return anatomy.OpticalFromGeometric(p_true_V_um.z(), scene.refractive_index);
+}
+
+ClosedLoop::ClosedLoop(std::unique_ptr<ioct::host::NeedlePoseEstimator> estimator,
+                       std::unique_ptr<ioct::host::LayerProbe> probe, const ioct::proto::ApprovalKey& key,
+                       const ClosedLoopOptions& options)
+    : estimator_(std::move(estimator)), probe_(std::move(probe)), key_(key), options_(options) {
+  options_.planner.Validate();
+  options_.safety.Validate();
+}
+
+bool ClosedLoop::AcquireAndEstimate(ioct::sim::SceneParameters* scene, const SimulatedRobot& robot,
+                                    ioct::host::NeedlePose* pose, StepTiming* timing) {
+  const Eigen::Vector3d tip = robot.TrueTip_V();
+  const Eigen::Vector3d d = robot.TrueDirection_V();
+  scene->needle.p_VN_um = tip;
+  scene->needle.theta_z_rad = std::atan2(d.x(), d.y());
+  scene->needle.theta_y_rad = std::asin(std::clamp(d.z(), -1.0, 1.0));
+  if (scene->retina.present) {
+    const ioct::sim::TissueModel model(*scene);
+    scene->needle.punctured = tip.z() > model.UndeformedIlmUm(tip.x(), tip.y()) + 5.0;
+  }
+  // A new speckle realisation per acquisition, as a real scanner gives.
+  const std::uint64_t base_seed = scene->seed;
+  scene->seed = base_seed * 1000003ULL + ++render_counter_;
+  const auto render_start = Clock::now();
+  ioct::sim::RenderVolume(*scene, &volume_, nullptr);
+  timing->render_ms = MsSince(render_start);
+  scene->seed = base_seed;
+  estimator_->Estimate(volume_, nullptr, pose);
+  if (pose->ok()) pose->p_VN_um += pose->R_VN * options_.tip_offset_N_um;
+  return pose->ok();
+}
+
+TipOffsetCalibration ClosedLoop::CalibrateTipOffset(int volumes, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<Eigen::Vector3d> offsets;
+  TipOffsetCalibration result;
+  for (int n = 0; n < volumes; ++n) {
+    ioct::sim::SceneParameters scene;
+    scene.kind = ioct::sim::SceneKind::kAir;
+    scene.seed = seed + static_cast<std::uint64_t>(n);
+    const ioct::sim::TissueModel model(scene);
+    const double x = 900.0 + 700.0 * unit(rng), y = 700.0 + 1300.0 * unit(rng);
+    scene.needle.p_VN_um = {x, y, model.UndeformedIlmUm(x, y) - 100.0 - 300.0 * unit(rng)};
+    scene.needle.theta_z_rad = 0.5 * unit(rng) - 0.25;
+    scene.needle.theta_y_rad = 0.3 + 0.2 * unit(rng);
+    ioct::sim::GroundTruth truth;
+    ioct::sim::RenderVolume(scene, &volume_, &truth);
+    ioct::host::NeedlePose pose;
+    estimator_->Estimate(volume_, nullptr, &pose);
+    if (!pose.ok()) {
+      ++result.volumes_rejected;
+      continue;
+    }
+    const Eigen::Vector3d true_V(truth.p_VN_um.x(), truth.p_VN_um.y(), truth.tip_optical_depth_um);
+    offsets.push_back(pose.R_VN.transpose() * (true_V - pose.p_VN_um));
+  }
+  if (offsets.empty()) return result;
+  // Robust centre: per-axis median, then reject offsets beyond 3 median absolute deviations (3 um floor).
+  Eigen::Vector3d median;
+  Eigen::Vector3d mad;
+  for (int axis = 0; axis < 3; ++axis) {
+    std::vector<double> values;
+    for (const auto& o : offsets) values.push_back(o[axis]);
+    std::sort(values.begin(), values.end());
+    median[axis] = values[values.size() / 2];
+    for (auto& v : values) v = std::abs(v - median[axis]);
+    std::sort(values.begin(), values.end());
+    mad[axis] = std::max(3.0, values[values.size() / 2]);
+  }
+  std::vector<Eigen::Vector3d> kept;
+  for (const auto& o : offsets) {
+    if (((o - median).cwiseAbs().array() <= 3.0 * mad.array()).all()) kept.push_back(o);
+  }
+  result.volumes_rejected += static_cast<int>(offsets.size() - kept.size());
+  result.volumes_used = static_cast<int>(kept.size());
+  for (const auto& o : kept) result.mean_N_um += o;
+  result.mean_N_um /= static_cast<double>(kept.size());
+  for (const auto& o : kept) result.sd_N_um += (o - result.mean_N_um).cwiseAbs2();
+  if (kept.size() > 1) result.sd_N_um = (result.sd_N_um / static_cast<double>(kept.size() - 1)).cwiseSqrt();
+  return result;
+}
+
+TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobot* robot,
+                                 const Eigen::Vector3d& target_true_V_um) {
+  using ioct::host::NeedlePose;
+  TrialRecord record;
+  record.scene = ioct::sim::SceneKindName(scene.kind);
+  record.seed = scene.seed;
+  record.target_true_V_um = target_true_V_um;
+  ioct::host::WorkflowStateMachine machine([&](const std::string& line) { record.log.push_back(line); },
+                                           options_.max_corrections);
+  auto handle = [&](WorkflowEvent event, std::uint64_t plan_id, const std::string& detail) {
+    const ioct::host::WorkflowStatus status = machine.Handle(event, plan_id, detail);
+    if (!status.ok) record.log.push_back("error: " + status.message);
+  };
+  auto fail = [&](const std::string& why) {
+    handle(WorkflowEvent::kAbort, 0, why);
+    record.failure = why;
+    record.tip_true_V_um = robot->TrueTip_V();
+    return record;
+  };
+  // acquire -> estimate, retrying on a failed pose.
+  // In verify the re-acquisition belongs to the verify state: no acquire/estimate events then.
+  auto acquire = [&](NeedlePose* pose, StepTiming* timing, bool emit_events) {
+    for (int attempt = 0; attempt <= options_.pose_retries; ++attempt) {
+      if (emit_events) handle(WorkflowEvent::kVolumeAcquired, 0, "");
+      if (AcquireAndEstimate(&scene, *robot, pose, timing)) return true;
+      if (emit_events) handle(WorkflowEvent::kPoseFailed, 0, pose->message);
+    }
+    return false;
+  };
+  // Layers through the target along the needle, registration anchored at the estimated tip.
+  auto context_for = [&](const NeedlePose& pose, const Eigen::Vector3d& p_VT, std::uint64_t plan_id,
+                         PlanningContext* context) {
+    ioct::host::LayerProfile profile;
+    const ioct::host::LayerProbeStatus probed =
+        probe_->Probe(volume_, p_VT.head<2>(), pose.direction_V.head<2>(), &profile);
+    if (probed.ok) context->layers.Add(profile);
+    if (pose.layers.column_count() > 0) context->layers.Add(pose.layers);
+    const ioct::host::RefractionCorrection correction(context->layers, options_.planner.refraction);
+    const Eigen::Vector3d p_GN = correction.GeometricFromOptical(pose.p_VN_um);
+    const double theta_z = ioct::host::ThetaZFromNeedleDirection(pose.direction_V);
+    const Eigen::Isometry3d X_RG = ioct::host::OnlineRegistration_RG(theta_z, p_GN, robot->measured_cp_R());
+    auto& request = context->request;
+    request.plan_id = plan_id;
+    request.needle = {pose.p_VN_um, pose.direction_V, PoseQuality(pose)};
+    request.p_VT = p_VT;
+    request.layers = &context->layers;
+    request.T_RG = Eigen::Affine3d(X_RG.matrix());
+  };
+  // Approve (token bound to the plan id) and execute.
+  auto approve_and_execute = [&](ioct::host::ScriptedOperator* player, ioct::v1::Plan plan) {
+    const auto decision = player->Next();
+    if (!decision || decision->kind != ioct::host::OperatorAction::Kind::kApprove) {
+      handle(WorkflowEvent::kRejected, 0, "operator did not approve");
+      return false;
+    }
+    plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key_));
+    handle(WorkflowEvent::kApproved, plan.plan_id(),
+           "approval token bound to plan " + std::to_string(plan.plan_id()));
+    const ExecutionResult executed = robot->Execute(plan);
+    if (!executed.ok) {
+      handle(WorkflowEvent::kExecutionFailed, 0, executed.message);
+      return false;
+    }
+    record.timing.execution_ms += 1000.0 * executed.motion_time_s;
+    handle(WorkflowEvent::kExecutionDone, 0, "motion " + std::to_string(executed.motion_time_s) + " s");
+    return true;
+  };
+
+  handle(WorkflowEvent::kStart, 0, "scene " + record.scene);
+  NeedlePose pose;
+  if (!acquire(&pose, &record.timing, true)) return fail("pose: " + pose.message);
+  record.timing.pose_ms = pose.timing.total_ms;
+  handle(WorkflowEvent::kPoseEstimated, 0, "tip " + Format(pose.p_VN_um) + " optical");
+
+  // The scripted operator clicks the target where the volume shows it and approves up to two plans.
+  const double z_optical = OpticalDepthOf(scene, target_true_V_um);
+  const nlohmann::json script = {
+      {"actions",
+       {{{"target", {{"x_um", target_true_V_um.x()}, {"y_um", target_true_V_um.y()}, {"z_um", z_optical}}}},
+        {{"approve", true}},
+        {{"approve", true}}}}};
+  ioct::host::ScriptedOperator player(ioct::host::ParseOperatorScript(script));
+  const auto pick = player.Next();
+  const Eigen::Vector3d p_VT =
+      *ioct::host::ResolveTarget(*pick, ioct::host::LayerMap(), options_.planner.refraction);
+  const std::uint64_t plan_id = next_plan_id_++;
+  handle(WorkflowEvent::kTargetPicked, plan_id, "target " + Format(p_VT) + " optical");
+
+  const auto planning_start = Clock::now();
+  PlanningContext context;
+  context_for(pose, p_VT, plan_id, &context);
+  const ioct::host::PlanningResult planned = ioct::host::PlanTrajectory(context.request, options_.planner);
+  const ioct::host::SafetyVerdict verdict =
+      ioct::host::CheckPlanSafety(context.request, planned, options_.planner, options_.safety);
+  record.timing.planning_ms = MsSince(planning_start);
+  if (!verdict.accepted()) {
+    handle(WorkflowEvent::kPlanRefused, 0, verdict.Summary());
+    return fail("plan refused: " + verdict.Summary());
+  }
+  handle(WorkflowEvent::kPlanAccepted, plan_id, std::to_string(planned.plan.segments_size()) + " segments");
+  if (!approve_and_execute(&player, planned.plan)) return fail("execution: " + record.log.back());
+
+  // verify (-> correct)
+  const auto verify_start = Clock::now();
+  StepTiming verify_timing;
+  if (!acquire(&pose, &verify_timing, false)) return fail("verify pose: " + pose.message);
+  record.error_um = (robot->TrueTip_V() - target_true_V_um).norm();
+  const std::uint64_t correction_id = next_plan_id_++;
+  PlanningContext verify_context;
+  context_for(pose, p_VT, correction_id, &verify_context);
+  const ioct::host::RefractionCorrection correction(verify_context.layers, options_.planner.refraction);
+  record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
+  record.error_after_correction_um = record.error_um;
+  if (record.estimated_error_um <= options_.correction_threshold_um) {
+    handle(WorkflowEvent::kWithinTolerance, 0,
+           "estimated error " + std::to_string(record.estimated_error_um) + " um");
+  } else {
+    handle(WorkflowEvent::kCorrectionNeeded, correction_id,
+           "estimated error " + std::to_string(record.estimated_error_um) + " um");
+    if (machine.state() == ioct::host::WorkflowState::kCorrect) {
+      const ioct::host::PlanningResult step =
+          ioct::host::PlanCorrection(verify_context.request, options_.planner);
+      const ioct::host::SafetyVerdict step_verdict =
+          ioct::host::CheckPlanSafety(verify_context.request, step, options_.planner, options_.safety);
+      if (!step_verdict.accepted()) {
+        handle(WorkflowEvent::kPlanRefused, 0, step_verdict.Summary());
+      } else {
+        handle(WorkflowEvent::kPlanAccepted, correction_id, "corrective step");
+        if (approve_and_execute(&player, step.plan)) {
+          record.corrected = true;
+          record.error_after_correction_um = (robot->TrueTip_V() - target_true_V_um).norm();
+          NeedlePose final_pose;
+          StepTiming final_timing;
+          if (acquire(&final_pose, &final_timing, false)) {
+            handle(WorkflowEvent::kWithinTolerance, 0, "after the corrective step");
+          } else {
+            handle(WorkflowEvent::kAbort, 0, "final pose failed: " + final_pose.message);
+          }
+        }
+      }
+    }
+  }
+  record.timing.verify_ms = MsSince(verify_start);
+  record.tip_true_V_um = robot->TrueTip_V();
+  record.ok = true;
+  return record;
+}
+
+}  // namespace ioct::demo

@@ -1,0 +1,117 @@
+#pragma once
+/// @file One closed-loop navigation of the demo, run through the host's workflow state machine:
+/// acquire (render the volume from the TRUE robot position through the hidden transform) -> estimate
+/// (the host's 5-DoF pipeline with its networks) -> wait for target (scripted operator) -> plan (online
+/// registration, second virtual B-scan through the target, refraction, t_A/t_B, safety) -> wait for
+/// approval (token bound to the plan id) -> execute -> verify (-> one corrective step).
+/// The host side sees only volumes, its own estimates and the robot's measured position; the scoring
+/// uses the simulator's truth.
+///
+/// Frames and units: V = simulator volume frame; "true" points are geometric depth, the host's points
+/// optical (V) or geometric by its own refraction model (G). um, ms.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ioct/host/layer_probe.h"
+#include "ioct/host/needle_pose.h"
+#include "ioct/host/plan_safety.h"
+#include "ioct/host/trajectory_planner.h"
+#include "ioct/host/workflow.h"
+#include "ioct/proto/approval_token.h"
+#include "ioct/sim/scene_parameters.h"
+#include "simulated_robot.h"
+
+namespace ioct::demo {
+
+/// Milliseconds per workflow step of one trial (first pass; the correction adds to verify).
+struct StepTiming {
+  double render_ms = 0.0;     ///< simulator, per volume (not a host step)
+  double pose_ms = 0.0;       ///< host: 5-DoF pose of the first volume
+  double planning_ms = 0.0;   ///< host: second virtual B-scan, registration, plan, safety
+  double execution_ms = 0.0;  ///< robot: simulated motion time of the plan
+  double verify_ms = 0.0;     ///< host: pose of the re-acquired volume (and correction planning)
+};
+
+/// One navigation's record (the --json contract: scene, error_um, error_after_correction_um, timing_ms).
+struct TrialRecord {
+  std::string experiment;
+  std::string scene;
+  int trial = 0;
+  std::uint64_t seed = 0;
+  bool ok = false;
+  std::string failure;     ///< why the trial did not complete
+  double error_um = -1.0;  ///< true tip-to-target error after the plan, geometric
+  double error_after_correction_um = -1.0;
+  double estimated_error_um = -1.0;  ///< what the host measured before deciding on the correction
+  bool corrected = false;
+  Eigen::Vector3d target_true_V_um = Eigen::Vector3d::Zero();
+  Eigen::Vector3d tip_true_V_um = Eigen::Vector3d::Zero();
+  std::vector<std::string> log;  ///< workflow transitions
+  StepTiming timing;
+};
+
+/// Options of the loop.
+struct ClosedLoopOptions {
+  ioct::host::PlannerOptions planner;
+  ioct::host::PlanSafetyOptions safety;
+  double correction_threshold_um = 5.0;  ///< correct when the estimated error is above this
+  int max_corrections = 1;
+  int pose_retries = 2;  ///< extra volumes when the pose fails
+  /// Physical tip relative to the tip the pose pipeline reports, in the needle frame N (x_N along the
+  /// needle), um: p_VN += R_VN * tip_offset_N_um after every estimate (see CalibrateTipOffset).
+  Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
+};
+
+/// Result of the needle-tip offset calibration.
+struct TipOffsetCalibration {
+  Eigen::Vector3d mean_N_um = Eigen::Vector3d::Zero();  ///< mean offset in N
+  Eigen::Vector3d sd_N_um = Eigen::Vector3d::Zero();    ///< per-axis standard deviation
+  int volumes_used = 0;
+  int volumes_rejected = 0;  ///< no pose, or an offset beyond 3 median absolute deviations
+};
+
+/// Not thread-safe.
+class ClosedLoop {
+ public:
+  ClosedLoop(std::unique_ptr<ioct::host::NeedlePoseEstimator> estimator,
+             std::unique_ptr<ioct::host::LayerProbe> probe, const ioct::proto::ApprovalKey& key,
+             const ClosedLoopOptions& options);
+
+  /// Renders `scene` with the needle at the robot's true pose into the loop's volume, then estimates.
+  /// Returns false (pose->message says why) when no pose came out.
+  bool AcquireAndEstimate(ioct::sim::SceneParameters* scene, const SimulatedRobot& robot,
+                          ioct::host::NeedlePose* pose, StepTiming* timing);
+
+  /// Navigates to the true target `target_true_V_um` (geometric); the scripted operator clicks it in
+  /// the optical volume and approves every accepted plan.
+  TrialRecord Navigate(ioct::sim::SceneParameters scene, SimulatedRobot* robot,
+                       const Eigen::Vector3d& target_true_V_um);
+
+  /// One-time bench calibration of the needle type: renders `volumes` air scenes (seeds from `seed`,
+  /// separate from the trials) with known tips, estimates each, and returns the mean offset from the
+  /// estimated to the true tip in the needle frame (outliers beyond 3 MAD rejected). In air the optical
+  /// and geometric depths agree, so the offset is geometric.
+  TipOffsetCalibration CalibrateTipOffset(int volumes, std::uint64_t seed);
+  void set_tip_offset_N_um(const Eigen::Vector3d& offset) { options_.tip_offset_N_um = offset; }
+
+  const ioct::host::Volume& volume() const { return volume_; }
+  const ioct::host::NeedlePoseEstimator& estimator() const { return *estimator_; }
+
+ private:
+  std::unique_ptr<ioct::host::NeedlePoseEstimator> estimator_;
+  std::unique_ptr<ioct::host::LayerProbe> probe_;
+  ioct::proto::ApprovalKey key_;
+  ClosedLoopOptions options_;
+  ioct::host::Volume volume_;
+  std::uint64_t next_plan_id_ = 1;
+  std::uint64_t render_counter_ = 0;
+};
+
+/// Optical depth (as the volume shows it) of a geometric point of `scene` (simulator's model).
+double OpticalDepthOf(const ioct::sim::SceneParameters& scene, const Eigen::Vector3d& p_true_V_um);
+
+}  // namespace ioct::demo

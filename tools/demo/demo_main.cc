@@ -1,0 +1,371 @@
+// ioct-demo: the closed-loop simulated subretinal injection (issue 7). Runs the paper's three
+// experiments in simulation and prints their table: robot accuracy (each axis ~500 um, ten times),
+// navigations in air, insertions near the RPE in tissue; with and without one corrective step.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "closed_loop.h"
+#include "error_plot.h"
+#include "ioct/host/intensity_bscan_classifier.h"
+#include "ioct/host/registration.h"
+#include "ioct/sim/tissue_model.h"
+
+namespace {
+
+using ioct::demo::TrialRecord;
+
+constexpr const char* kUsage = R"(usage: ioct-demo [options]
+  --trials N        trials per experiment (default 10)
+  --seed S          seed of scenes, targets, robot errors (default 1)
+  --json FILE       per-trial records (scene, error_um, error_after_correction_um, timing_ms, ...)
+  --plot FILE       PNG of the error distributions (default ioct-demo-errors.png)
+  --experiments L   comma-separated subset of accuracy,air,tissue (default all)
+  --threshold-um X  corrective step when the estimated error is above X (default 5)
+  --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
+                    classifier, host/intensity_bscan_classifier.h; default)
+  --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
+  --verbose         print every workflow transition
+)";
+
+struct Arguments {
+  int trials = 10;
+  std::uint64_t seed = 1;
+  std::string json;
+  std::string plot = "ioct-demo-errors.png";
+  std::string experiments = "accuracy,air,tissue";
+  double threshold_um = 5.0;
+  std::string bscan_model = "classical";
+  int tip_calibration = 8;
+  bool verbose = false;
+};
+
+Arguments Parse(int argc, char** argv) {
+  Arguments arguments;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(flag + " needs a value");
+      return argv[++i];
+    };
+    if (flag == "--help" || flag == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    } else if (flag == "--trials") {
+      arguments.trials = std::stoi(value());
+      if (arguments.trials < 1 || arguments.trials > 1000)
+        throw std::invalid_argument("--trials: expected 1..1000");
+    } else if (flag == "--seed") {
+      arguments.seed = std::stoull(value());
+    } else if (flag == "--json") {
+      arguments.json = value();
+    } else if (flag == "--plot") {
+      arguments.plot = value();
+    } else if (flag == "--experiments") {
+      arguments.experiments = value();
+    } else if (flag == "--threshold-um") {
+      arguments.threshold_um = std::stod(value());
+      if (!(arguments.threshold_um >= 0.0)) throw std::invalid_argument("--threshold-um: expected >= 0");
+    } else if (flag == "--bscan-model") {
+      arguments.bscan_model = value();
+    } else if (flag == "--tip-calibration") {
+      arguments.tip_calibration = std::stoi(value());
+      if (arguments.tip_calibration < 0 || arguments.tip_calibration > 200) {
+        throw std::invalid_argument("--tip-calibration: expected 0..200");
+      }
+    } else if (flag == "--verbose") {
+      arguments.verbose = true;
+    } else {
+      throw std::invalid_argument("unknown option " + flag + "\n" + kUsage);
+    }
+  }
+  return arguments;
+}
+
+struct Stats {
+  double mean = 0.0, sd = 0.0;
+  std::size_t count = 0;
+};
+
+Stats Of(const std::vector<double>& values) {
+  Stats s;
+  s.count = values.size();
+  if (values.empty()) return s;
+  s.mean = std::accumulate(values.begin(), values.end(), 0.0) / values.size();
+  double variance = 0.0;
+  for (double v : values) variance += (v - s.mean) * (v - s.mean);
+  s.sd = values.size() > 1 ? std::sqrt(variance / (values.size() - 1)) : 0.0;
+  return s;
+}
+
+std::string Show(const Stats& s) {
+  char text[64];
+  if (s.count == 0) return "-";
+  std::snprintf(text, sizeof(text), "%6.1f +- %5.1f", s.mean, s.sd);
+  return text;
+}
+
+ioct::sim::SceneParameters MakeScene(ioct::sim::SceneKind kind, std::uint64_t seed) {
+  ioct::sim::SceneParameters scene;
+  scene.kind = kind;
+  scene.seed = seed;
+  scene.vitreous.present = false;  // open sky: air above the retina, as the paper's ex-vivo eyes
+  scene.retina.present = true;
+  return scene;
+}
+
+// The hidden robot-to-volume transform: robot Z anti-parallel to the A-scans and Y along the needle
+// (the paper's assumption), mis-aligned by a small random rotation the online registration cannot see.
+Eigen::Isometry3d HiddenX_VR(double theta_z, const Eigen::Vector3d& p_V0, const Eigen::Vector3d& p_R0,
+                             std::mt19937_64* rng) {
+  std::normal_distribution<double> gaussian(0.0, 1.0);
+  const Eigen::Vector3d axis = Eigen::Vector3d(gaussian(*rng), gaussian(*rng), gaussian(*rng)).normalized();
+  Eigen::Isometry3d X_VR = Eigen::Isometry3d::Identity();
+  X_VR.linear() = ioct::host::OnlineRotation_GR(theta_z) * Eigen::AngleAxisd(0.004, axis).toRotationMatrix();
+  X_VR.translation() = p_V0 - X_VR.linear() * p_R0;
+  return X_VR;
+}
+
+nlohmann::json ToJson(const TrialRecord& r) {
+  auto number_or_null = [](double v) { return v < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(v); };
+  return {{"experiment", r.experiment},
+          {"scene", r.scene},
+          {"trial", r.trial},
+          {"seed", r.seed},
+          {"ok", r.ok},
+          {"failure", r.failure},
+          {"error_um", number_or_null(r.error_um)},
+          {"error_after_correction_um", number_or_null(r.error_after_correction_um)},
+          {"estimated_error_um", number_or_null(r.estimated_error_um)},
+          {"corrected", r.corrected},
+          {"target_true_V_um", {r.target_true_V_um.x(), r.target_true_V_um.y(), r.target_true_V_um.z()}},
+          {"tip_true_V_um", {r.tip_true_V_um.x(), r.tip_true_V_um.y(), r.tip_true_V_um.z()}},
+          {"timing_ms",
+           {{"pose", r.timing.pose_ms},
+            {"planning", r.timing.planning_ms},
+            {"execution", r.timing.execution_ms},
+            {"verify", r.timing.verify_ms},
+            {"render", r.timing.render_ms}}},
+          {"workflow", r.log}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Arguments arguments = Parse(argc, argv);
+    std::mt19937_64 rng(arguments.seed);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    auto uniform = [&](double low, double high) { return low + (high - low) * unit(rng); };
+    const auto key = ioct::proto::ApprovalKey::FromHex(
+        "6f63742d64656d6f2d6b65792d6e6f742d666f722d7573652d6f6e2d6877212121");
+
+    Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
+    auto make_loop = [&](bool tissue) {
+      ioct::host::SegmenterOptions projection;
+      projection.model_path = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
+      auto bscan_network = [&]() {
+        if (arguments.bscan_model == "classical") return ioct::host::MakeIntensityBScanClassifier();
+        ioct::host::SegmenterOptions bscan;
+        bscan.model_path = arguments.bscan_model;
+        return ioct::host::MakeSegmenter(bscan);
+      };
+      auto estimator = std::make_unique<ioct::host::NeedlePoseEstimator>(
+          ioct::host::MakeSegmenter(projection), bscan_network());
+      auto probe = std::make_unique<ioct::host::LayerProbe>(bscan_network());
+      ioct::demo::ClosedLoopOptions options;
+      options.planner.refraction = {1.0, 1.38};  // open sky: air above the ILM, tissue below
+      options.safety.require_subretinal_target = tissue;
+      options.correction_threshold_um = arguments.threshold_um;
+      options.tip_offset_N_um = tip_offset_N_um;
+      return ioct::demo::ClosedLoop(std::move(estimator), std::move(probe), key, options);
+    };
+    if (arguments.tip_calibration > 0) {
+      auto loop = make_loop(false);
+      const auto calibration = loop.CalibrateTipOffset(arguments.tip_calibration, arguments.seed * 977 + 5);
+      tip_offset_N_um = calibration.mean_N_um;
+      std::printf(
+          "needle-tip offset calibration: %d volumes used, %d rejected; offset in N (%.1f, %.1f, %.1f) um, "
+          "sd (%.1f, %.1f, %.1f) um\n",
+          calibration.volumes_used, calibration.volumes_rejected, tip_offset_N_um.x(), tip_offset_N_um.y(),
+          tip_offset_N_um.z(), calibration.sd_N_um.x(), calibration.sd_N_um.y(), calibration.sd_N_um.z());
+    }
+    const Eigen::Vector3d needle_direction_R(0.0, std::cos(0.4), -std::sin(0.4));
+    const Eigen::Vector3d p_R0(2000.0, -3000.0, 1500.0);  // robot home, arbitrary in R
+    ioct::demo::SimulatedRobotOptions robot_options;
+
+    std::vector<TrialRecord> records;
+    nlohmann::json accuracy_json = nlohmann::json::array();
+    std::vector<double> accuracy_measured[3], accuracy_true[3];
+    const bool run_accuracy = arguments.experiments.find("accuracy") != std::string::npos;
+    const bool run_air = arguments.experiments.find("air") != std::string::npos;
+    const bool run_tissue = arguments.experiments.find("tissue") != std::string::npos;
+
+    if (run_accuracy) {
+      // 1. Robot accuracy: each axis moved 500 um back and forth, displacement measured in the volumes.
+      auto loop = make_loop(false);
+      auto scene = MakeScene(ioct::sim::SceneKind::kAir, arguments.seed * 7 + 1);
+      const ioct::sim::TissueModel model(scene);
+      const Eigen::Vector3d start_V(1250.0, 1000.0, model.UndeformedIlmUm(1250.0, 1000.0) - 350.0);
+      const double theta_z = uniform(-0.2, 0.2);
+      ioct::demo::SimulatedRobot robot(HiddenX_VR(theta_z, start_V, p_R0, &rng), needle_direction_R, key,
+                                       robot_options, arguments.seed * 13 + 1);
+      robot.Home(p_R0);
+      ioct::host::NeedlePose before;
+      ioct::host::NeedlePose after;
+      ioct::demo::StepTiming timing;
+      for (int axis = 0; axis < 3; ++axis) {
+        bool have_before = loop.AcquireAndEstimate(&scene, robot, &before, &timing);
+        for (int n = 0; n < arguments.trials; ++n) {
+          const double sign = n % 2 == 0 ? 1.0 : -1.0;
+          const Eigen::Vector3d commanded_delta = sign * 500.0 * Eigen::Vector3d::Unit(axis);
+          const Eigen::Vector3d true_before = robot.X_VR().inverse() * robot.TrueTip_V();
+          robot.MoveTo(robot.measured_cp_R() + commanded_delta);
+          const Eigen::Vector3d true_delta = robot.X_VR().inverse() * robot.TrueTip_V() - true_before;
+          const bool have_after = loop.AcquireAndEstimate(&scene, robot, &after, &timing);
+          nlohmann::json entry = {{"axis", std::string(1, "xyz"[axis])},
+                                  {"trial", n},
+                                  {"true_error_um", (true_delta - commanded_delta).norm()}};
+          accuracy_true[axis].push_back((true_delta - commanded_delta).norm());
+          if (have_before && have_after) {
+            // Air: optical = geometric. Volume displacement to R by the online registration.
+            const Eigen::Matrix3d R_RG =
+                ioct::host::OnlineRotation_GR(ioct::host::ThetaZFromNeedleDirection(after.direction_V))
+                    .transpose();
+            const Eigen::Vector3d measured = R_RG * (after.p_VN_um - before.p_VN_um);
+            entry["measured_error_um"] = (measured - commanded_delta).norm();
+            entry["measured_displacement_um"] = measured.norm();
+            accuracy_measured[axis].push_back((measured - commanded_delta).norm());
+          } else {
+            entry["failure"] = have_after ? before.message : after.message;
+          }
+          accuracy_json.push_back(entry);
+          before = after;
+          have_before = have_after;
+        }
+        std::fprintf(stderr, "accuracy: axis %c done\n", "xyz"[axis]);
+      }
+    }
+
+    auto navigate = [&](bool tissue) {
+      auto loop = make_loop(tissue);
+      for (int n = 0; n < arguments.trials; ++n) {
+        const auto kind = tissue ? ioct::sim::SceneKind::kTissue : ioct::sim::SceneKind::kAir;
+        auto scene = MakeScene(kind, arguments.seed * 1000 + (tissue ? 500 : 0) + n);
+        const ioct::sim::TissueModel model(scene);
+        const double x0 = uniform(1000.0, 1500.0), y0 = uniform(800.0, 950.0);
+        const Eigen::Vector3d start_V(x0, y0, model.UndeformedIlmUm(x0, y0) - uniform(150.0, 250.0));
+        Eigen::Vector3d target;
+        if (tissue) {
+          const double x = x0 + uniform(-200.0, 200.0), y = y0 + uniform(1250.0, 1450.0);
+          ioct::sim::AScanAnatomy anatomy;
+          model.Evaluate(x, y, 0.0, &anatomy);
+          const double rpe_top_um = anatomy.boundary_um[static_cast<std::size_t>(anatomy.layer_count - 1)];
+          target = {x, y, rpe_top_um - 20.0};  // just above the RPE, in the subretinal target space
+        } else {
+          const double x = x0 + uniform(-250.0, 250.0), y = y0 + uniform(700.0, 1200.0);
+          target = {x, y, std::min(start_V.z() + uniform(80.0, 200.0), model.UndeformedIlmUm(x, y) - 80.0)};
+        }
+        ioct::demo::SimulatedRobot robot(HiddenX_VR(uniform(-0.25, 0.25), start_V, p_R0, &rng),
+                                         needle_direction_R, key, robot_options,
+                                         arguments.seed * 31 + n + (tissue ? 1000 : 0));
+        robot.Home(p_R0);
+        TrialRecord record = loop.Navigate(scene, &robot, target);
+        record.experiment = tissue ? "insertion_tissue" : "navigation_air";
+        record.trial = n;
+        std::fprintf(stderr, "%s %d: %s error %.1f um, after correction %.1f um%s\n",
+                     record.experiment.c_str(), n, record.ok ? "ok" : "FAILED", record.error_um,
+                     record.error_after_correction_um,
+                     record.ok ? "" : (" (" + record.failure + ")").c_str());
+        if (arguments.verbose) {
+          for (const auto& line : record.log) std::fprintf(stderr, "  %s\n", line.c_str());
+        }
+        records.push_back(record);
+      }
+    };
+    if (run_air) navigate(false);
+    if (run_tissue) navigate(true);
+
+    // The table.
+    std::printf(
+        "\nioct-demo: closed-loop simulated subretinal injection (seed %llu, %d trials per experiment)\n",
+        static_cast<unsigned long long>(arguments.seed), arguments.trials);
+    std::printf("Tip-to-target error, Euclidean, geometric um, truth from the simulator (mean +- std)\n\n");
+    std::printf("%-34s %5s %18s %18s %16s\n", "experiment", "n ok", "error", "after correction", "paper");
+    if (run_accuracy) {
+      for (int axis = 0; axis < 3; ++axis) {
+        char name[64];
+        std::snprintf(name, sizeof(name), "robot accuracy %c, 500 um (volume)", "xyz"[axis]);
+        std::printf("%-34s %5zu %18s %18s %16s\n", name, accuracy_measured[axis].size(),
+                    Show(Of(accuracy_measured[axis])).c_str(), "-", "5 +- 2 (robot)");
+        std::snprintf(name, sizeof(name), "robot accuracy %c, 500 um (truth)", "xyz"[axis]);
+        std::printf("%-34s %5zu %18s %18s %16s\n", name, accuracy_true[axis].size(),
+                    Show(Of(accuracy_true[axis])).c_str(), "-", "");
+      }
+    }
+    std::vector<ioct::demo::ErrorGroup> groups;
+    for (const std::string experiment : {"navigation_air", "insertion_tissue"}) {
+      std::vector<double> before, after, pose, planning, execution;
+      int attempted = 0;
+      for (const auto& r : records) {
+        if (r.experiment != experiment) continue;
+        ++attempted;
+        if (!r.ok) continue;
+        before.push_back(r.error_um);
+        after.push_back(r.error_after_correction_um);
+        pose.push_back(r.timing.pose_ms);
+        planning.push_back(r.timing.planning_ms);
+        execution.push_back(r.timing.execution_ms);
+      }
+      if (attempted == 0) continue;
+      const bool air = experiment == "navigation_air";
+      std::printf("%-34s %2zu/%-2d %18s %18s %16s\n",
+                  air ? "navigation in air" : "insertion near the RPE (tissue)", before.size(), attempted,
+                  Show(Of(before)).c_str(), Show(Of(after)).c_str(), air ? "24 +- 5" : "32 +- 4");
+      std::printf("%-34s %5s pose %s ms, planning %s ms, execution %s ms (simulated motion)\n", "  timing",
+                  "", Show(Of(pose)).c_str(), Show(Of(planning)).c_str(), Show(Of(execution)).c_str());
+      groups.push_back({air ? "air" : "tissue", before, air ? 24.0 : 32.0});
+      groups.push_back({air ? "air corrected" : "tissue corrected", after, -1.0});
+    }
+    std::printf("Paper timing (RTX 2080Ti): pose 232 ms, planning 188 ms.\n");
+
+    if (!groups.empty() && !arguments.plot.empty()) {
+      if (ioct::demo::WriteErrorPlot(groups, "ioct-demo: tip-to-target error (truth, geometric)",
+                                     arguments.plot)) {
+        std::printf("plot: %s\n", arguments.plot.c_str());
+      } else {
+        std::fprintf(stderr, "ioct-demo: could not write the plot %s\n", arguments.plot.c_str());
+      }
+    }
+    if (!arguments.json.empty()) {
+      nlohmann::json out = {{"seed", arguments.seed},
+                            {"trials_per_experiment", arguments.trials},
+                            {"correction_threshold_um", arguments.threshold_um},
+                            {"robot_error_mean_um", robot_options.error_mean_um},
+                            {"robot_error_sd_um", robot_options.error_sd_um},
+                            {"accuracy", accuracy_json},
+                            {"trials", nlohmann::json::array()}};
+      for (const auto& r : records) out["trials"].push_back(ToJson(r));
+      std::ofstream file(arguments.json);
+      file << out.dump(2) << "\n";
+      if (!file) {
+        std::fprintf(stderr, "ioct-demo: could not write %s\n", arguments.json.c_str());
+        return 1;
+      }
+      std::printf("json: %s\n", arguments.json.c_str());
+    }
+    int failed = 0;
+    for (const auto& r : records) failed += r.ok ? 0 : 1;
+    return failed == 0 ? 0 : 3;
+  } catch (const std::exception& error) {
+    std::fprintf(stderr, "ioct-demo: %s\n", error.what());
+    return 2;
+  }
+}

@@ -1,0 +1,101 @@
+#include "simulated_robot.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "ioct/proto/motion_validation.h"
+
+namespace ioct::demo {
+
+namespace {
+
+Eigen::Vector3d FromPoint(const ioct::v1::Point3Um& p) { return {p.x_um(), p.y_um(), p.z_um()}; }
+
+// Duration of a rest-to-rest trapezoidal (or triangular) profile over `length` um.
+double ProfileTime(double length, double speed, double accel) {
+  if (length <= 0.0) return 0.0;
+  if (length >= speed * speed / accel) return length / speed + speed / accel;
+  return 2.0 * std::sqrt(length / accel);
+}
+
+}  // namespace
+
+void SimulatedRobotOptions::Validate() const {
+  if (!std::isfinite(error_mean_um) || error_mean_um < 0.0 || error_mean_um > 100.0) {
+    throw std::invalid_argument("SimulatedRobotOptions: error_mean_um = " + std::to_string(error_mean_um) +
+                                "; expected [0, 100]");
+  }
+  if (!std::isfinite(error_sd_um) || error_sd_um < 0.0 || error_sd_um > 100.0) {
+    throw std::invalid_argument("SimulatedRobotOptions: error_sd_um = " + std::to_string(error_sd_um) +
+                                "; expected [0, 100]");
+  }
+}
+
+SimulatedRobot::SimulatedRobot(const Eigen::Isometry3d& X_VR, const Eigen::Vector3d& needle_direction_R,
+                               const ioct::proto::ApprovalKey& key, const SimulatedRobotOptions& options,
+                               std::uint64_t seed)
+    : X_VR_(X_VR),
+      needle_direction_R_(needle_direction_R.normalized()),
+      key_(key),
+      options_(options),
+      rng_(seed) {
+  options_.Validate();
+}
+
+Eigen::Vector3d SimulatedRobot::Error() {
+  std::normal_distribution<double> gaussian(0.0, 1.0);
+  Eigen::Vector3d direction(gaussian(rng_), gaussian(rng_), gaussian(rng_));
+  direction.normalize();
+  std::normal_distribution<double> magnitude(options_.error_mean_um, options_.error_sd_um);
+  return std::abs(magnitude(rng_)) * direction;
+}
+
+void SimulatedRobot::Home(const Eigen::Vector3d& p_RN) {
+  commanded_R_ = p_RN;
+  true_R_ = p_RN;
+}
+
+void SimulatedRobot::MoveTo(const Eigen::Vector3d& p_RN) {
+  commanded_R_ = p_RN;
+  true_R_ = p_RN + Error();
+}
+
+ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
+  ExecutionResult result;
+  if (const auto valid = ioct::proto::ValidatePlan(plan); !valid.ok()) {
+    result.message = "invalid plan: " + valid.ToString();
+    return result;
+  }
+  if (const auto approved = ioct::proto::VerifyApprovalToken(plan, key_); !approved.ok()) {
+    result.message = "not approved: " + approved.ToString();
+    return result;
+  }
+  if (executed_plans_.count(plan.plan_id()) != 0) {
+    result.message = "replay: plan " + std::to_string(plan.plan_id()) + " was already executed";
+    return result;
+  }
+  const Eigen::Vector3d start = FromPoint(plan.segments(0).start_r_um());
+  if ((start - commanded_R_).norm() > 1.0) {
+    result.message = "plan starts " + std::to_string((start - commanded_R_).norm()) +
+                     " um away from the commanded position; expected <= 1 um";
+    return result;
+  }
+  executed_plans_.insert(plan.plan_id());
+  for (const auto& segment : plan.segments()) {
+    const double length = (FromPoint(segment.end_r_um()) - FromPoint(segment.start_r_um())).norm();
+    const double contact = segment.contact_arc_length_um();
+    if (contact >= 0.0) {
+      result.motion_time_s +=
+          ProfileTime(contact, segment.max_speed_um_per_s(), segment.max_accel_um_per_s2()) +
+          ProfileTime(length - contact, segment.contact_speed_um_per_s(), segment.max_accel_um_per_s2());
+    } else {
+      result.motion_time_s +=
+          ProfileTime(length, segment.max_speed_um_per_s(), segment.max_accel_um_per_s2());
+    }
+  }
+  MoveTo(FromPoint(plan.segments(plan.segments_size() - 1).end_r_um()));
+  result.ok = true;
+  return result;
+}
+
+}  // namespace ioct::demo
