@@ -363,6 +363,10 @@ int main(int argc, char** argv) {
     }
     int failed = 0;
     for (const auto& r : records) failed += r.ok ? 0 : 1;
+    if (failed > 0) {
+      std::printf("%d of %zu trials did not complete (each is listed above with its reason); exit status 3\n",
+                  failed, records.size());
+    }
     return failed == 0 ? 0 : 3;
   } catch (const std::exception& error) {
     std::fprintf(stderr, "ioct-demo: %s\n", error.what());
