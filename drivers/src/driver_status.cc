@@ -34,9 +34,7 @@ const char* DriverCodeName(DriverCode code) {
 
 DriverStatus::DriverStatus(DriverCode code, std::string_view message, std::uint32_t abort_code)
     : code_(code), abort_code_(abort_code) {
-  length_ = std::min(message.size(), kMaxMessageLength);
-  std::copy_n(message.data(), length_, message_.data());
-  message_[length_] = '\0';
+  message_.Assign(message);
 }
 
 DriverStatus DriverStatus::Format(DriverCode code, const char* format, ...) {
@@ -44,9 +42,8 @@ DriverStatus DriverStatus::Format(DriverCode code, const char* format, ...) {
   status.code_ = code;
   va_list arguments;
   va_start(arguments, format);
-  const int written = std::vsnprintf(status.message_.data(), status.message_.size(), format, arguments);
+  status.message_.VFormat(format, arguments);
   va_end(arguments);
-  status.length_ = written < 0 ? 0 : std::min(static_cast<std::size_t>(written), kMaxMessageLength);
   return status;
 }
 
@@ -64,13 +61,6 @@ DriverStatus DriverStatus::FromHal(const hal::HalStatus& status, const char* con
                 static_cast<int>(status.message().size()), status.message().data());
 }
 
-std::string DriverStatus::ToString() const {
-  std::string text = DriverCodeName(code_);
-  if (length_ > 0) {
-    text += ": ";
-    text.append(message_.data(), length_);
-  }
-  return text;
-}
+std::string DriverStatus::ToString() const { return hal::StatusText(DriverCodeName(code_), message_.view()); }
 
 }  // namespace ioct::drivers

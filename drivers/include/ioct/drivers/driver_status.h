@@ -9,6 +9,7 @@
 #include <string>
 #include <string_view>
 
+#include "ioct/hal/fixed_message.h"
 #include "ioct/hal/status.h"
 
 namespace ioct::drivers {
@@ -47,15 +48,14 @@ class [[nodiscard]] DriverStatus {
   DriverCode code() const { return code_; }
   /// CiA 301 SDO abort code when code() == kSdoAbort, else 0.
   std::uint32_t abort_code() const { return abort_code_; }
-  std::string_view message() const { return {message_.data(), length_}; }
+  std::string_view message() const { return message_.view(); }
   /// "sdo-abort: node 3 ..." (allocates).
   std::string ToString() const;
 
  private:
   DriverCode code_ = DriverCode::kOk;
   std::uint32_t abort_code_ = 0;
-  std::size_t length_ = 0;
-  std::array<char, kMaxMessageLength + 1> message_{};
+  hal::FixedMessage<kMaxMessageLength> message_;
 };
 
 }  // namespace ioct::drivers

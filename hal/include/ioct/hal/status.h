@@ -9,6 +9,8 @@
 #include <string>
 #include <string_view>
 
+#include "ioct/hal/fixed_message.h"
+
 namespace ioct::hal {
 
 /// Why a HAL operation did not succeed.
@@ -43,14 +45,13 @@ class [[nodiscard]] HalStatus {
   bool ok() const { return code_ == HalCode::kOk; }
   HalCode code() const { return code_; }
   /// The message; empty when ok().
-  std::string_view message() const { return {message_.data(), length_}; }
+  std::string_view message() const { return message_.view(); }
   /// "timeout: no frame within 10 ms" (allocates: not for the cyclic path).
   std::string ToString() const;
 
  private:
   HalCode code_ = HalCode::kOk;
-  std::size_t length_ = 0;
-  std::array<char, kMaxMessageLength + 1> message_{};
+  FixedMessage<kMaxMessageLength> message_;
 };
 
 }  // namespace ioct::hal
