@@ -100,24 +100,23 @@ int AxialProjection::present_count() const {
   return static_cast<int>(std::count(row_present_.begin(), row_present_.end(), 1));
 }
 
-void AxialProjection::AddBScan(int j, std::span<const std::uint8_t> bscan) {
+void AxialProjection::CheckBScan(int j, std::size_t samples) const {
   IOCT_CHECK(
       j >= 0 && j < geometry_.bscan_count && !image_.empty(),
       "AxialProjection::AddBScan: j = " + std::to_string(j) + " of " + std::to_string(geometry_.bscan_count));
   const std::size_t expected = static_cast<std::size_t>(geometry_.ascan_count) * geometry_.samples_per_ascan;
-  IOCT_CHECK(bscan.size() == expected, "AxialProjection::AddBScan: " + std::to_string(bscan.size()) +
-                                           " samples, expected " + std::to_string(expected));
+  IOCT_CHECK(samples == expected, "AxialProjection::AddBScan: " + std::to_string(samples) +
+                                      " samples, expected " + std::to_string(expected));
+}
+
+void AxialProjection::AddBScan(int j, std::span<const std::uint8_t> bscan) {
+  CheckBScan(j, bscan.size());
   ProjectBScanU8(bscan.data(), geometry_.ascan_count, geometry_.samples_per_ascan, image_.ptr<float>(j));
   row_present_[static_cast<std::size_t>(j)] = 1;
 }
 
 void AxialProjection::AddBScan(int j, std::span<const std::uint16_t> bscan) {
-  IOCT_CHECK(
-      j >= 0 && j < geometry_.bscan_count && !image_.empty(),
-      "AxialProjection::AddBScan: j = " + std::to_string(j) + " of " + std::to_string(geometry_.bscan_count));
-  const std::size_t expected = static_cast<std::size_t>(geometry_.ascan_count) * geometry_.samples_per_ascan;
-  IOCT_CHECK(bscan.size() == expected, "AxialProjection::AddBScan: " + std::to_string(bscan.size()) +
-                                           " samples, expected " + std::to_string(expected));
+  CheckBScan(j, bscan.size());
   ProjectBScanU16(bscan.data(), geometry_.ascan_count, geometry_.samples_per_ascan, image_.ptr<float>(j));
   row_present_[static_cast<std::size_t>(j)] = 1;
 }

@@ -17,8 +17,8 @@
 #include <string>
 
 #include "../demo/closed_loop.h"
+#include "../demo/demo_setup.h"
 #include "console_view.h"
-#include "ioct/host/intensity_bscan_classifier.h"
 #include "ioct/host/operator_script.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/tissue_model.h"
@@ -143,16 +143,10 @@ int main(int argc, char** argv) {
     ioct::sim::SceneParameters scene;
     scene.kind = tissue ? ioct::sim::SceneKind::kTissue : ioct::sim::SceneKind::kAir;
     scene.seed = arguments.seed;
-    const auto key = ioct::proto::ApprovalKey::FromHex(
-        "6f63742d64656d6f2d6b65792d6e6f742d666f722d7573652d6f6e2d6877212121");
+    const auto key = ioct::demo::SimulatorApprovalKey();
     ioct::host::SegmenterOptions projection_network;
     projection_network.model_path = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
-    auto bscan_network = [&]() {
-      if (arguments.bscan_model == "classical") return ioct::host::MakeIntensityBScanClassifier();
-      ioct::host::SegmenterOptions bscan;
-      bscan.model_path = arguments.bscan_model;
-      return ioct::host::MakeSegmenter(bscan);
-    };
+    auto bscan_network = [&] { return ioct::demo::MakeBScanClasses(arguments.bscan_model); };
     ioct::demo::ClosedLoopOptions options;
     options.planner.refraction = {1.0, 1.38};
     options.safety.require_subretinal_target = tissue;

@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "closed_loop.h"
+#include "demo_setup.h"
 #include "error_plot.h"
-#include "ioct/host/intensity_bscan_classifier.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/tissue_model.h"
 
@@ -164,19 +164,13 @@ int main(int argc, char** argv) {
     std::mt19937_64 rng(arguments.seed);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
     auto uniform = [&](double low, double high) { return low + (high - low) * unit(rng); };
-    const auto key = ioct::proto::ApprovalKey::FromHex(
-        "6f63742d64656d6f2d6b65792d6e6f742d666f722d7573652d6f6e2d6877212121");
+    const auto key = ioct::demo::SimulatorApprovalKey();
 
     Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
     auto make_loop = [&](bool tissue) {
       ioct::host::SegmenterOptions projection;
       projection.model_path = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
-      auto bscan_network = [&]() {
-        if (arguments.bscan_model == "classical") return ioct::host::MakeIntensityBScanClassifier();
-        ioct::host::SegmenterOptions bscan;
-        bscan.model_path = arguments.bscan_model;
-        return ioct::host::MakeSegmenter(bscan);
-      };
+      auto bscan_network = [&] { return ioct::demo::MakeBScanClasses(arguments.bscan_model); };
       auto estimator = std::make_unique<ioct::host::NeedlePoseEstimator>(
           ioct::host::MakeSegmenter(projection), bscan_network());
       auto probe = std::make_unique<ioct::host::LayerProbe>(bscan_network());

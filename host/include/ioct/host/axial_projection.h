@@ -58,6 +58,8 @@ class AxialProjection {
   void FilledForNetwork(double full_scale, cv::Mat* out) const;
 
  private:
+  // Aborts (internal check) when j is out of range or the B-scan has the wrong number of samples.
+  void CheckBScan(int j, std::size_t samples) const;
   VolumeGeometry geometry_{};
   cv::Mat image_;
   std::vector<std::uint8_t> row_present_;
