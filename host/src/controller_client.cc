@@ -148,10 +148,11 @@ LinkStatus ControllerClient::WaitForState(
     std::chrono::milliseconds timeout) {
   const auto deadline = Clock::now() + timeout;
   std::unique_lock lock(mutex_);
-  const std::size_t rejects_before = rejects_.size();
   const std::uint64_t states_before = states_received_;
   for (;;) {
-    for (std::size_t i = rejects_before; i < rejects_.size(); ++i) {
+    // Every reject for this plan id counts, also one that arrived before this call (between SendPlan and
+    // here): plan ids are unique per plan, so an earlier reject cannot belong to another plan.
+    for (std::size_t i = 0; i < rejects_.size(); ++i) {
       if (rejects_[i].plan_id() == plan_id) {
         return LinkStatus(LinkCode::kInvalid, "controller rejected plan " + std::to_string(plan_id) + ": " +
                                                   rejects_[i].message());

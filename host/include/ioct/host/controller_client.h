@@ -55,7 +55,8 @@ class ControllerClient {
   /// Rejects received so far (oldest first).
   std::vector<ioct::v1::Reject> rejects() const;
 
-  /// Waits until `predicate(state)` holds for a received state, a Reject for `plan_id` arrives (returned
+  /// Waits until `predicate(state)` holds for a received state, a Reject for `plan_id` has arrived (also
+  /// before this call, e.g. between SendPlan and here; returned
   /// as kInvalid with its text), the link fails, or `timeout` passes (kTimeout).
   proto::LinkStatus WaitForState(const std::function<bool(const ioct::v1::ControllerState&)>& predicate,
                                  std::uint64_t plan_id, std::chrono::milliseconds timeout);
