@@ -162,6 +162,12 @@ void Cia402Drive::StartSupervision(hal::TimePoint now) {
 
 void Cia402Drive::Update(hal::TimePoint now) {
   if (!supervising_) return;
+  if (restart_supervision_) {
+    // After a fault reset the timeouts run from now: feedback that stopped while faulted is not a new loss.
+    restart_supervision_ = false;
+    supervision_start_ = now;
+    heartbeat_.Arm(now);
+  }
   if (heartbeat_.Expired(now)) Latch(DriveFault::kHeartbeatLost);
   const hal::TimePoint reference = last_tpdo_ > supervision_start_ ? last_tpdo_ : supervision_start_;
   if (now - reference > config_.tpdo_timeout) Latch(DriveFault::kTpdoLost);
@@ -174,6 +180,7 @@ void Cia402Drive::Latch(DriveFault fault) {
 void Cia402Drive::RequestFaultReset() {
   fault_ = DriveFault::kNone;
   fault_reset_pending_ = true;
+  restart_supervision_ = supervising_;
   heartbeat_.ClearRestarted();
 }
 

@@ -143,6 +143,16 @@ TEST_CASE("Cia402Drive reports a silent drive as heartbeat lost and TPDO lost") 
   CHECK_FALSE(drive.faulted());
   drive.Update(kStart + 7ms);
   CHECK(drive.fault() == DriveFault::kTpdoLost);
+  // A fault reset re-arms the supervision: the feedback that stopped before it is not a new loss, but
+  // feedback that stays away after it is.
+  drive.RequestFaultReset();
+  drive.Update(kStart + 20ms);
+  CHECK_FALSE(drive.faulted());
+  (void)drive.OnFrame(Heartbeat(2, NmtState::kOperational, kStart + 21ms));
+  drive.Update(kStart + 24ms);
+  CHECK_FALSE(drive.faulted());
+  drive.Update(kStart + 26ms);
+  CHECK(drive.fault() == DriveFault::kTpdoLost);
   Cia402Drive quiet(Config(3));
   Cia402DriveConfig config = Config(3);
   config.tpdo_timeout = 10s;

@@ -133,6 +133,7 @@ class Cia402Drive {
   std::int32_t target_counts_ = 0;
   bool target_written_ = false;
   bool supervising_ = false;
+  bool restart_supervision_ = false;  ///< set by RequestFaultReset: the next Update re-arms the timeouts
   bool fault_reset_pending_ = false;
   std::uint64_t tpdo_count_ = 0;
   hal::TimePoint last_tpdo_{};
