@@ -13,12 +13,12 @@
 #include <string>
 #include <thread>
 
-#include "child_process.h"
+#include "ioct/tools/child_process.h"
 #include "motion_client.h"
 
 namespace {
 
-using ioct::testing::ChildProcess;
+using ioct::tools::ChildProcess;
 using ioct::tools::MotionClient;
 using std::chrono::milliseconds;
 
@@ -84,8 +84,8 @@ struct System {
     std::ofstream(dir + "/controller.json") << config.dump(2);
     const int udp_port = 20000 + (::getpid() * 13 + n * 101) % 20000;
     can = "udp_multicast:239.74.163." + std::to_string(100 + n) + ":" + std::to_string(udp_port);
-    listen_port = ioct::testing::FreeTcpPort();
-    const int modbus_port = ioct::testing::FreeTcpPort();
+    listen_port = ioct::tools::FreeTcpPort();
+    const int modbus_port = ioct::tools::FreeTcpPort();
     drives = std::make_unique<ChildProcess>(
         kBin + "ioct-drive-sim",
         std::vector<std::string>{"--can", can, "--nodes", "1,2,3", "--heartbeat-ms", "100"},

@@ -1,4 +1,4 @@
-#include "child_process.h"
+#include "ioct/tools/child_process.h"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -15,7 +15,7 @@
 #include <stdexcept>
 #include <thread>
 
-namespace ioct::testing {
+namespace ioct::tools {
 
 ChildProcess::ChildProcess(const std::string& program, const std::vector<std::string>& arguments,
                            const std::string& log_path)
@@ -122,4 +122,4 @@ int FreeTcpPort() {
   return port;
 }
 
-}  // namespace ioct::testing
+}  // namespace ioct::tools

@@ -1,5 +1,5 @@
 #pragma once
-// ChildProcess: a program of build/bin started for a multi-process test, with its stdin on a pipe (for
+// ChildProcess: a program started by a multi-process test or by ioct-demo, with its stdin on a pipe (for
 // the simulators' run-time commands) and stdout+stderr in a log file. Stopped with SIGTERM (then SIGKILL)
 // on destruction.
 
@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-namespace ioct::testing {
+namespace ioct::tools {
 
 class ChildProcess {
  public:
@@ -41,4 +41,4 @@ class ChildProcess {
 /// A TCP port on 127.0.0.1 that was free a moment ago.
 int FreeTcpPort();
 
-}  // namespace ioct::testing
+}  // namespace ioct::tools
