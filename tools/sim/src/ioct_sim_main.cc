@@ -3,10 +3,14 @@
 //                    [--threads T] --out DIR
 //   ioct-sim stream  --endpoint tcp:HOST:PORT --scene air|tissue --seed N [--volumes K] [--rate-hz R]
 //                    [--drop-bscans F] [--lost-bscans F] [--config FILE]
+//   ioct-sim microscope --endpoint tcp:HOST:PORT --scene-file F --mount-file F --truth-file F
+//                    [--rate-hz R] [--threads T] [--volumes K] [--idle-ms N]
 //   ioct-sim dataset --out DIR --count N --seed S [--scenes air,tissue] [--threads T]
 // Exit status: 0 ok, 1 runtime failure (I/O, network), 2 bad command line or configuration.
 
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -21,6 +25,7 @@
 #include "ioct/sim/dataset.h"
 #include "ioct/sim/ground_truth_io.h"
 #include "ioct/sim/renderer.h"
+#include "ioct/sim/robot_microscope.h"
 #include "ioct/sim/scene_json.h"
 #include "ioct/sim/scene_parameters.h"
 
@@ -35,6 +40,9 @@ constexpr const char* kUsage =
     "                   [--threads T] --out DIR\n"
     "  ioct-sim stream  --endpoint tcp:HOST:PORT|unix:PATH --scene air|tissue --seed N [--volumes K]\n"
     "                   [--rate-hz R] [--drop-bscans F] [--lost-bscans F] [--config FILE] [--threads T]\n"
+    "  ioct-sim microscope --endpoint tcp:HOST:PORT|unix:PATH --scene-file SCENE.json --mount-file MOUNT.json\n"
+    "                   --truth-file TRUTH.json [--rate-hz R] [--threads T] [--volumes K] [--idle-ms N]\n"
+    "                   images the needle where ioct-drive-sim's truth file says the robot is, until SIGTERM\n"
     "  ioct-sim dataset --out DIR --count N --seed S [--scenes air,tissue] [--threads T]\n";
 
 // A command-line mistake: exit 2 with the usage.
@@ -166,6 +174,56 @@ int Stream(int argc, char** argv) {
   return 0;
 }
 
+std::atomic<bool> g_stop{false};
+void OnStopSignal(int) { g_stop.store(true); }
+
+nlohmann::json ReadJsonFile(const std::string& flag, const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument(flag + " " + path + ": cannot open");
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& error) {
+    throw std::invalid_argument(flag + " " + path + ": " + error.what());
+  }
+}
+
+int Microscope(int argc, char** argv) {
+  const Arguments args(argc, argv,
+                       {"--endpoint", "--scene-file", "--mount-file", "--truth-file", "--rate-hz", "--threads",
+                        "--volumes", "--idle-ms"},
+                       {});
+  SceneParameters scene;
+  ioct::sim::ApplySceneJson(ReadJsonFile("--scene-file", args.Text("--scene-file")), &scene);
+  const ioct::sim::NeedleMount mount =
+      ioct::sim::NeedleMountFromJson(ReadJsonFile("--mount-file", args.Text("--mount-file")));
+  ioct::sim::RobotMicroscopeOptions options;
+  options.stream.endpoint = args.Text("--endpoint");
+  options.stream.volume_count = 1000000;
+  options.stream.rate_hz = 20.0;
+  options.truth_file = args.Text("--truth-file");
+  if (args.Has("--rate-hz")) options.stream.rate_hz = args.Number("--rate-hz", 1e-3, 1000.0);
+  if (args.Has("--threads")) options.stream.render_threads = static_cast<int>(args.Number("--threads", 1, 64));
+  if (args.Has("--volumes")) options.stream.volume_count = static_cast<int>(args.Number("--volumes", 1, 1e6));
+  if (args.Has("--idle-ms")) {
+    options.idle_period = std::chrono::milliseconds(static_cast<int>(args.Number("--idle-ms", 1, 600000)));
+  }
+  std::signal(SIGTERM, OnStopSignal);
+  std::signal(SIGINT, OnStopSignal);
+  std::printf("ioct-sim microscope: %s scene, seed %llu, streaming to %s\n",
+              ioct::sim::SceneKindName(scene.kind), static_cast<unsigned long long>(scene.seed),
+              options.stream.endpoint.c_str());
+  std::fflush(stdout);
+  ioct::sim::StreamSummary summary;
+  const ioct::proto::LinkStatus status = ioct::sim::RunRobotMicroscope(scene, mount, options, g_stop, &summary);
+  std::printf("ioct-sim microscope: %d volumes, %d B-scans sent in %.1f s\n", summary.volumes_sent,
+              summary.bscans_sent, summary.seconds);
+  if (!status.ok()) {
+    std::fprintf(stderr, "ioct-sim microscope: %s\n", status.ToString().c_str());
+    return 1;
+  }
+  return 0;
+}
+
 int Dataset(int argc, char** argv) {
   const Arguments args(argc, argv, {"--out", "--count", "--seed", "--scenes", "--threads"}, {});
   ioct::sim::DatasetOptions options;
@@ -204,6 +262,7 @@ int main(int argc, char** argv) {
     if (command == "render") return Render(argc, argv);
     if (command == "stream") return Stream(argc, argv);
     if (command == "dataset") return Dataset(argc, argv);
+    if (command == "microscope") return Microscope(argc, argv);
     throw UsageError("unknown command '" + command + "'");
   } catch (const UsageError& error) {
     std::fprintf(stderr, "ioct-sim: %s\n%s", error.what(), kUsage);

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "ioct/host/volume.h"
+#include "ioct/proto/connection.h"
 #include "ioct/proto/status.h"
 #include "ioct/sim/renderer.h"
 #include "ioct/sim/scene_parameters.h"
@@ -46,5 +48,16 @@ std::vector<int> StreamDroppedBScans(std::uint64_t seed, int volume_index, int b
 /// (connect, send) and stops there; `summary` says how far it got. Throws only on invalid options.
 [[nodiscard]] proto::LinkStatus StreamVolumes(const SceneParameters& scene, const StreamOptions& options,
                                               StreamSummary* summary);
+
+/// Connects to options.endpoint and sends Hello (role microscope).
+proto::LinkResult<proto::Connection> ConnectAsMicroscope(const StreamOptions& options);
+
+/// Sends the present B-scans of `volume` (those not in the sorted `dropped`) as volume `volume_id`, B-scan
+/// j at start + j / (rate_hz * bscan_count); each stamped `acquisition_time_ns`, or with the steady clock
+/// at sending when it is negative. Counts them in `bscans_sent`; returns the first send failure.
+proto::LinkStatus SendVolume(const host::Volume& volume, std::uint64_t volume_id,
+                             const std::vector<int>& dropped, std::chrono::steady_clock::time_point start,
+                             std::int64_t acquisition_time_ns, const StreamOptions& options,
+                             proto::Connection* connection, int* bscans_sent);
 
 }  // namespace ioct::sim
