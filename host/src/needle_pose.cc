@@ -25,6 +25,31 @@ double EdgeDistanceUm(const VolumeGeometry& g, const Eigen::Vector2d& p) {
   return std::min({p.x() - e[0], e[2] - p.x(), p.y() - e[1], e[3] - p.y()});
 }
 
+// Mean A-scan of the volume (per depth sample, over a grid of at most ~64 x 16 present A-scans), in sample
+// units: what every A-scan shows at a depth (layers, fixed-pattern reflections), which a needle does not.
+void MeanAScan(const Volume& volume, std::vector<double>* profile) {
+  const VolumeGeometry& g = volume.geometry();
+  profile->assign(static_cast<std::size_t>(g.samples_per_ascan), 0.0);
+  const int step_i = std::max(1, g.ascan_count / 64), step_j = std::max(1, g.bscan_count / 16);
+  int count = 0;
+  for (int j = 0; j < g.bscan_count; j += step_j) {
+    if (!volume.bscan_present(j)) continue;
+    for (int i = 0; i < g.ascan_count; i += step_i, ++count) {
+      const std::size_t offset = g.ascan_offset(i, j);
+      if (volume.sample_type() == SampleType::kUint8) {
+        const std::uint8_t* a = volume.u8().data() + offset;
+        for (int k = 0; k < g.samples_per_ascan; ++k) (*profile)[static_cast<std::size_t>(k)] += a[k];
+      } else {
+        const std::uint16_t* a = volume.u16().data() + offset;
+        for (int k = 0; k < g.samples_per_ascan; ++k) (*profile)[static_cast<std::size_t>(k)] += a[k];
+      }
+    }
+  }
+  if (count > 0) {
+    for (double& v : *profile) v /= count;
+  }
+}
+
 void Fail(NeedlePose* pose, PoseCode code, std::string message) {
   pose->code = code;
   pose->message = std::move(message);
@@ -75,6 +100,11 @@ void NeedlePoseOptions::Validate() const {
     fail("max_lost_fraction = " + std::to_string(max_lost_fraction) + "; expected [0, 1]");
   if (!(max_tip_bscan_span >= 1.0) || !std::isfinite(max_tip_bscan_span))
     fail("max_tip_bscan_span = " + std::to_string(max_tip_bscan_span) + "; expected a finite value >= 1");
+  if (!std::isfinite(extent_margin_um) || extent_margin_um < 0.0)
+    fail("extent_margin_um = " + std::to_string(extent_margin_um) + "; expected a finite value >= 0 um");
+  if (!std::isfinite(tip_band_um) || tip_band_um <= 0.0)
+    fail("tip_band_um = " + std::to_string(tip_band_um) + "; expected a finite value > 0 um");
+  ridge.Validate();
   refraction.Validate();
   layers.Validate();
   if (threads < 1 || threads > 64) fail("threads = " + std::to_string(threads) + "; expected 1..64");
@@ -209,10 +239,33 @@ bool NeedlePoseEstimator::FitProjection(const Volume& volume, const AxialProject
     }
   }
   line_xy_ = fit.line;
-  const bool near_low =
-      EdgeDistanceUm(g, line_xy_.point_um + t_min * line_xy_.direction) < options_.edge_margin_um;
-  const bool near_high =
-      EdgeDistanceUm(g, line_xy_.point_um + t_max * line_xy_.direction) < options_.edge_margin_um;
+  extent_low_xy_ = line_xy_.point_um + t_min * line_xy_.direction;
+  extent_high_xy_ = line_xy_.point_um + t_max * line_xy_.direction;
+  // An end within the margin plus one A-scan / B-scan pitch (the grid's own quantisation) is at the edge.
+  const double shaft_margin_um = options_.edge_margin_um + std::max(g.spacing_x_um, g.spacing_y_um);
+  bool near_low = EdgeDistanceUm(g, extent_low_xy_) < shaft_margin_um;
+  bool near_high = EdgeDistanceUm(g, extent_high_xy_) < shaft_margin_um;
+  // A shaft that bends away from the fitted line still touches the edge: any pixel at the border of a
+  // needle component that reaches the line counts for the end of the line it is nearer to.
+  const int components = ConnectedComponents(needle, options_.min_probability, &labels_, &stack_);
+  component_mass_.assign(static_cast<std::size_t>(components), 0.0);  // 1: the component reaches the line
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int v = 0; v < needle.rows; ++v) {
+      for (int u = 0; u < needle.cols; ++u) {
+        const int label = labels_[static_cast<std::size_t>(v) * needle.cols + u];
+        if (label < 0) continue;
+        const cv::Point2d q = projection_output_.InputFromNetwork(u, v);
+        const Eigen::Vector2d p(q.x * g.spacing_x_um, q.y * g.spacing_y_um);
+        if (pass == 0) {
+          if (std::abs(fit.line.SignedDistanceUm(p)) <= options_.projection_fit.inlier_threshold_um)
+            component_mass_[static_cast<std::size_t>(label)] = 1.0;
+        } else if (component_mass_[static_cast<std::size_t>(label)] > 0.0 &&
+                   EdgeDistanceUm(g, p) < shaft_margin_um) {
+          (fit.line.AlongUm(p) < 0.5 * (t_min + t_max) ? near_low : near_high) = true;
+        }
+      }
+    }
+  }
   pose->summary.projection_ok = true;
   pose->timing.projection_fit_ms = MillisecondsSince(stage);
   if (near_low && near_high) {
@@ -264,30 +317,97 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
   stage = Clock::now();
   const cv::Mat& needle = bscan_output_.probability[kBScanClassNeedle];
   const double row_pitch = virtual_bscan_.row_pitch_um;
+  auto finish = [&] { pose->timing.bscan_fit_ms = MillisecondsSince(stage); };
+  // The needle's extent along the line in the projection, as s in the virtual B-scan, with the margin.
+  const double s_a = virtual_bscan_.AlongLineUm({extent_low_xy_.x(), extent_low_xy_.y(), 0.0});
+  const double s_b = virtual_bscan_.AlongLineUm({extent_high_xy_.x(), extent_high_xy_.y(), 0.0});
+  const double s_low = std::min(s_a, s_b) - options_.extent_margin_um;
+  const double s_high = std::max(s_a, s_b) + options_.extent_margin_um;
+  // The needle is the connected component of needle pixels that agrees best with the projection: the
+  // most probability inside the extent less what lies outside it (a reflection spanning the slice or a
+  // layer the network mistook for needle runs far beyond the needle's footprint).
+  // Each component's contrast against the mean A-scan at its depths: about 1 for a needle, which only a
+  // few A-scans show, about 0 for a reflection or layer that every A-scan shows at that depth.
+  const int components = ConnectedComponents(needle, options_.min_probability, &labels_, &stack_);
+  component_mass_.assign(static_cast<std::size_t>(components), 0.0);
+  component_contrast_.assign(2 * static_cast<std::size_t>(components), 0.0);
+  MeanAScan(volume, &mean_ascan_);
   points_.clear();
   weights_.clear();
+  pixel_labels_.clear();
   for (int v = 0; v < needle.rows; ++v) {
     const float* row = needle.ptr<float>(v);
     for (int u = 0; u < needle.cols; ++u) {
-      if (!(row[u] >= options_.min_probability)) continue;
+      const int label = labels_[static_cast<std::size_t>(v) * needle.cols + u];
+      if (label < 0) continue;
       const cv::Point2d q = bscan_output_.InputFromNetwork(u, v);
       const int column = std::clamp(static_cast<int>(std::lround(q.x)), 0, virtual_bscan_.columns() - 1);
       if (!virtual_bscan_.column_valid[static_cast<std::size_t>(column)]) continue;
-      points_.emplace_back(q.x * pitch, q.y * row_pitch);
+      const double s_um = q.x * pitch;
+      const bool inside = s_um >= s_low && s_um <= s_high;
+      component_mass_[static_cast<std::size_t>(label)] += inside ? row[u] : -row[u];
+      const int k = std::clamp(static_cast<int>(std::lround(q.y)), 0, virtual_bscan_.rows() - 1);
+      const double sample = virtual_bscan_.image.at<float>(k, column);
+      component_contrast_[2 * static_cast<std::size_t>(label)] +=
+          row[u] * (sample - mean_ascan_[static_cast<std::size_t>(k)]);
+      component_contrast_[2 * static_cast<std::size_t>(label) + 1] += row[u] * sample;
+      if (!inside) continue;
+      points_.emplace_back(s_um, q.y * row_pitch);
       weights_.push_back(row[u]);
+      pixel_labels_.push_back(label);
     }
   }
-  pose->summary.bscan_points = static_cast<int>(points_.size());
-  auto finish = [&] { pose->timing.bscan_fit_ms = MillisecondsSince(stage); };
-  if (static_cast<int>(points_.size()) < options_.min_bscan_pixels) {
+  pose->summary.bscan_components = components;
+  int best = -1;
+  for (std::size_t c = 0; c < static_cast<std::size_t>(components); ++c) {
+    const double contrast = component_contrast_[2 * c + 1] > 0.0
+                                ? component_contrast_[2 * c] / component_contrast_[2 * c + 1]
+                                : 0.0;
+    // The score; the floor keeps a needle whose pixels are mostly its own dark shadow (metal) in play.
+    component_mass_[c] *= 0.1 + std::max(contrast, 0.0);
+    if (best < 0 || component_mass_[c] > component_mass_[static_cast<std::size_t>(best)])
+      best = static_cast<int>(c);
+  }
+  // The chosen component's points first: the fit starts from them alone.
+  std::size_t chosen = 0;
+  for (std::size_t n = 0; n < points_.size(); ++n) {
+    if (pixel_labels_[n] != best) continue;
+    std::swap(points_[n], points_[chosen]);
+    std::swap(weights_[n], weights_[chosen]);
+    std::swap(pixel_labels_[n], pixel_labels_[chosen]);
+    ++chosen;
+  }
+  pose->summary.bscan_component_mass = best >= 0 ? component_mass_[static_cast<std::size_t>(best)] : 0.0;
+  pose->summary.bscan_points = static_cast<int>(chosen);
+  if (static_cast<int>(chosen) < options_.min_bscan_pixels || !(pose->summary.bscan_component_mass > 0.0)) {
     finish();
     Fail(pose, PoseCode::kNeedleNotFound,
-         "virtual B-scan: " + std::to_string(points_.size()) +
-             " needle pixels at probability >= " + std::to_string(options_.min_probability) + "; at least " +
+         "virtual B-scan: " + std::to_string(chosen) + " needle pixels at probability >= " +
+             std::to_string(options_.min_probability) + " in the best of " + std::to_string(components) +
+             " components within the projection's needle extent; at least " +
              std::to_string(options_.min_bscan_pixels) + " needed");
     return false;
   }
-  const LineFitResult fit = FitLineHuber(points_, weights_, options_.bscan_fit);
+  const std::span<const Eigen::Vector2d> all_points(points_);
+  const std::span<const double> all_weights(weights_);
+  LineFitResult fit = FitLineHuber(all_points.first(chosen), all_weights.first(chosen), options_.bscan_fit);
+  if (fit.usable()) {
+    // Refit with every needle pixel near that line inside the extent (the network may split the needle
+    // into pieces, e.g. shaft and bevel).
+    std::size_t near = 0;
+    for (std::size_t n = 0; n < points_.size(); ++n) {
+      if (std::abs(fit.line.SignedDistanceUm(points_[n])) > options_.bscan_fit.inlier_threshold_um) continue;
+      std::swap(points_[n], points_[near]);
+      std::swap(weights_[n], weights_[near]);
+      ++near;
+    }
+    if (static_cast<int>(near) >= options_.min_bscan_pixels && near > chosen) {
+      const LineFitResult refit =
+          FitLineHuber(all_points.first(near), all_weights.first(near), options_.bscan_fit);
+      if (refit.usable()) fit = refit;
+    }
+    pose->summary.bscan_points = static_cast<int>(std::max(near, chosen));
+  }
   pose->summary.bscan_fit = fit.summary;
   if (!fit.usable()) {
     finish();
@@ -299,13 +419,40 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
   // by the volume edge, otherwise the deeper end.
   Eigen::Vector2d direction = fit.line.direction;
   if (orientation_known_ ? direction.x() < 0.0 : direction.y() < 0.0) direction = -direction;
+  // The tip end: the needle pixel farthest along the axis within tip_band_um of it (the bevel's point
+  // lies below the axis).
   double t_tip = -std::numeric_limits<double>::infinity();
+  Eigen::Vector2d tip_point = fit.line.point_um;
   for (const Eigen::Vector2d& p : points_) {
-    if (std::abs(fit.line.SignedDistanceUm(p)) <= options_.bscan_fit.inlier_threshold_um) {
-      t_tip = std::max(t_tip, (p - fit.line.point_um).dot(direction));
+    if (std::abs(fit.line.SignedDistanceUm(p)) > options_.tip_band_um) continue;
+    const double t = (p - fit.line.point_um).dot(direction);
+    if (t > t_tip) {
+      t_tip = t;
+      tip_point = p;
     }
   }
-  const Eigen::Vector2d tip_sz = fit.line.point_um + t_tip * direction;
+  const Eigen::Vector2d tip_axis = fit.line.point_um + t_tip * direction;
+  Eigen::Vector2d tip_sz = tip_point;
+  if (options_.refine_tip_along_ridge) {
+    // The top surface's reflection tells how far the needle reaches (at full resolution); the tip's
+    // offset below the axis stays the network's (the bevel's point is on the needle's underside, which
+    // a metal needle hides in its own shadow).
+    // Follow the ridge at most to where the projection saw the needle end (plus the margin).
+    const double s_end = direction.x() > 0.0 ? s_high : s_low;
+    const double ahead_um = (s_end - tip_axis.x()) / std::max(std::abs(direction.x()), 1e-6);
+    const RidgeTip ridge = RefineTipAlongRidge(virtual_bscan_, tip_axis, direction, options_.ridge,
+                                               &ridge_scratch_, std::max(ahead_um, 0.0));
+    // It only lengthens the needle: the reflection's end is the most forward point in s, which for a
+    // rounded or steep tip lies behind the innermost point along the axis.
+    const double t_ridge = (ridge.tip_sz_um - tip_axis).dot(direction);
+    pose->summary.tip_refined = ridge.refined && t_ridge > 0.0;
+    pose->summary.tip_ridge_columns = ridge.columns_followed;
+    if (pose->summary.tip_refined) {
+      const Eigen::Vector2d refined = tip_point + t_ridge * direction;
+      pose->summary.tip_refinement_um = (refined - tip_sz).dot(direction);
+      tip_sz = refined;
+    }
+  }
   const Eigen::Vector2d xy_direction =
       direction.x() >= 0.0 ? virtual_bscan_.direction_xy : Eigen::Vector2d(-virtual_bscan_.direction_xy);
   pose->theta_z_rad = std::atan2(xy_direction.x(), xy_direction.y());

@@ -106,6 +106,28 @@ TEST_CASE("NeedlePoseEstimator tells the tip by depth when the shaft leaves thro
   CHECK(std::abs(pose.theta_y_rad - 0.9) < 2.0 * std::numbers::pi / 180.0);
 }
 
+TEST_CASE("NeedlePoseEstimator ignores a bright reflection that spans every A-scan at the top") {
+  // A fixed-pattern reflection (as in the first rows of the Laves volumes) that the B-scan "network"
+  // labels needle across the whole slice: the needle is the component that agrees with the projection.
+  NeedlePoseEstimator estimator = MakeEstimator();
+  Volume volume;
+  NeedlePose pose;
+  const Eigen::Vector3d tip(700.0, 600.0, 600.0);
+  RenderSyntheticNeedle({.p_VN_um = tip, .theta_z_rad = 0.3, .theta_y_rad = 0.25}, &volume);
+  const VolumeGeometry& g = volume.geometry();
+  for (int j = 0; j < g.bscan_count; ++j) {
+    for (int i = 0; i < g.ascan_count; ++i) {
+      for (int k = 3; k < 9; ++k) volume.u8()[g.ascan_offset(i, j) + static_cast<std::size_t>(k)] = 250;
+    }
+  }
+  estimator.Estimate(volume, nullptr, &pose);
+  INFO(PoseCodeName(pose.code), ": ", pose.message);
+  REQUIRE(pose.ok());
+  CHECK(pose.summary.bscan_components >= 2);
+  CHECK((pose.p_VN_um - tip).norm() < 20.0);
+  CHECK(std::abs(pose.theta_y_rad - 0.25) < 1.5 * std::numbers::pi / 180.0);
+}
+
 TEST_CASE("NeedlePoseEstimator reports needle_not_found for a volume without a needle") {
   NeedlePoseEstimator estimator = MakeEstimator();
   Volume volume;

@@ -1,6 +1,7 @@
 // ioct-eval-pose: accuracy and speed of the needle pose pipeline (issue 5).
 //   ioct-eval-pose [--count N] [--seed S] [--lost-fraction F] [--width-scale W] [--projection-model M]
 //                  [--bscan-model M] [--engine opencv|libtorch] [--threads T] [--real-npz-dir DIR] [--json]
+//                  [--json-file FILE] [--debug-png-dir DIR] [--debug-count N]
 // Renders N simulated volumes (tools/sim RandomScene, alternating air and tissue scenes, each seed its
 // own eye, needle pose and speckle) twice: with no B-scan lost and with F (default 0.2) lost, runs the
 // pipeline with the trained networks, and prints the tip error (3-D, um, in V with optical depth
@@ -9,24 +10,33 @@
 // (volume complete -> pose; for ok poses and for every volume), and the theta_z error of the projection
 // stage alone wherever it fitted a line. With --real-npz-dir it also runs the real needle volumes and fits
 // one rigid transform between the robot's poses and the estimated tips (rigid_fit.h).
+// Per simulated run it also breaks the tip error down (tip_error_breakdown.h: along the needle axis,
+// lateral, normal; by scene kind, contact state and needle kind) and prints that table to stderr.
+// --json-file writes the JSON to FILE as well; --debug-png-dir writes the projection and virtual B-scan
+// images (debug_images.h) of every real volume and of the first --debug-count (default 4) simulated ones.
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <numeric>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "debug_images.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/segmenter.h"
 #include "ioct/host/volume_io.h"
 #include "ioct/sim/renderer.h"
 #include "ioct/sim/scene_parameters.h"
 #include "rigid_fit.h"
+#include "tip_error_breakdown.h"
 
 namespace {
 
@@ -43,15 +53,23 @@ struct Options {
   int threads = 2;
   std::string real_npz_dir;
   bool json = false;
+  std::string json_file;      // also write the JSON here
+  std::string debug_png_dir;  // diagnostic images (debug_images.h) when set
+  int debug_count = 4;        // simulated volumes with images, per run
 };
 
-double Quantile(std::vector<double> values, double q) {
-  if (values.empty()) return std::nan("");
-  std::sort(values.begin(), values.end());
-  const double position = q * static_cast<double>(values.size() - 1);
-  const std::size_t low = static_cast<std::size_t>(std::floor(position));
-  const std::size_t high = std::min(low + 1, values.size() - 1);
-  return values[low] + (position - static_cast<double>(low)) * (values[high] - values[low]);
+using ioct::eval::Quantile;
+
+void WriteDebugImages(const Options& options, const ioct::host::NeedlePoseEstimator& estimator,
+                      const ioct::host::VolumeGeometry& g, const ioct::host::NeedlePose& pose,
+                      const std::string& name, std::optional<Eigen::Vector3d> truth) {
+  if (options.debug_png_dir.empty()) return;
+  std::filesystem::create_directories(options.debug_png_dir);
+  std::string error;
+  if (!ioct::eval::WritePoseDebugImages(estimator, g, pose, options.debug_png_dir + "/" + name,
+                                        {.truth_p_VN_um = truth}, &error)) {
+    std::cerr << "ioct-eval-pose: debug images: " << error << "\n";
+  }
 }
 
 json Stats(const std::vector<double>& values) {
@@ -79,21 +97,31 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
   std::vector<double> tip_um, tip_geometric_um, theta_z_deg, theta_y_deg, total_ms, all_ms,
       projection_theta_z_deg;
   std::map<std::string, int> statuses;
+  std::vector<ioct::eval::TipErrorRecord> records;
   ioct::host::Volume volume;
   ioct::sim::GroundTruth truth;
   ioct::host::NeedlePose pose;
   for (int n = 0; n < options.count; ++n) {
     const auto kind = n % 2 == 0 ? ioct::sim::SceneKind::kTissue : ioct::sim::SceneKind::kAir;
-    ioct::sim::SceneParameters scene =
-        ioct::sim::RandomScene(kind, options.seed + static_cast<std::uint64_t>(n));
-    scene.imaging.lost_bscan_fraction = lost_fraction;
+    // The scene is laid out in the (possibly narrower) geometry, so that the needle lies inside it.
+    ioct::host::VolumeGeometry geometry;
     if (options.width_scale < 1.0) {
-      scene.geometry.ascan_count =
-          std::max(64, static_cast<int>(scene.geometry.ascan_count * options.width_scale));
+      geometry.ascan_count = std::max(64, static_cast<int>(geometry.ascan_count * options.width_scale));
     }
+    ioct::sim::SceneParameters scene =
+        ioct::sim::RandomScene(kind, options.seed + static_cast<std::uint64_t>(n), geometry);
+    scene.imaging.lost_bscan_fraction = lost_fraction;
     ioct::sim::RenderVolume(scene, &volume, &truth, {.threads = options.threads});
     estimator->Estimate(volume, nullptr, &pose);
     ++statuses[ioct::host::PoseCodeName(pose.code)];
+    const Eigen::Vector3d truth_optical(truth.p_VN_um.x(), truth.p_VN_um.y(), truth.tip_optical_depth_um);
+    if (n < options.debug_count) {
+      char name[64];
+      std::snprintf(name, sizeof name, "sim_lost%02d_%03d_%s_%s",
+                    static_cast<int>(lost_fraction * 100.0 + 0.5), n, ioct::sim::SceneKindName(kind),
+                    ioct::host::PoseCodeName(pose.code));
+      WriteDebugImages(options, *estimator, volume.geometry(), pose, name, truth_optical);
+    }
     all_ms.push_back(pose.timing.total_ms);
     if (pose.summary.projection_ok) {
       // Stage 3 alone (the projection line), whatever the later stages did.
@@ -102,7 +130,6 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
           std::numbers::pi);
     }
     if (!pose.ok()) continue;
-    const Eigen::Vector3d truth_optical(truth.p_VN_um.x(), truth.p_VN_um.y(), truth.tip_optical_depth_um);
     tip_um.push_back((pose.p_VN_um - truth_optical).norm());
     tip_geometric_um.push_back((pose.p_VN_geometric_um - truth.p_VN_um).norm());
     theta_z_deg.push_back(
@@ -110,11 +137,23 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
         std::numbers::pi);
     theta_y_deg.push_back(std::abs(pose.theta_y_rad - truth.theta_y_optical_rad) * 180.0 / std::numbers::pi);
     total_ms.push_back(pose.timing.total_ms);
+    records.push_back(
+        {.scene = ioct::sim::SceneKindName(kind),
+         .contact_state = truth.contact_state,
+         .needle_kind = ioct::sim::NeedleKindName(scene.needle.kind),
+         .error = ioct::eval::DecomposeTipError(pose.p_VN_um - truth_optical, truth.theta_z_rad,
+                                                truth.theta_y_optical_rad),
+         .theta_z_error_deg = theta_z_deg.back(),
+         .theta_y_error_deg = (pose.theta_y_rad - truth.theta_y_optical_rad) * 180.0 / std::numbers::pi});
     if (!options.json && n % 20 == 0) {
       std::cerr << "volume " << n << ": tip error " << tip_um.back() << " um, " << pose.timing.total_ms
                 << " ms\n";
     }
   }
+  const json breakdown = ioct::eval::TipErrorBreakdown(records);
+  std::cerr << "tip error breakdown, " << lost_fraction * 100.0 << " % B-scans lost (um, deg; in the true "
+            << "needle frame: along = beyond the tip, normal = below the axis):\n"
+            << ioct::eval::TipErrorBreakdownTable(breakdown);
   return {{"lost_fraction", lost_fraction},
           {"volumes", options.count},
           {"statuses", statuses},
@@ -124,7 +163,8 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
           {"theta_y_error_deg", Stats(theta_y_deg)},
           {"total_ms", Stats(total_ms)},
           {"total_ms_all_volumes", Stats(all_ms)},
-          {"projection_theta_z_error_deg", Stats(projection_theta_z_deg)}};
+          {"projection_theta_z_error_deg", Stats(projection_theta_z_deg)},
+          {"breakdown", breakdown}};
 }
 
 // The hexapod's rotations (U, V, W about X, Y, Z, degrees, applied as Rz(W) Ry(V) Rx(U)): an assumption
@@ -157,9 +197,18 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
       continue;
     }
     estimator->Estimate(volume, nullptr, &pose);
+    WriteDebugImages(options, *estimator, volume.geometry(), pose,
+                     "real_" + file.stem().string() + "_" + ioct::host::PoseCodeName(pose.code),
+                     std::nullopt);
     json row = {{"file", file.filename().string()}, {"status", ioct::host::PoseCodeName(pose.code)}};
     if (pose.ok()) {
       row["p_VN_um"] = {pose.p_VN_um.x(), pose.p_VN_um.y(), pose.p_VN_um.z()};
+      row["theta_z_rad"] = pose.theta_z_rad;
+      row["theta_y_rad"] = pose.theta_y_rad;
+      row["orientation"] = pose.summary.orientation;
+      row["tip_refined"] = pose.summary.tip_refined;
+      row["tip_refinement_um"] = pose.summary.tip_refinement_um;
+      row["bscan_components"] = pose.summary.bscan_components;
       if (info.robot_pose.present) {
         const auto& v = info.robot_pose.values;
         t_RF.emplace_back(1000.0 * v[0], 1000.0 * v[1], 1000.0 * v[2]);  // mm -> um
@@ -214,6 +263,12 @@ Options Parse(int argc, char** argv) {
       options.real_npz_dir = value();
     } else if (flag == "--json") {
       options.json = true;
+    } else if (flag == "--json-file") {
+      options.json_file = value();
+    } else if (flag == "--debug-png-dir") {
+      options.debug_png_dir = value();
+    } else if (flag == "--debug-count") {
+      options.debug_count = std::stoi(value());
     } else {
       throw std::invalid_argument("unknown argument " + flag);
     }
@@ -243,6 +298,14 @@ int main(int argc, char** argv) {
     }
     if (!options.real_npz_dir.empty()) out["real"] = EvaluateReal(options, estimator.get());
     std::cout << (options.json ? out.dump() : out.dump(2)) << std::endl;
+    if (!options.json_file.empty()) {
+      std::ofstream file(options.json_file);
+      file << out.dump(2) << "\n";
+      if (!file) {
+        std::cerr << "ioct-eval-pose: cannot write " << options.json_file << "\n";
+        return 2;
+      }
+    }
     return 0;
   } catch (const std::exception& error) {
     std::cerr << "ioct-eval-pose: " << error.what() << "\n";

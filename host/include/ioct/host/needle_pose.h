@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "ioct/host/axial_projection.h"
+#include "ioct/host/bscan_needle_tip.h"
 #include "ioct/host/layer_boundaries.h"
 #include "ioct/host/needle_line_fit.h"
 #include "ioct/host/refraction.h"
@@ -72,6 +73,17 @@ struct NeedlePoseOptions {
   /// kTooManyLostBScans. The default 2.5 accepts one lost B-scan beside the tip and rejects two or
   /// more consecutive ones. Accepted: finite, >= 1.
   double max_tip_bscan_span = 2.5;
+  /// Needle pixels of the virtual B-scan count as agreeing with the projection when they lie within this
+  /// distance of the needle's extent along the projected line, um; the connected component with the
+  /// most probability inside that extent (less what lies outside it) is the needle. Finite, >= 0.
+  double extent_margin_um = 100.0;
+  /// Needle pixels within this orthogonal distance of the B-scan axis take part in the tip end (the
+  /// bevel's sharp point lies about one needle radius below the axis), um. Finite, > 0.
+  double tip_band_um = 80.0;
+  /// Refine the network's tip along the needle's top-surface reflection at full resolution
+  /// (bscan_needle_tip.h).
+  bool refine_tip_along_ridge = true;
+  RidgeTipOptions ridge{};
   RefractionOptions refraction{};
   LayerBoundaryOptions layers{};
   int threads = 2;  ///< for the projection; 1..64
@@ -102,6 +114,16 @@ struct PoseSummary {
   /// How the tip end was told from the shaft end: "edge" (the other end touches the volume edge in the
   /// projection) or "depth" (neither does: the deeper end is the tip).
   std::string orientation = "edge";
+  /// Needle components in the virtual B-scan (network resolution) and the score of the one chosen: its
+  /// probability inside the projection's extent less that outside, times its contrast against the
+  /// volume's mean A-scan at the same depths.
+  int bscan_components = 0;
+  double bscan_component_mass = 0.0;
+  /// The tip refinement along the top-surface ridge (bscan_needle_tip.h): whether it moved the tip, by
+  /// how much along the line (um, positive = towards the tip) and how many columns it followed.
+  bool tip_refined = false;
+  double tip_refinement_um = 0.0;
+  int tip_ridge_columns = 0;
   int virtual_bscan_columns = 0;
 };
 
@@ -172,8 +194,18 @@ class NeedlePoseEstimator {
   std::vector<ProbablePixel> pixels_;
   std::vector<Eigen::Vector2d> points_;
   std::vector<double> weights_;
-  // Between the stages: the XY line (oriented towards the tip when known).
+  std::vector<int> labels_;
+  std::vector<int> stack_;
+  std::vector<double> component_mass_;
+  std::vector<double> component_contrast_;  // per component: sum p (sample - mean A-scan), sum p sample
+  std::vector<double> mean_ascan_;
+  std::vector<int> pixel_labels_;
+  std::vector<float> ridge_scratch_;
+  // Between the stages: the XY line (oriented towards the tip when known) and the needle's extent
+  // along it in the projection (ends in V, um).
   Line2 line_xy_;
+  Eigen::Vector2d extent_low_xy_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d extent_high_xy_ = Eigen::Vector2d::Zero();
   bool orientation_known_ = true;
 };
 
