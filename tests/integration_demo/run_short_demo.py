@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Runs ioct-demo for a few trials and checks its output: exit status, the printed table, the JSON
-contract (per-trial scene, error_um, error_after_correction_um, timing_ms) and bounds on the errors.
+contract (per-trial scene, error_um, error_after_correction_um, timing_ms), bounds on the errors, and
+that the robot really moved through the separate processes (controller, drive simulator, microscope).
 Usage: run_short_demo.py IOCT_DEMO WORK_DIR"""
 import json
 import math
@@ -24,7 +25,7 @@ def main():
     json_path = os.path.join(work, "short_demo.json")
     plot_path = os.path.join(work, "short_demo.png")
     command = [demo, "--trials", str(TRIALS), "--seed", "5", "--experiments", "accuracy,air,tissue",
-               "--json", json_path, "--plot", plot_path]
+               "--json", json_path, "--plot", plot_path, "--run-dir", os.path.join(work, "run")]
     run = subprocess.run(command, capture_output=True, text=True, timeout=850)
     sys.stdout.write(run.stdout)
     sys.stderr.write(run.stderr)
@@ -62,6 +63,18 @@ def main():
         if mean > MAX_MEAN_ERROR_AFTER_CORRECTION_UM[scene]:
             failures.append(f"{scene}: mean error after correction {mean:.1f} um > "
                             f"{MAX_MEAN_ERROR_AFTER_CORRECTION_UM[scene]} um")
+    # The separate processes: their logs, and the plans the controller executed.
+    run_dir = os.path.join(work, "run")
+    for log in ("controller.log", "drive_sim.log", "modbus_sim.log", "microscope_1.log"):
+        if not os.path.exists(os.path.join(run_dir, log)):
+            failures.append(f"no {log} in {run_dir}: the process was not started")
+    with open(os.path.join(run_dir, "controller.log")) as f:
+        completed = sum(1 for line in f if line.rstrip().endswith("completed") and "plan" in line)
+    if completed < 3 * TRIALS:
+        failures.append(f"the controller completed {completed} plans; at least {3 * TRIALS} jogs expected")
+    with open(os.path.join(run_dir, "microscope_1.log")) as f:
+        if "streaming to" not in f.read():
+            failures.append("the microscope did not start streaming")
     if len(result["accuracy"]) != 3 * TRIALS:
         failures.append(f"accuracy: {len(result['accuracy'])} moves, expected {3 * TRIALS}")
     for failure in failures:

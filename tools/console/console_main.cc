@@ -18,6 +18,7 @@
 
 #include "../demo/closed_loop.h"
 #include "../demo/demo_setup.h"
+#include "../demo/in_process_bench.h"
 #include "console_view.h"
 #include "ioct/host/operator_script.h"
 #include "ioct/host/registration.h"
@@ -171,6 +172,7 @@ int main(int argc, char** argv) {
     X_VR.translation() = start_V - X_VR.linear() * p_R0;
     ioct::demo::SimulatedRobot robot(X_VR, {0.0, std::cos(0.4), -std::sin(0.4)}, key, {}, arguments.seed);
     robot.Home(p_R0);
+    ioct::demo::InProcessBench bench(scene, &robot);
 
     std::vector<std::string> log;
     ioct::host::WorkflowStateMachine machine([&](const std::string& line) {
@@ -181,7 +183,7 @@ int main(int argc, char** argv) {
     ioct::demo::StepTiming timing;
     auto acquire = [&]() {
       (void)machine.Handle(WorkflowEvent::kVolumeAcquired);
-      const bool ok = loop.AcquireAndEstimate(&scene, robot, &pose, &timing);
+      const bool ok = loop.AcquireAndEstimate(&bench, &pose, &timing);
       (void)machine.Handle(ok ? WorkflowEvent::kPoseEstimated : WorkflowEvent::kPoseFailed, 0, pose.message);
       return ok;
     };
@@ -272,7 +274,7 @@ int main(int argc, char** argv) {
                                      std::to_string(executed.motion_time_s) + " s (simulated)"
                                : "robot refused: " + executed.message;
       (void)machine.Handle(executed.ok ? WorkflowEvent::kExecutionDone : WorkflowEvent::kExecutionFailed);
-      if (executed.ok && loop.AcquireAndEstimate(&scene, robot, &pose, &timing)) {
+      if (executed.ok && loop.AcquireAndEstimate(&bench, &pose, &timing)) {
         const ioct::host::RefractionCorrection correction(layers, options.planner.refraction);
         const double estimated = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
         robot_text += ", estimated tip-to-target error " + std::to_string(estimated) + " um";

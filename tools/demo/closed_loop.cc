@@ -60,27 +60,47 @@ ClosedLoop::ClosedLoop(std::unique_ptr<ioct::host::NeedlePoseEstimator> estimato
   options_.safety.Validate();
 }
 
-bool ClosedLoop::AcquireAndEstimate(ioct::sim::SceneParameters* scene, const SimulatedRobot& robot,
-                                    ioct::host::NeedlePose* pose, StepTiming* timing) {
-  const Eigen::Vector3d tip = robot.TrueTip_V();
-  const Eigen::Vector3d d = robot.TrueDirection_V();
-  scene->needle.p_VN_um = tip;
-  scene->needle.theta_z_rad = std::atan2(d.x(), d.y());
-  scene->needle.theta_y_rad = std::asin(std::clamp(d.z(), -1.0, 1.0));
-  if (scene->retina.present) {
-    const ioct::sim::TissueModel model(*scene);
-    scene->needle.punctured = tip.z() > model.UndeformedIlmUm(tip.x(), tip.y()) + 5.0;
+bool ClosedLoop::AcquireAndEstimate(Bench* bench, ioct::host::NeedlePose* pose, StepTiming* timing) {
+  const auto start = Clock::now();
+  std::string why;
+  const bool acquired = bench->Acquire(&volume_, &projection_, &why);
+  timing->acquire_ms += MsSince(start);
+  if (!acquired) {
+    pose->code = ioct::host::PoseCode::kNeedleNotFound;
+    pose->message = "no volume: " + why;
+    return false;
   }
-  // A new speckle realisation per acquisition, as a real scanner gives.
-  const std::uint64_t base_seed = scene->seed;
-  scene->seed = base_seed * 1000003ULL + ++render_counter_;
-  const auto render_start = Clock::now();
-  ioct::sim::RenderVolume(*scene, &volume_, nullptr);
-  timing->render_ms = MsSince(render_start);
-  scene->seed = base_seed;
-  estimator_->Estimate(volume_, nullptr, pose);
+  estimator_->Estimate(volume_, projection_.image().empty() ? nullptr : &projection_, pose);
   if (pose->ok()) pose->p_VN_um += pose->R_VN * options_.tip_offset_N_um;
   return pose->ok();
+}
+
+ioct::v1::Plan StraightPlan(std::uint64_t plan_id, ioct::v1::Phase phase, const Eigen::Vector3d& start_R_um,
+                            const std::vector<Eigen::Vector3d>& waypoints_R_um, double speed_um_per_s,
+                            double accel_um_per_s2) {
+  ioct::v1::Plan plan;
+  plan.set_plan_id(plan_id);
+  Eigen::Vector3d from = start_R_um;
+  auto set = [](ioct::v1::Point3Um* p, const Eigen::Vector3d& v) {
+    p->set_x_um(v.x());
+    p->set_y_um(v.y());
+    p->set_z_um(v.z());
+  };
+  std::uint32_t sequence = 1;
+  for (const Eigen::Vector3d& to : waypoints_R_um) {
+    if ((to - from).norm() < 0.5) continue;  // nothing to move
+    ioct::v1::TrajectorySegment* segment = plan.add_segments();
+    segment->set_sequence_number(sequence++);
+    segment->set_phase(phase);
+    set(segment->mutable_start_r_um(), from);
+    set(segment->mutable_end_r_um(), to);
+    segment->set_max_speed_um_per_s(speed_um_per_s);
+    segment->set_max_accel_um_per_s2(accel_um_per_s2);
+    segment->set_contact_arc_length_um(-1.0);  // no contact expected
+    from = to;
+  }
+  set(plan.mutable_target_r_um(), from);
+  return plan;
 }
 
 TipOffsetCalibration ClosedLoop::CalibrateTipOffset(int volumes, std::uint64_t seed) {
@@ -134,7 +154,7 @@ TipOffsetCalibration ClosedLoop::CalibrateTipOffset(int volumes, std::uint64_t s
   return result;
 }
 
-TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobot* robot,
+TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench* bench,
                                  const Eigen::Vector3d& target_true_V_um) {
   using ioct::host::NeedlePose;
   TrialRecord record;
@@ -150,7 +170,7 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
   auto fail = [&](const std::string& why) {
     handle(WorkflowEvent::kAbort, 0, why);
     record.failure = why;
-    record.tip_true_V_um = robot->TrueTip_V();
+    record.tip_true_V_um = bench->TrueTip_V();
     return record;
   };
   // acquire -> estimate, retrying on a failed pose.
@@ -158,7 +178,7 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
   auto acquire = [&](NeedlePose* pose, StepTiming* timing, bool emit_events) {
     for (int attempt = 0; attempt <= options_.pose_retries; ++attempt) {
       if (emit_events) handle(WorkflowEvent::kVolumeAcquired, 0, "");
-      if (AcquireAndEstimate(&scene, *robot, pose, timing)) return true;
+      if (AcquireAndEstimate(bench, pose, timing)) return true;
       if (emit_events) handle(WorkflowEvent::kPoseFailed, 0, pose->message);
     }
     return false;
@@ -174,7 +194,7 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
     const ioct::host::RefractionCorrection correction(context->layers, options_.planner.refraction);
     const Eigen::Vector3d p_GN = correction.GeometricFromOptical(pose.p_VN_um);
     const double theta_z = ioct::host::ThetaZFromNeedleDirection(pose.direction_V);
-    const Eigen::Isometry3d X_RG = ioct::host::OnlineRegistration_RG(theta_z, p_GN, robot->measured_cp_R());
+    const Eigen::Isometry3d X_RG = ioct::host::OnlineRegistration_RG(theta_z, p_GN, bench->MeasuredTip_R());
     auto& request = context->request;
     request.plan_id = plan_id;
     request.needle = {pose.p_VN_um, pose.direction_V, PoseQuality(pose)};
@@ -192,7 +212,7 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
     plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key_));
     handle(WorkflowEvent::kApproved, plan.plan_id(),
            "approval token bound to plan " + std::to_string(plan.plan_id()));
-    const ExecutionResult executed = robot->Execute(plan);
+    const ExecutionResult executed = bench->Execute(plan);
     if (!executed.ok) {
       handle(WorkflowEvent::kExecutionFailed, 0, executed.message);
       return false;
@@ -203,6 +223,7 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
   };
 
   handle(WorkflowEvent::kStart, 0, "scene " + record.scene);
+  record.retract_R_um.push_back(bench->MeasuredTip_R());
   NeedlePose pose;
   if (!acquire(&pose, &record.timing, true)) return fail("pose: " + pose.message);
   record.timing.pose_ms = pose.timing.total_ms;
@@ -234,13 +255,15 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
     return fail("plan refused: " + verdict.Summary());
   }
   handle(WorkflowEvent::kPlanAccepted, plan_id, std::to_string(planned.plan.segments_size()) + " segments");
+  const auto& first_end = planned.plan.segments(0).end_r_um();
+  record.retract_R_um.push_back({first_end.x_um(), first_end.y_um(), first_end.z_um()});
   if (!approve_and_execute(&player, planned.plan)) return fail("execution: " + record.log.back());
 
   // verify (-> correct)
   const auto verify_start = Clock::now();
   StepTiming verify_timing;
   if (!acquire(&pose, &verify_timing, false)) return fail("verify pose: " + pose.message);
-  record.error_um = (robot->TrueTip_V() - target_true_V_um).norm();
+  record.error_um = (bench->TrueTip_V() - target_true_V_um).norm();
   const std::uint64_t correction_id = next_plan_id_++;
   PlanningContext verify_context;
   context_for(pose, p_VT, correction_id, &verify_context);
@@ -264,7 +287,7 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
         handle(WorkflowEvent::kPlanAccepted, correction_id, "corrective step");
         if (approve_and_execute(&player, step.plan)) {
           record.corrected = true;
-          record.error_after_correction_um = (robot->TrueTip_V() - target_true_V_um).norm();
+          record.error_after_correction_um = (bench->TrueTip_V() - target_true_V_um).norm();
           NeedlePose final_pose;
           StepTiming final_timing;
           if (acquire(&final_pose, &final_timing, false)) {
@@ -277,7 +300,7 @@ TrialRecord ClosedLoop::Navigate(ioct::sim::SceneParameters scene, SimulatedRobo
     }
   }
   record.timing.verify_ms = MsSince(verify_start);
-  record.tip_true_V_um = robot->TrueTip_V();
+  record.tip_true_V_um = bench->TrueTip_V();
   record.ok = true;
   return record;
 }

@@ -1,6 +1,7 @@
 #pragma once
-/// @file One closed-loop navigation of the demo, run through the host's workflow state machine:
-/// acquire (render the volume from the TRUE robot position through the hidden transform) -> estimate
+/// @file One closed-loop navigation of the demo, run through the host's workflow state machine on a
+/// Bench (bench.h: the microscope and robot processes, or in-process stand-ins):
+/// acquire (a volume imaged after the last motion) -> estimate
 /// (the host's 5-DoF pipeline with its networks) -> wait for target (scripted operator) -> plan (online
 /// registration, second virtual B-scan through the target, refraction, t_A/t_B, safety) -> wait for
 /// approval (token bound to the plan id) -> execute -> verify (-> one corrective step).
@@ -23,16 +24,16 @@
 #include "ioct/host/workflow.h"
 #include "ioct/proto/approval_token.h"
 #include "ioct/sim/scene_parameters.h"
-#include "simulated_robot.h"
+#include "bench.h"
 
 namespace ioct::demo {
 
 /// Milliseconds per workflow step of one trial (first pass; the correction adds to verify).
 struct StepTiming {
-  double render_ms = 0.0;     ///< simulator, per volume (not a host step)
+  double acquire_ms = 0.0;    ///< waiting for a volume imaged after the motion (not a host step)
   double pose_ms = 0.0;       ///< host: 5-DoF pose of the first volume
   double planning_ms = 0.0;   ///< host: second virtual B-scan, registration, plan, safety
-  double execution_ms = 0.0;  ///< robot: simulated motion time of the plan
+  double execution_ms = 0.0;  ///< robot: from sending the plan to the end of its motion
   double verify_ms = 0.0;     ///< host: pose of the re-acquired volume (and correction planning)
 };
 
@@ -50,6 +51,8 @@ struct TrialRecord {
   bool corrected = false;
   Eigen::Vector3d target_true_V_um = Eigen::Vector3d::Zero();
   Eigen::Vector3d tip_true_V_um = Eigen::Vector3d::Zero();
+  /// Robot positions (measured, R) to retract through, last first: the start and the end of t_A.
+  std::vector<Eigen::Vector3d> retract_R_um;
   std::vector<std::string> log;  ///< workflow transitions
   StepTiming timing;
 };
@@ -81,15 +84,20 @@ class ClosedLoop {
              std::unique_ptr<ioct::host::LayerProbe> probe, const ioct::proto::ApprovalKey& key,
              const ClosedLoopOptions& options);
 
-  /// Renders `scene` with the needle at the robot's true pose into the loop's volume, then estimates.
-  /// Returns false (pose->message says why) when no pose came out.
-  bool AcquireAndEstimate(ioct::sim::SceneParameters* scene, const SimulatedRobot& robot,
-                          ioct::host::NeedlePose* pose, StepTiming* timing);
+  /// Acquires a volume from `bench` into the loop's volume, then estimates. Returns false
+  /// (pose->message says why) when no volume or no pose came out.
+  bool AcquireAndEstimate(Bench* bench, ioct::host::NeedlePose* pose, StepTiming* timing);
 
-  /// Navigates to the true target `target_true_V_um` (geometric); the scripted operator clicks it in
-  /// the optical volume and approves every accepted plan.
-  TrialRecord Navigate(ioct::sim::SceneParameters scene, SimulatedRobot* robot,
+  /// Navigates to the true target `target_true_V_um` (geometric) of `scene` (the scene the bench shows);
+  /// the scripted operator clicks it in the optical volume and approves every accepted plan.
+  TrialRecord Navigate(const ioct::sim::SceneParameters& scene, Bench* bench,
                        const Eigen::Vector3d& target_true_V_um);
+
+  /// Next plan id of this loop (ids are never reused: the controller refuses replays).
+  std::uint64_t NewPlanId() { return next_plan_id_++; }
+  /// Plan ids continue from `id` (a second loop on the same controller session).
+  void set_next_plan_id(std::uint64_t id) { next_plan_id_ = id; }
+  std::uint64_t next_plan_id() const { return next_plan_id_; }
 
   /// One-time bench calibration of the needle type: renders `volumes` air scenes (seeds from `seed`,
   /// separate from the trials) with known tips, estimates each, and returns the mean offset from the
@@ -107,9 +115,15 @@ class ClosedLoop {
   ioct::proto::ApprovalKey key_;
   ClosedLoopOptions options_;
   ioct::host::Volume volume_;
+  ioct::host::AxialProjection projection_;
   std::uint64_t next_plan_id_ = 1;
-  std::uint64_t render_counter_ = 0;
 };
+
+/// A plan through `waypoints_R_um` from `start_R_um`, one segment per waypoint, all of `phase` (FREE_SPACE
+/// or RETRACT: no contact), at `speed` and `accel`. Unsigned (the operator approves it).
+ioct::v1::Plan StraightPlan(std::uint64_t plan_id, ioct::v1::Phase phase, const Eigen::Vector3d& start_R_um,
+                            const std::vector<Eigen::Vector3d>& waypoints_R_um, double speed_um_per_s,
+                            double accel_um_per_s2);
 
 /// Optical depth (as the volume shows it) of a geometric point of `scene` (simulator's model).
 double OpticalDepthOf(const ioct::sim::SceneParameters& scene, const Eigen::Vector3d& p_true_V_um);

@@ -1,6 +1,8 @@
-// ioct-demo: the closed-loop simulated subretinal injection (issue 7). Runs the paper's three
-// experiments in simulation and prints their table: robot accuracy (each axis ~500 um, ten times),
-// navigations in air, insertions near the RPE in tissue; with and without one corrective step.
+// ioct-demo: the closed-loop simulated subretinal injection (issue 7). Starts the drive simulator, the
+// Modbus simulator, the motion controller and, per scene, the simulated microscope as separate processes
+// (process_bench.h), acts as the host service (pose, planning, the scripted surgeon's approvals), runs the
+// paper's three experiments in simulation and prints their table: robot accuracy (each axis ~500 um, ten
+// times), navigations in air, insertions near the RPE in tissue; with and without one corrective step.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -13,6 +15,7 @@
 #include <vector>
 
 #include "closed_loop.h"
+#include "process_bench.h"
 #include "demo_setup.h"
 #include "error_plot.h"
 #include "ioct/host/registration.h"
@@ -32,6 +35,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
                     classifier, host/intensity_bscan_classifier.h; default)
   --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
+  --run-dir DIR     configurations, truth file and the processes' logs (default ioct-demo-run)
+  --render-threads T  threads of the simulated microscope (default 1; the host and controller share the
+                    machine)
   --verbose         print every workflow transition
 )";
 
@@ -44,6 +50,8 @@ struct Arguments {
   double threshold_um = 5.0;
   std::string bscan_model = "classical";
   int tip_calibration = 8;
+  std::string run_dir = "ioct-demo-run";
+  int render_threads = 1;
   bool verbose = false;
 };
 
@@ -79,6 +87,13 @@ Arguments Parse(int argc, char** argv) {
       arguments.tip_calibration = std::stoi(value());
       if (arguments.tip_calibration < 0 || arguments.tip_calibration > 200) {
         throw std::invalid_argument("--tip-calibration: expected 0..200");
+      }
+    } else if (flag == "--run-dir") {
+      arguments.run_dir = value();
+    } else if (flag == "--render-threads") {
+      arguments.render_threads = std::stoi(value());
+      if (arguments.render_threads < 1 || arguments.render_threads > 64) {
+        throw std::invalid_argument("--render-threads: expected 1..64");
       }
     } else if (flag == "--verbose") {
       arguments.verbose = true;
@@ -152,7 +167,7 @@ nlohmann::json ToJson(const TrialRecord& r) {
             {"planning", r.timing.planning_ms},
             {"execution", r.timing.execution_ms},
             {"verify", r.timing.verify_ms},
-            {"render", r.timing.render_ms}}},
+            {"acquire", r.timing.acquire_ms}}},
           {"workflow", r.log}};
 }
 
@@ -167,6 +182,7 @@ int main(int argc, char** argv) {
     const auto key = ioct::demo::SimulatorApprovalKey();
 
     Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
+    std::uint64_t next_plan_id = 1;  // unique over the controller session: it refuses replays
     auto make_loop = [&](bool tissue) {
       ioct::host::SegmenterOptions projection;
       projection.model_path = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
@@ -179,7 +195,9 @@ int main(int argc, char** argv) {
       options.safety.require_subretinal_target = tissue;
       options.correction_threshold_um = arguments.threshold_um;
       options.tip_offset_N_um = tip_offset_N_um;
-      return ioct::demo::ClosedLoop(std::move(estimator), std::move(probe), key, options);
+      ioct::demo::ClosedLoop loop(std::move(estimator), std::move(probe), key, options);
+      loop.set_next_plan_id(next_plan_id);
+      return loop;
     };
     if (arguments.tip_calibration > 0) {
       auto loop = make_loop(false);
@@ -192,9 +210,44 @@ int main(int argc, char** argv) {
           tip_offset_N_um.z(), calibration.sd_N_um.x(), calibration.sd_N_um.y(), calibration.sd_N_um.z());
     }
     const Eigen::Vector3d needle_direction_R(0.0, std::cos(0.4), -std::sin(0.4));
-    const Eigen::Vector3d p_R0(2000.0, -3000.0, 1500.0);  // robot home, arbitrary in R
-    ioct::demo::SimulatedRobotOptions robot_options;
+    ioct::demo::ProcessBenchOptions bench_options;
+    bench_options.bin_dir = ioct::demo::ExecutableDirectory();
+    bench_options.run_dir = arguments.run_dir;
+    bench_options.seed = arguments.seed;
+    bench_options.render_threads = arguments.render_threads;
+    std::printf("starting ioct-drive-sim, ioct-modbus-sim and ioct-controller (logs in %s/)\n",
+                arguments.run_dir.c_str());
+    std::fflush(stdout);
+    ioct::demo::ProcessBench bench(bench_options);
+    std::printf("controller enabled the drives; the microscope (ioct-sim microscope) starts per scene\n");
+    std::fflush(stdout);
+    // The eye is placed under the needle wherever the robot is: X_VR puts the robot's true tip at start_V.
+    auto mount_at = [&](double theta_z, const Eigen::Vector3d& start_V) {
+      ioct::sim::NeedleMount mount;
+      mount.X_VR = HiddenX_VR(theta_z, start_V, bench.TrueTip_R(), &rng);
+      mount.needle_direction_R = needle_direction_R;
+      return mount;
+    };
+    // Moves the robot through `waypoints` with a plan the scripted operator approves (jogs, retraction).
+    auto move = [&](ioct::demo::ClosedLoop* loop, ioct::v1::Phase phase,
+                    const std::vector<Eigen::Vector3d>& waypoints) {
+      ioct::v1::Plan plan = ioct::demo::StraightPlan(loop->NewPlanId(), phase, bench.MeasuredTip_R(), waypoints,
+                                                     1000.0, 5000.0);
+      if (plan.segments_size() == 0) return ioct::demo::ExecutionResult{true, "", 0.0};
+      plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key));
+      return bench.Execute(plan);
+    };
 
+    // A fault latched by the controller (e.g. drive feedback lost on an overloaded machine) is acknowledged
+    // by the operator before the next trial; the trial it stopped counts as failed.
+    int faults_acknowledged = 0;
+    auto acknowledge = [&]() {
+      const std::string faults = bench.AcknowledgeFaults();
+      if (faults.empty()) return;
+      ++faults_acknowledged;
+      std::fprintf(stderr, "operator acknowledged the controller fault (%s); drives enabled again\n",
+                   faults.c_str());
+    };
     std::vector<TrialRecord> records;
     nlohmann::json accuracy_json = nlohmann::json::array();
     std::vector<double> accuracy_measured[3], accuracy_true[3];
@@ -208,25 +261,29 @@ int main(int argc, char** argv) {
       auto scene = MakeScene(ioct::sim::SceneKind::kAir, arguments.seed * 7 + 1);
       const ioct::sim::TissueModel model(scene);
       const Eigen::Vector3d start_V(1250.0, 1000.0, model.UndeformedIlmUm(1250.0, 1000.0) - 350.0);
-      const double theta_z = uniform(-0.2, 0.2);
-      ioct::demo::SimulatedRobot robot(HiddenX_VR(theta_z, start_V, p_R0, &rng), needle_direction_R, key,
-                                       robot_options, arguments.seed * 13 + 1);
-      robot.Home(p_R0);
+      bench.ShowScene(scene, mount_at(uniform(-0.2, 0.2), start_V));
       ioct::host::NeedlePose before;
       ioct::host::NeedlePose after;
       ioct::demo::StepTiming timing;
       for (int axis = 0; axis < 3; ++axis) {
-        bool have_before = loop.AcquireAndEstimate(&scene, robot, &before, &timing);
+        bool have_before = loop.AcquireAndEstimate(&bench, &before, &timing);
         for (int n = 0; n < arguments.trials; ++n) {
           const double sign = n % 2 == 0 ? 1.0 : -1.0;
           const Eigen::Vector3d commanded_delta = sign * 500.0 * Eigen::Vector3d::Unit(axis);
-          const Eigen::Vector3d true_before = robot.X_VR().inverse() * robot.TrueTip_V();
-          robot.MoveTo(robot.measured_cp_R() + commanded_delta);
-          const Eigen::Vector3d true_delta = robot.X_VR().inverse() * robot.TrueTip_V() - true_before;
-          const bool have_after = loop.AcquireAndEstimate(&scene, robot, &after, &timing);
-          nlohmann::json entry = {{"axis", std::string(1, "xyz"[axis])},
-                                  {"trial", n},
-                                  {"true_error_um", (true_delta - commanded_delta).norm()}};
+          acknowledge();
+          const Eigen::Vector3d true_before = bench.TrueTip_R();
+          const auto moved = move(&loop, ioct::v1::PHASE_FREE_SPACE, {bench.MeasuredTip_R() + commanded_delta});
+          nlohmann::json entry = {{"axis", std::string(1, "xyz"[axis])}, {"trial", n}};
+          if (!moved.ok) {
+            entry["failure"] = "jog: " + moved.message;
+            accuracy_json.push_back(entry);
+            std::fprintf(stderr, "accuracy: jog failed: %s\n", moved.message.c_str());
+            have_before = false;
+            continue;
+          }
+          const Eigen::Vector3d true_delta = bench.TrueTip_R() - true_before;
+          const bool have_after = loop.AcquireAndEstimate(&bench, &after, &timing);
+          entry["true_error_um"] = (true_delta - commanded_delta).norm();
           accuracy_true[axis].push_back((true_delta - commanded_delta).norm());
           if (have_before && have_after) {
             // Air: optical = geometric. Volume displacement to R by the online registration.
@@ -246,6 +303,7 @@ int main(int argc, char** argv) {
         }
         std::fprintf(stderr, "accuracy: axis %c done\n", "xyz"[axis]);
       }
+      next_plan_id = loop.next_plan_id();
     }
 
     auto navigate = [&](bool tissue) {
@@ -255,23 +313,28 @@ int main(int argc, char** argv) {
         auto scene = MakeScene(kind, arguments.seed * 1000 + (tissue ? 500 : 0) + n);
         const ioct::sim::TissueModel model(scene);
         const double x0 = uniform(1000.0, 1500.0), y0 = uniform(800.0, 950.0);
-        const Eigen::Vector3d start_V(x0, y0, model.UndeformedIlmUm(x0, y0) - uniform(150.0, 250.0));
+        const double x = x0 + (tissue ? uniform(-200.0, 200.0) : uniform(-250.0, 250.0));
+        const double y = y0 + (tissue ? uniform(1250.0, 1450.0) : uniform(700.0, 1200.0));
+        // The surgeon brings the tip 150-250 um above the highest point of the retina on the way to the
+        // target, so that t_A (horizontal) clears the curved retina.
+        double highest_ilm_um = model.UndeformedIlmUm(x0, y0);
+        for (int step = 1; step <= 20; ++step) {
+          const double f = step / 20.0;
+          highest_ilm_um = std::min(highest_ilm_um, model.UndeformedIlmUm(x0 + f * (x - x0), y0 + f * (y - y0)));
+        }
+        const Eigen::Vector3d start_V(x0, y0, highest_ilm_um - uniform(150.0, 250.0));
         Eigen::Vector3d target;
         if (tissue) {
-          const double x = x0 + uniform(-200.0, 200.0), y = y0 + uniform(1250.0, 1450.0);
           ioct::sim::AScanAnatomy anatomy;
           model.Evaluate(x, y, 0.0, &anatomy);
           const double rpe_top_um = anatomy.boundary_um[static_cast<std::size_t>(anatomy.layer_count - 1)];
           target = {x, y, rpe_top_um - 20.0};  // just above the RPE, in the subretinal target space
         } else {
-          const double x = x0 + uniform(-250.0, 250.0), y = y0 + uniform(700.0, 1200.0);
           target = {x, y, std::min(start_V.z() + uniform(80.0, 200.0), model.UndeformedIlmUm(x, y) - 80.0)};
         }
-        ioct::demo::SimulatedRobot robot(HiddenX_VR(uniform(-0.25, 0.25), start_V, p_R0, &rng),
-                                         needle_direction_R, key, robot_options,
-                                         arguments.seed * 31 + n + (tissue ? 1000 : 0));
-        robot.Home(p_R0);
-        TrialRecord record = loop.Navigate(scene, &robot, target);
+        acknowledge();
+        bench.ShowScene(scene, mount_at(uniform(-0.25, 0.25), start_V));
+        TrialRecord record = loop.Navigate(scene, &bench, target);
         record.experiment = tissue ? "insertion_tissue" : "navigation_air";
         record.trial = n;
         std::fprintf(stderr, "%s %d: %s error %.1f um, after correction %.1f um%s\n",
@@ -281,8 +344,13 @@ int main(int argc, char** argv) {
         if (arguments.verbose) {
           for (const auto& line : record.log) std::fprintf(stderr, "  %s\n", line.c_str());
         }
+        // Back out the way it came (along t_B, then t_A) before the next eye.
+        std::vector<Eigen::Vector3d> back(record.retract_R_um.rbegin(), record.retract_R_um.rend());
+        const auto retracted = move(&loop, ioct::v1::PHASE_RETRACT, back);
+        if (!retracted.ok) std::fprintf(stderr, "  retraction failed: %s\n", retracted.message.c_str());
         records.push_back(record);
       }
+      next_plan_id = loop.next_plan_id();
     };
     if (run_air) navigate(false);
     if (run_tissue) navigate(true);
@@ -323,7 +391,7 @@ int main(int argc, char** argv) {
       std::printf("%-34s %2zu/%-2d %18s %18s %16s\n",
                   air ? "navigation in air" : "insertion near the RPE (tissue)", before.size(), attempted,
                   Show(Of(before)).c_str(), Show(Of(after)).c_str(), air ? "24 +- 5" : "32 +- 4");
-      std::printf("%-34s %5s pose %s ms, planning %s ms, execution %s ms (simulated motion)\n", "  timing",
+      std::printf("%-34s %5s pose %s ms, planning %s ms, execution %s ms (controller, plan sent to motion end)\n", "  timing",
                   "", Show(Of(pose)).c_str(), Show(Of(planning)).c_str(), Show(Of(execution)).c_str());
       groups.push_back({air ? "air" : "tissue", before, air ? 24.0 : 32.0});
       groups.push_back({air ? "air corrected" : "tissue corrected", after, -1.0});
@@ -340,10 +408,13 @@ int main(int argc, char** argv) {
     }
     if (!arguments.json.empty()) {
       nlohmann::json out = {{"seed", arguments.seed},
+                            {"processes", {"ioct-drive-sim", "ioct-modbus-sim", "ioct-controller", "ioct-sim microscope"}},
+                            {"run_dir", arguments.run_dir},
+                            {"controller_faults_acknowledged", faults_acknowledged},
                             {"trials_per_experiment", arguments.trials},
                             {"correction_threshold_um", arguments.threshold_um},
-                            {"robot_error_mean_um", robot_options.error_mean_um},
-                            {"robot_error_sd_um", robot_options.error_sd_um},
+                            {"joint_error_mean_um", bench_options.joint_error_mean_um},
+                            {"joint_error_sd_um", bench_options.joint_error_sd_um},
                             {"accuracy", accuracy_json},
                             {"trials", nlohmann::json::array()}};
       for (const auto& r : records) out["trials"].push_back(ToJson(r));

@@ -13,6 +13,8 @@ namespace ioct::demo {
 /// The approval key of the simulated set-up (host and stand-in controller share it). Not for hardware:
 /// a real controller reads its key from its configuration file.
 ioct::proto::ApprovalKey SimulatorApprovalKey();
+/// The same key as hexadecimal text, the format of the controller's approval_key_file.
+std::string SimulatorApprovalKeyHex();
 
 /// "classical" -> the intensity classifier; otherwise the model file for MakeSegmenter (throws
 /// std::invalid_argument as MakeSegmenter does).

@@ -1,5 +1,6 @@
 #pragma once
-/// @file The demo's stand-in for the controller and drives when they run in-process: a three-axis
+/// @file The console's stand-in for the controller and drives when they run in-process (ioct-demo runs
+/// the real ones, process_bench.h): a three-axis
 /// Cartesian stage carrying the needle, with an unseen positioning error per move (default 5 +- 2 um,
 /// the robot accuracy the issue asks the simulator for), the approval-token check and plan-id replay
 /// refusal of the controller, and the hidden robot-to-volume transform that the microscope simulator
@@ -15,6 +16,7 @@
 #include <set>
 #include <string>
 
+#include "bench.h"
 #include "ioct/proto/approval_token.h"
 #include "ioct/v1/motion.pb.h"
 
@@ -25,13 +27,6 @@ struct SimulatedRobotOptions {
   double error_mean_um = 5.0;  ///< mean magnitude of the unseen error per move, [0, 100]
   double error_sd_um = 2.0;    ///< its standard deviation, [0, 100]
   void Validate() const;
-};
-
-/// Outcome of executing a plan.
-struct ExecutionResult {
-  bool ok = false;
-  std::string message;         ///< why refused (not approved, replay, invalid)
-  double motion_time_s = 0.0;  ///< simulated duration of the trapezoidal profiles
 };
 
 /// Not thread-safe.

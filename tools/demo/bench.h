@@ -1,0 +1,42 @@
+#pragma once
+/// @file What the closed loop acts on: a microscope that images the needle, a robot that executes
+/// approved plans and reports where its encoders say it is, and (for scoring only) the simulator's truth.
+/// ProcessBench (process_bench.h) is the demo's: the microscope, drive and Modbus simulators and the
+/// motion controller as separate processes. InProcessBench (in_process_bench.h) renders and moves in
+/// the calling process, for the interactive console.
+///
+/// Frames and units: R = robot base; V = the simulator's volume frame (the host sees optical depth in the
+/// volumes; the truth is geometric). um, s.
+
+#include <Eigen/Core>
+#include <string>
+
+#include "ioct/host/axial_projection.h"
+#include "ioct/host/volume.h"
+#include "ioct/v1/motion.pb.h"
+
+namespace ioct::demo {
+
+/// Outcome of executing a plan.
+struct ExecutionResult {
+  bool ok = false;
+  std::string message;         ///< why refused or stopped (not approved, replay, fault, timeout)
+  double motion_time_s = 0.0;  ///< from sending the plan to the end of the motion
+};
+
+class Bench {
+ public:
+  virtual ~Bench() = default;
+  /// A volume imaged after the end of the last motion. `projection` is filled when the bench assembles
+  /// one on arrival (left empty otherwise: the estimator computes it). False with `why`.
+  virtual bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) = 0;
+  /// Where the robot says the tip is (encoders), R.
+  virtual Eigen::Vector3d MeasuredTip_R() = 0;
+  /// Executes an approved plan and waits for its end.
+  virtual ExecutionResult Execute(const ioct::v1::Plan& plan) = 0;
+  /// Truth for the scoring: the tip in R and in V (geometric), where it really is.
+  virtual Eigen::Vector3d TrueTip_R() = 0;
+  virtual Eigen::Vector3d TrueTip_V() = 0;
+};
+
+}  // namespace ioct::demo

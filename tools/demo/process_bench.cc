@@ -1,0 +1,280 @@
+#include "process_bench.h"
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <thread>
+
+#include "demo_setup.h"
+#include "ioct/sim/scene_json.h"
+
+namespace ioct::demo {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+Eigen::Vector3d FromPoint(const ioct::v1::Point3Um& p) { return {p.x_um(), p.y_um(), p.z_um()}; }
+
+std::string Join(const Eigen::Vector3d& v) {
+  return std::to_string(v.x()) + "," + std::to_string(v.y()) + "," + std::to_string(v.z());
+}
+
+void WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::trunc);
+  out << text;
+  if (!out) throw std::runtime_error("ProcessBench: cannot write " + path);
+}
+
+std::string Faults(const ioct::v1::ControllerState& state) {
+  std::string text;
+  for (const auto& fault : state.faults()) {
+    text += (text.empty() ? "" : "; ") + fault.code() + " (node " + std::to_string(fault.node_id()) + "): " +
+            fault.message();
+  }
+  return text;
+}
+
+}  // namespace
+
+std::string ExecutableDirectory() {
+  char path[4096];
+  const ssize_t length = ::readlink("/proc/self/exe", path, sizeof(path) - 1);
+  if (length <= 0) throw std::runtime_error("cannot read /proc/self/exe to find the sibling programs");
+  const std::string exe(path, static_cast<std::size_t>(length));
+  return exe.substr(0, exe.find_last_of('/'));
+}
+
+void ProcessBenchOptions::Validate() const {
+  auto reject = [](const std::string& what) { throw std::invalid_argument("ProcessBenchOptions: " + what); };
+  if (bin_dir.empty()) reject("bin_dir is required");
+  if (run_dir.empty()) reject("run_dir is required");
+  if (!initial_R_um.allFinite() || initial_R_um.cwiseAbs().maxCoeff() > 15000.0) {
+    reject("initial_R_um must be finite and within +-15000 um (the joint limits are +-20000 um)");
+  }
+  if (!(joint_error_mean_um >= 0.0 && joint_error_mean_um <= 100.0)) reject("joint_error_mean_um: 0..100 um");
+  if (!(joint_error_sd_um >= 0.0 && joint_error_sd_um <= 100.0)) reject("joint_error_sd_um: 0..100 um");
+  if (render_threads < 1 || render_threads > 64) reject("render_threads: 1..64");
+  if (!(bscan_rate_hz > 0.0 && bscan_rate_hz <= 1000.0)) reject("bscan_rate_hz: (0, 1000]");
+  if (acquire_timeout.count() < 1 || motion_timeout.count() < 1) reject("timeouts must be >= 1 ms");
+}
+
+std::string ProcessBench::Tail(const ioct::tools::ChildProcess& process) const {
+  const std::string log = process.Log();
+  const std::size_t keep = 1500;
+  return "\n--- " + process.log_path() + " (last lines) ---\n" +
+         (log.size() > keep ? log.substr(log.size() - keep) : log);
+}
+
+ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(options) {
+  options_.Validate();
+  if (::mkdir(options_.run_dir.c_str(), 0755) != 0 && errno != EEXIST) {
+    throw std::runtime_error("ProcessBench: cannot create the run directory " + options_.run_dir);
+  }
+  const std::string& dir = options_.run_dir;
+  const std::string& bin = options_.bin_dir + "/";
+  truth_file_ = dir + "/robot_truth.json";
+  std::remove(truth_file_.c_str());
+  WriteFile(dir + "/approval.key", SimulatorApprovalKeyHex() + "\n");
+  nlohmann::json joints = nlohmann::json::array();
+  for (int axis = 0; axis < 3; ++axis) {
+    const std::string name(1, "xyz"[axis]);
+    joints.push_back({{"name", name},
+                      {"axis", name},
+                      {"node_id", axis + 1},
+                      {"counts_per_um", 10},
+                      {"min_position_um", -20000},
+                      {"max_position_um", 20000}});
+  }
+  const nlohmann::json config = {{"joints", joints},
+                                 {"period_us", 2000},
+                                 // Generous: the simulators, the microscope's renderer and the host's
+                                 // networks share one small machine (2 cores on CI); on the robot the
+                                 // controller has its own.
+                                 {"heartbeat_timeout_ms", 1000},
+                                 {"tpdo_timeout_cycles", 100},
+                                 {"following_error_limit_um", 300},
+                                 // Cover the planner's speeds (PlannerOptions): INSERTION segments run at
+                                 // the approach speed until the expected contact, then at the contact speed.
+                                 {"phase_limits",
+                                  {{"FREE_SPACE", {{"max_speed_um_per_s", 1000}, {"max_accel_um_per_s2", 5000}}},
+                                   {"APPROACH", {{"max_speed_um_per_s", 300}, {"max_accel_um_per_s2", 5000}}},
+                                   {"INSERTION", {{"max_speed_um_per_s", 300}, {"max_accel_um_per_s2", 5000}}},
+                                   {"RETRACT", {{"max_speed_um_per_s", 1000}, {"max_accel_um_per_s2", 5000}}}}},  // 200 ms at 2 ms, the most the controller accepts
+                                 {"drive_heartbeat_period_ms", 100},
+                                 {"approval_key_file", dir + "/approval.key"}};
+  WriteFile(dir + "/controller.json", config.dump(2) + "\n");
+
+  // One multicast group and port per demo process, so two demos on a machine do not share a bus.
+  const int pid = static_cast<int>(::getpid());
+  const std::string can = "udp_multicast:239.74.165." + std::to_string(1 + pid % 250) + ":" +
+                          std::to_string(21000 + pid % 20000);
+  const int controller_port = ioct::tools::FreeTcpPort();
+  const int modbus_port = ioct::tools::FreeTcpPort();
+  drives_ = std::make_unique<ioct::tools::ChildProcess>(
+      bin + "ioct-drive-sim",
+      std::vector<std::string>{"--can", can, "--nodes", "1,2,3", "--heartbeat-ms", "100", "--initial-position-um",
+                               Join(options_.initial_R_um), "--error-mean-um",
+                               std::to_string(options_.joint_error_mean_um), "--error-sd-um",
+                               std::to_string(options_.joint_error_sd_um), "--seed", std::to_string(options_.seed),
+                               "--truth-file", truth_file_, "--no-stdin"},
+      dir + "/drive_sim.log");
+  io_ = std::make_unique<ioct::tools::ChildProcess>(
+      bin + "ioct-modbus-sim",
+      std::vector<std::string>{"--endpoint", "tcp:127.0.0.1:" + std::to_string(modbus_port), "--deadman", "1",
+                               "--approval", "1", "--no-stdin"},
+      dir + "/modbus_sim.log");
+  if (!drives_->WaitForLog("serving nodes", milliseconds(10000))) {
+    throw std::runtime_error("ProcessBench: ioct-drive-sim did not start" + Tail(*drives_));
+  }
+  std::this_thread::sleep_for(milliseconds(300));
+  controller_ = std::make_unique<ioct::tools::ChildProcess>(
+      bin + "ioct-controller",
+      std::vector<std::string>{"--config", dir + "/controller.json", "--listen",
+                               "tcp:127.0.0.1:" + std::to_string(controller_port), "--can", can, "--modbus",
+                               "tcp:127.0.0.1:" + std::to_string(modbus_port)},
+      dir + "/controller.log");
+  if (!controller_->WaitForLog("listening on", milliseconds(20000))) {
+    throw std::runtime_error("ProcessBench: ioct-controller did not start" + Tail(*controller_));
+  }
+  controller_endpoint_ = "tcp:127.0.0.1:" + std::to_string(controller_port);
+  ConnectToController();
+  ioct::host::MicroscopeReceiverOptions receiver_options;
+  receiver_options.endpoint = "tcp:127.0.0.1:0";
+  receiver_options.assembler.volume_timeout = milliseconds(3000);
+  auto listening = ioct::host::MicroscopeReceiver::Listen(receiver_options);
+  if (!listening.ok()) {
+    throw std::runtime_error("ProcessBench: cannot listen for the microscope: " + listening.status().ToString());
+  }
+  receiver_ = std::move(listening.value());
+  // The truth file appears with the drive simulator's first write.
+  for (int n = 0; n < 200 && ::access(truth_file_.c_str(), R_OK) != 0; ++n) std::this_thread::sleep_for(milliseconds(10));
+}
+
+void ProcessBench::ConnectToController() {
+  client_.reset();
+  ioct::host::ControllerClientOptions client_options;
+  client_options.endpoint = controller_endpoint_;
+  client_options.name = "ioct-demo host service";
+  client_options.connect_timeout = milliseconds(5000);
+  auto connected = ioct::host::ControllerClient::Connect(client_options);
+  if (!connected.ok()) {
+    throw std::runtime_error("ProcessBench: cannot connect to ioct-controller: " + connected.status().ToString() +
+                             Tail(*controller_));
+  }
+  client_ = std::move(connected.value());
+  const ioct::proto::LinkStatus enabled = client_->WaitForState(
+      [](const ioct::v1::ControllerState& s) { return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED; }, 0,
+      milliseconds(20000));
+  if (!enabled.ok()) {
+    throw std::runtime_error("ProcessBench: the controller did not enable the drives: " + enabled.ToString() +
+                             Tail(*controller_) + Tail(*drives_));
+  }
+}
+
+std::string ProcessBench::AcknowledgeFaults() {
+  const ioct::v1::ControllerState state = LatestState();
+  if (state.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && state.faults_size() == 0) return "";
+  const std::string faults = state.faults_size() > 0 ? Faults(state) : "controller not enabled";
+  ConnectToController();
+  return faults;
+}
+
+ProcessBench::~ProcessBench() {
+  if (microscope_) (void)microscope_->Stop();
+  client_.reset();
+  if (controller_) (void)controller_->Stop();
+  if (drives_) (void)drives_->Stop();
+  if (io_) (void)io_->Stop();
+}
+
+void ProcessBench::ShowScene(const ioct::sim::SceneParameters& scene, const ioct::sim::NeedleMount& mount) {
+  mount.Validate();
+  scene.Validate();
+  if (microscope_) (void)microscope_->Stop();
+  mount_ = mount;
+  const std::string dir = options_.run_dir;
+  const std::string scene_file = dir + "/scene.json";
+  const std::string mount_file = dir + "/mount.json";
+  WriteFile(scene_file, ioct::sim::SceneToJson(scene).dump(2) + "\n");
+  WriteFile(mount_file, ioct::sim::NeedleMountToJson(mount).dump(2) + "\n");
+  ++scenes_;
+  // Niced: the renderer must not starve the drives and the controller of the CPU.
+  microscope_ = std::make_unique<ioct::tools::ChildProcess>(
+      "/usr/bin/nice",
+      std::vector<std::string>{"-n", "10", options_.bin_dir + "/ioct-sim", "microscope", "--endpoint", receiver_->endpoint(), "--scene-file", scene_file,
+                               "--mount-file", mount_file, "--truth-file", truth_file_, "--threads",
+                               std::to_string(options_.render_threads), "--rate-hz",
+                               std::to_string(options_.bscan_rate_hz)},
+      dir + "/microscope_" + std::to_string(scenes_) + ".log");
+  last_motion_end_ = Clock::now();  // volumes of an earlier scene are not this one's
+}
+
+bool ProcessBench::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) {
+  if (!microscope_) {
+    *why = "no scene shown (ShowScene first)";
+    return false;
+  }
+  ioct::host::AssembledVolumeInfo info;
+  const ioct::proto::LinkStatus got =
+      receiver_->WaitForVolume(last_motion_end_, options_.acquire_timeout, volume, projection, &info);
+  if (!got.ok()) {
+    *why = "microscope: " + got.ToString() + (microscope_->running() ? "" : " (ioct-sim exited)") + Tail(*microscope_);
+    return false;
+  }
+  return true;
+}
+
+const ioct::v1::ControllerState ProcessBench::LatestState() const {
+  return client_->latest_state().value_or(ioct::v1::ControllerState());
+}
+
+Eigen::Vector3d ProcessBench::MeasuredTip_R() { return FromPoint(LatestState().measured_cp_r_um()); }
+
+ExecutionResult ProcessBench::Execute(const ioct::v1::Plan& plan) {
+  ExecutionResult result;
+  const std::uint64_t completed_before = LatestState().plans_completed();
+  const auto start = Clock::now();
+  if (const ioct::proto::LinkStatus sent = client_->SendPlan(plan); !sent.ok()) {
+    result.message = "sending the plan: " + sent.ToString();
+    return result;
+  }
+  const ioct::proto::LinkStatus done = client_->WaitForState(
+      [&](const ioct::v1::ControllerState& s) {
+        return (s.plans_completed() > completed_before && !s.is_busy()) ||
+               s.operating_state() == ioct::v1::OPERATING_STATE_FAULT || s.faults_size() > 0;
+      },
+      plan.plan_id(), options_.motion_timeout);
+  result.motion_time_s = std::chrono::duration<double>(Clock::now() - start).count();
+  const ioct::v1::ControllerState state = LatestState();
+  if (!done.ok()) {
+    result.message = "controller: " + done.ToString();
+    return result;
+  }
+  if (state.faults_size() > 0 || state.plans_completed() <= completed_before) {
+    result.message = "controller stopped the motion: " + Faults(state) + Tail(*controller_);
+    return result;
+  }
+  // The drives redraw their unseen error once at rest; the truth file is rewritten at 100 Hz.
+  std::this_thread::sleep_for(milliseconds(100));
+  last_motion_end_ = Clock::now();
+  result.ok = true;
+  return result;
+}
+
+Eigen::Vector3d ProcessBench::TrueTip_R() {
+  Eigen::Vector3d p_R;
+  std::string message;
+  for (int attempt = 0; attempt < 50; ++attempt) {
+    if (ioct::sim::ReadRobotTruth(truth_file_, mount_.axis_nodes, &p_R, &message)) return p_R;
+    std::this_thread::sleep_for(milliseconds(10));
+  }
+  throw std::runtime_error("ProcessBench: " + message);
+}
+
+}  // namespace ioct::demo
