@@ -60,6 +60,9 @@ void NeedlePoseOptions::Validate() const {
     fail("max_tip_bscan_span = " + std::to_string(max_tip_bscan_span) + "; expected a finite value >= 1");
   if (!std::isfinite(extent_margin_um) || extent_margin_um < 0.0)
     fail("extent_margin_um = " + std::to_string(extent_margin_um) + "; expected a finite value >= 0 um");
+  if (!std::isfinite(needle_layer_exclusion_um) || needle_layer_exclusion_um < 0.0)
+    fail("needle_layer_exclusion_um = " + std::to_string(needle_layer_exclusion_um) +
+         "; expected a finite value >= 0 um");
   if (!std::isfinite(tip_band_um) || tip_band_um <= 0.0)
     fail("tip_band_um = " + std::to_string(tip_band_um) + "; expected a finite value > 0 um");
   ridge.Validate();

@@ -91,6 +91,51 @@ TEST_CASE("NeedlePoseEstimator recovers a known needle's tip and angles in synth
   }
 }
 
+// A B-scan classifier that also calls the needle's pixels ILM band (as a classical one can where it
+// misses the needle's shadow).
+class NeedleAsIlmSegmenter final : public Segmenter {
+ public:
+  SegmentStatus Segment(const cv::Mat& image, SegmentationOutput* output) override {
+    const SegmentStatus status = inner_.Segment(image, output);
+    if (status.ok) cv::max(output->probability[2], output->probability[1], output->probability[2]);
+    return status;
+  }
+  int class_count() const override { return 4; }
+  cv::Size input_size() const override { return inner_.input_size(); }
+  std::string description() const override { return "test-needle-as-ilm/bscan"; }
+
+ private:
+  testing::IntensityBandSegmenter inner_{cv::Size(256, 256)};
+};
+
+TEST_CASE("NeedlePoseEstimator drops the needle's own reflection from the layer profile") {
+  NeedlePoseEstimator estimator(std::make_unique<testing::ShadowThresholdSegmenter>(0.37f, cv::Size(256, 128)),
+                                std::make_unique<NeedleAsIlmSegmenter>(), {});
+  Volume volume;
+  NeedlePose pose;
+  RenderSyntheticNeedle({.p_VN_um = {700.0, 600.0, 600.0}, .theta_z_rad = 0.3, .theta_y_rad = 0.25}, &volume);
+  estimator.Estimate(volume, nullptr, &pose);
+  INFO(PoseCodeName(pose.code), ": ", pose.message);
+  REQUIRE(pose.ok());
+  CHECK(pose.summary.layer_samples_on_needle > 10);
+  // No ILM left near the needle's axis behind the tip; the real ILM beyond the tip is kept.
+  const LayerProfile& layers = pose.layers;
+  const double s_tip = (pose.p_VN_um.head<2>() - layers.origin_V_um).dot(layers.direction_V);
+  const double slope = std::tan(pose.theta_y_rad) * (pose.direction_V.head<2>().dot(layers.direction_V) >= 0 ? 1 : -1);
+  int kept_beyond_tip = 0;
+  for (std::size_t c = 0; c < layers.ilm_depth_um.size(); ++c) {
+    const double s = static_cast<double>(c) * layers.column_spacing_um;
+    const double z = layers.ilm_depth_um[c];
+    if (!std::isfinite(z)) continue;
+    const double ahead = (s - s_tip) * (slope >= 0 ? 1.0 : -1.0);
+    if (ahead <= 30.0) CHECK(std::abs(z - (pose.p_VN_um.z() + (s - s_tip) * slope)) >= 90.0 - 1e-6);
+    if (ahead > 60.0 && std::abs(z - testing::kIlmDepthUm) < 10.0) ++kept_beyond_tip;
+  }
+  CHECK(kept_beyond_tip > 5);
+  REQUIRE(pose.ilm_found_at_tip);
+  CHECK(pose.ilm_depth_at_tip_um == doctest::Approx(testing::kIlmDepthUm).epsilon(0.02));
+}
+
 TEST_CASE("NeedlePoseEstimator tells the tip by depth when the shaft leaves through the top") {
   // Steep needle: the shaft leaves the volume at z = 0 inside the XY extent, so neither end of the
   // projected line touches the XY edge.

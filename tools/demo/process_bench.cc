@@ -1,9 +1,9 @@
 #include "process_bench.h"
 
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
@@ -73,8 +73,11 @@ std::string ProcessBench::Tail(const ioct::tools::ChildProcess& process) const {
 
 ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(options) {
   options_.Validate();
-  if (::mkdir(options_.run_dir.c_str(), 0755) != 0 && errno != EEXIST) {
-    throw std::runtime_error("ProcessBench: cannot create the run directory " + options_.run_dir);
+  std::error_code error;
+  std::filesystem::create_directories(options_.run_dir, error);
+  if (error) {
+    throw std::runtime_error("ProcessBench: cannot create the run directory " + options_.run_dir + ": " +
+                             error.message());
   }
   const std::string& dir = options_.run_dir;
   const std::string& bin = options_.bin_dir + "/";

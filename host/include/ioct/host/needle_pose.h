@@ -83,6 +83,10 @@ struct NeedlePoseOptions {
   /// Refine the network's tip along the needle's top-surface reflection at full resolution
   /// (bscan_needle_tip.h).
   bool refine_tip_along_ridge = true;
+  /// ILM / RPE found within this distance (um, optical) of the needle's axis, behind the tip and up to
+  /// 30 um beyond it, are the needle's own reflection misread as a layer, not tissue: they are dropped
+  /// from the pose's layer profile (the planner would otherwise see tissue at the needle). >= 0.
+  double needle_layer_exclusion_um = 90.0;
   RidgeTipOptions ridge{};
   RefractionOptions refraction{};
   LayerBoundaryOptions layers{};
@@ -107,6 +111,7 @@ struct PoseSummary {
   bool bscan_ok = false;       ///< a line was fitted in the virtual B-scan
   int projection_points = 0;   ///< top-fraction pixels fitted
   int bscan_points = 0;        ///< needle pixels fitted in the virtual B-scan
+  int layer_samples_on_needle = 0;  ///< ILM / RPE samples dropped as the needle's reflection
   LineFitSummary projection_fit;
   LineFitSummary bscan_fit;
   int lost_bscans = 0;
