@@ -72,6 +72,8 @@ void MotionController::DrainCommands(TimePoint now) {
         watchdog_.Arm(now);
         latched_count_ = 0;
         bus_.ResetFaults();
+        // This tick's feedback was read before the reset: its faults are the ones just cleared.
+        for (std::size_t i = 0; i < config_.joints.size(); ++i) feedback_[i].fault = FaultCode::kNone;
         break;
       case HostCommand::Kind::kSessionEnded:
         // Idle: nobody to watch. Moving: the watchdog stays armed and stops the motion on time.

@@ -231,6 +231,26 @@ TEST_CASE("Each drive-side fault quick-stops every joint and is reported with it
   }
 }
 
+TEST_CASE("A new host session clears a drive-side fault and the drives enable again") {
+  // (The real CANopen bus's stale-feedback case is covered end to end in tests/integration_controller.)
+  Rig rig;
+  rig.Tick(3);
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.bus->InjectFault(0, FaultCode::kTpdoLost);
+  rig.Tick(5);
+  REQUIRE(rig.Reports(FaultCode::kTpdoLost));
+  REQUIRE(rig.controller->operating_state() == OperatingState::kFault);
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.Tick();
+  CHECK_FALSE(rig.Reports(FaultCode::kTpdoLost));
+  rig.Tick(4);
+  CHECK_FALSE(rig.Reports(FaultCode::kTpdoLost));
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+  rig.SendPlan(rig.Line(12, 10.0));
+  rig.Tick(200);
+  CHECK(rig.Saw(ControllerEvent::Kind::kPlanCompleted));
+}
+
 TEST_CASE("Bus-off quick-stops every joint and is reported") {
   Rig rig;
   rig.Tick(3);

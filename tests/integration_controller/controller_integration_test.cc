@@ -104,17 +104,23 @@ struct System {
                                  dir + "/stats.json"},
         dir + "/controller.log");
     REQUIRE_MESSAGE(controller->WaitForLog("listening on", milliseconds(20000)), controller->Log());
-    auto endpoint = ioct::proto::Endpoint::Parse("tcp:127.0.0.1:" + std::to_string(listen_port));
-    REQUIRE(endpoint.ok());
-    auto connected = MotionClient::Connect(endpoint.value(), milliseconds(3000), milliseconds(20));
-    REQUIRE_MESSAGE(connected.ok(), connected.status().ToString());
-    client = std::make_unique<MotionClient>(std::move(connected.value()));
+    Connect();
     REQUIRE_MESSAGE(WaitFor(
                         [](const ioct::v1::ControllerState& s) {
                           return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
                         },
                         milliseconds(10000)),
                     controller->Log());
+  }
+
+  // A new host session (Hello): replaces the client.
+  void Connect() {
+    client.reset();
+    auto endpoint = ioct::proto::Endpoint::Parse("tcp:127.0.0.1:" + std::to_string(listen_port));
+    REQUIRE(endpoint.ok());
+    auto connected = MotionClient::Connect(endpoint.value(), milliseconds(3000), milliseconds(20));
+    REQUIRE_MESSAGE(connected.ok(), connected.status().ToString());
+    client = std::make_unique<MotionClient>(std::move(connected.value()));
   }
 
   ~System() {
@@ -247,6 +253,36 @@ TEST_CASE("A drive fault stops every joint and is reported with the drive's node
                          milliseconds(3000)));
   CHECK(system.client->last_state().operating_state() == ioct::v1::OPERATING_STATE_FAULT);
   system.CheckStoppedShortOfEnd();
+}
+
+TEST_CASE("After lost drive feedback a new host session clears the faults and the next plan runs") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(20));
+  system.drives->Send("silent 0 on");
+  REQUIRE_MESSAGE(system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "TPDO_LOST"); },
+                                 milliseconds(5000)),
+                  system.controller->Log());
+  system.drives->Send("silent 0 off");
+  system.Drain(milliseconds(300));
+  system.Connect();
+  REQUIRE_MESSAGE(system.WaitFor(
+                      [](const ioct::v1::ControllerState& s) {
+                        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && s.faults_size() == 0;
+                      },
+                      milliseconds(10000)),
+                  system.controller->Log());
+  const ioct::v1::Plan back = system.SignedPlan({{"plan_id", 21},
+                                                 {"segments",
+                                                  {{{"phase", "RETRACT"},
+                                                    {"end_R_um", {0, 0, 0}},
+                                                    {"max_speed_um_per_s", 1000},
+                                                    {"max_accel_um_per_s2", 5000}}}}});
+  REQUIRE(system.client->SendPlan(back).ok());
+  REQUIRE_MESSAGE(
+      system.WaitFor([](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
+                     milliseconds(15000)),
+      system.controller->Log());
+  CHECK(Distance(system.client->last_state().measured_cp_r_um(), 0, 0, 0) < 1.0);
 }
 
 TEST_CASE("Bus-off stops every joint and is reported as BUS_OFF") {
