@@ -232,11 +232,13 @@ TEST_CASE("Each drive-side fault quick-stops every joint and is reported with it
 }
 
 TEST_CASE("A new host session clears a drive-side fault and the drives enable again") {
-  // (The real CANopen bus's stale-feedback case is covered end to end in tests/integration_controller.)
+  // The tick that handles the new session read its feedback before the reset: the fault in it was just
+  // cleared and must not be latched again (also end to end in tests/integration_controller).
   Rig rig;
   rig.Tick(3);
   rig.Send(HostCommand::Kind::kSessionStarted);
-  rig.bus->InjectFault(0, FaultCode::kTpdoLost);
+  rig.Tick();
+  rig.bus->InjectFault(0, FaultCode::kTpdoLost);  // persists in the mock until the next ResetFaults
   rig.Tick(5);
   REQUIRE(rig.Reports(FaultCode::kTpdoLost));
   REQUIRE(rig.controller->operating_state() == OperatingState::kFault);
