@@ -38,6 +38,8 @@ constexpr const char* kUsage = R"(usage: ioct-console [options]
   --no-window               draw without a window (for scripts without a display)
   --bscan-model M           FILE.onnx or 'classical' (default), as ioct-demo
   --tip-calibration N       volumes of the needle-tip offset calibration, as ioct-demo (default 6)
+  --threshold-um X          after a motion, an estimated tip-to-target error above X um asks for a
+                            corrective step (default 5, as ioct-demo)
 )";
 
 struct Arguments {
@@ -50,6 +52,7 @@ struct Arguments {
   bool window = true;
   std::string bscan_model = "classical";
   int tip_calibration = 6;
+  double threshold_um = 5.0;
 };
 
 struct Click {
@@ -135,6 +138,10 @@ int main(int argc, char** argv) {
         arguments.bscan_model = value();
       else if (flag == "--tip-calibration")
         arguments.tip_calibration = std::stoi(value());
+      else if (flag == "--threshold-um") {
+        arguments.threshold_um = std::stod(value());
+        if (!(arguments.threshold_um >= 0.0)) throw std::invalid_argument("--threshold-um: expected >= 0");
+      }
       else {
         std::cout << kUsage;
         return flag == "--help" ? 0 : 2;
@@ -278,8 +285,14 @@ int main(int argc, char** argv) {
         const ioct::host::RefractionCorrection correction(layers, options.planner.refraction);
         const double estimated = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
         robot_text += ", estimated tip-to-target error " + std::to_string(estimated) + " um";
-        (void)machine.Handle(WorkflowEvent::kWithinTolerance, 0,
-                             "estimated error " + std::to_string(estimated));
+        if (estimated <= arguments.threshold_um) {
+          (void)machine.Handle(WorkflowEvent::kWithinTolerance, 0,
+                               "estimated error " + std::to_string(estimated) + " um");
+        } else {
+          robot_text += " > " + std::to_string(arguments.threshold_um) + " um: correction needed";
+          (void)machine.Handle(WorkflowEvent::kCorrectionNeeded, next_plan_id,
+                               "estimated error " + std::to_string(estimated) + " um");
+        }
       }
       return executed.ok;
     };

@@ -121,7 +121,10 @@ void DrawConsole(const ConsoleModel& model, const ConsoleLayout& layout, cv::Mat
                ProjectionPixel(layout, model.geometry, *model.p_VT), kMagenta, 2, cv::LINE_AA);
     }
   }
-  int y = layout.projection.y + layout.projection.height + 35;
+  // Below every panel, so that long lines never run into the B-scans.
+  int y = std::max({layout.projection.y + layout.projection.height, layout.needle_bscan.y + layout.needle_bscan.height,
+                    layout.target_bscan.y + layout.target_bscan.height}) +
+          30;
   for (const auto& line : model.status_lines) {
     label(line, {10, y});
     y += 24;
