@@ -10,12 +10,12 @@ import subprocess
 import sys
 
 # Regression guards, not the goals: the goal of the full run is <= 10 um (air) and <= 12 um (tissue),
-# which the system does not meet yet (docs/results.md). With the shipped models this short run
-# (seed 5, 3 trials) measures about 23 um (air) and 85 um (tissue) after correction; the guards sit
-# well above that so the test catches a broken loop, not the known accuracy gap. Trials whose pose
-# estimate fails are reported by ioct-demo (exit status 3) and tolerated here as long as one trial per
-# scene completes.
-MAX_MEAN_ERROR_AFTER_CORRECTION_UM = {"air": 40.0, "tissue": 150.0}
+# which the system does not meet yet (docs/results.md: 10.7 and 32.0 um). This short run (seed 5, 3
+# trials, the separate processes) measured 8.4 um (air) and 21.8 um (tissue) after correction on the idle
+# 2-core VM; the guards sit well above that so the test catches a broken loop, not the known accuracy gap.
+# Trials that do not complete are reported by ioct-demo (exit status 3) and tolerated here as long as one
+# trial per scene completes.
+MAX_MEAN_ERROR_AFTER_CORRECTION_UM = {"air": 30.0, "tissue": 80.0}
 TRIALS = 3
 
 
