@@ -6,7 +6,7 @@ add_test(NAME IndependentCanopenMaster.ProfilePositionMove
 set_tests_properties(IndependentCanopenMaster.ProfilePositionMove PROPERTIES LABELS "integration" TIMEOUT 120)
 ioct_doctest(ioct_drive_sim_integration_tests
   SOURCES drive_sim_integration_test.cc
-  DEPS ioct_drivers nlohmann_json::nlohmann_json
+  DEPS ioct_drivers ioct_child_process nlohmann_json::nlohmann_json
   LABELS integration)
 if(TARGET ioct_drive_sim_integration_tests)
   add_dependencies(ioct_drive_sim_integration_tests ioct-drive-sim)

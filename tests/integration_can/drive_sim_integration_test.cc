@@ -11,10 +11,10 @@
 #include <vector>
 
 #include "../hal/test_ports.h"
-#include "child_process.h"
 #include "ioct/drivers/canopen_network.h"
 #include "ioct/hal/clock.h"
 #include "ioct/hal/udp_multicast_can_bus.h"
+#include "ioct/tools/child_process.h"
 
 using namespace ioct;
 using namespace ioct::drivers;
@@ -30,18 +30,14 @@ struct Rig {
         truth_path("/tmp/ioct-truth-" + std::to_string(::getpid()) + "-" + std::to_string(port) + ".json"),
         bus(kGroup, port, {}),
         network(bus) {
-    std::vector<std::string> argv = {IOCT_BINARY_DIR "/bin/ioct-drive-sim",
-                                     "--can",
-                                     std::string("udp_multicast:") + kGroup + ":" + std::to_string(port),
-                                     "--nodes",
-                                     "1,2,3",
-                                     "--seed",
-                                     "11",
-                                     "--truth-file",
-                                     truth_path};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    sim = std::make_unique<testing::ChildProcess>(argv);
-    REQUIRE_FALSE(sim->WaitForLine("serving", 5s).empty());
+    std::vector<std::string> arguments = {"--can",        std::string("udp_multicast:") + kGroup + ":" + std::to_string(port),
+                                          "--nodes",      "1,2,3",
+                                          "--seed",       "11",
+                                          "--truth-file", truth_path};
+    arguments.insert(arguments.end(), extra.begin(), extra.end());
+    sim = std::make_unique<tools::ChildProcess>(IOCT_BINARY_DIR "/bin/ioct-drive-sim", arguments,
+                                                truth_path + ".log");
+    REQUIRE_MESSAGE(sim->WaitForLog("serving", 5s), sim->Log());
     for (std::uint8_t node = 1; node <= 3; ++node) {
       Cia402DriveConfig config;
       config.node_id = node;
@@ -81,8 +77,15 @@ struct Rig {
   hal::UdpMulticastCanBus bus;
   CanopenNetwork network;
   std::vector<std::unique_ptr<Cia402Drive>> drives;
-  std::unique_ptr<testing::ChildProcess> sim;
+  std::unique_ptr<tools::ChildProcess> sim;
 };
+
+// Sends a run-time command to the drive simulator and waits for its "ok".
+void Command(Rig& rig, const std::string& command) {
+  const std::size_t mark = rig.sim->log_size();
+  rig.sim->Send(command);
+  REQUIRE_MESSAGE(rig.sim->WaitForLog("ok", 2s, mark), rig.sim->Log());
+}
 
 nlohmann::json ReadTruth(const std::string& path) {
   std::ifstream in(path);
@@ -127,8 +130,7 @@ TEST_CASE("An injected drive fault arrives as EMCY and a fault state, and a rese
   for (auto& drive : rig.drives) drive->RequestPower(PowerTarget::kEnabled);
   rig.Run(200ms, [] {});
   REQUIRE(rig.drives[1]->operation_enabled());
-  rig.sim->Send("fault 2 2310");
-  REQUIRE_FALSE(rig.sim->WaitForLine("ok", 2s).empty());
+  Command(rig, "fault 2 2310");
   rig.Run(100ms, [] {});
   CHECK(rig.drives[1]->fault() == DriveFault::kEmcy);
   CHECK(rig.drives[1]->last_emcy().error_code == 0x2310);
@@ -144,8 +146,7 @@ TEST_CASE("A drive that goes silent is reported lost within the TPDO timeout") {
   Rig rig;
   rig.Run(200ms, [] {});
   REQUIRE_FALSE(rig.network.AnyFault());
-  rig.sim->Send("silent 3 on");
-  REQUIRE_FALSE(rig.sim->WaitForLine("ok", 2s).empty());
+  Command(rig, "silent 3 on");
   rig.Run(300ms, [] {});
   CHECK(rig.drives[2]->fault() == DriveFault::kTpdoLost);
   CHECK_FALSE(rig.drives[0]->faulted());
@@ -154,8 +155,7 @@ TEST_CASE("A drive that goes silent is reported lost within the TPDO timeout") {
 TEST_CASE("A bus-off episode makes our bus bus-off until the restart") {
   Rig rig;
   rig.Run(100ms, [] {});
-  rig.sim->Send("busoff 300");
-  REQUIRE_FALSE(rig.sim->WaitForLine("ok", 2s).empty());
+  Command(rig, "busoff 300");
   bool saw_bus_off = false;
   rig.Run(150ms, [&] { saw_bus_off |= rig.network.bus_state() == hal::CanBusState::kBusOff; });
   CHECK(saw_bus_off);

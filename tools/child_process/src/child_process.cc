@@ -80,11 +80,11 @@ std::string ChildProcess::Log() const {
   return text.str();
 }
 
-bool ChildProcess::WaitForLog(const std::string& text, std::chrono::milliseconds timeout) const {
+bool ChildProcess::WaitForLog(const std::string& text, std::chrono::milliseconds timeout, std::size_t from) const {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < deadline) {
-    if (Log().find(text) != std::string::npos) return true;
-    if (!running()) return Log().find(text) != std::string::npos;
+    if (Log().find(text, from) != std::string::npos) return true;
+    if (!running()) return Log().find(text, from) != std::string::npos;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   return false;

@@ -22,8 +22,11 @@ class ChildProcess {
 
   /// Writes `line` + '\n' to the child's stdin.
   void Send(const std::string& line);
-  /// Waits until the log contains `text`; false on timeout or when the child exited.
-  bool WaitForLog(const std::string& text, std::chrono::milliseconds timeout) const;
+  /// Waits until the log contains `text` at or after byte `from` (e.g. a log_size() taken before a
+  /// command, to wait for its answer); false on timeout or when the child exited.
+  bool WaitForLog(const std::string& text, std::chrono::milliseconds timeout, std::size_t from = 0) const;
+  /// Bytes in the log so far.
+  std::size_t log_size() const { return Log().size(); }
   /// SIGTERM, then waits up to `timeout` (SIGKILL after). Returns the exit status (-1 when killed).
   int Stop(std::chrono::milliseconds timeout = std::chrono::milliseconds(5000));
   bool running() const;
