@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -35,6 +36,8 @@ ChildProcess::ChildProcess(const std::string& program, const std::vector<std::st
   pid_ = ::fork();
   if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
   if (pid_ == 0) {
+    // Ends with us, also when we are killed (Ctrl-C on ioct-demo): no simulator or controller is left.
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
     ::dup2(pipe_fds[0], STDIN_FILENO);
     ::dup2(log_fd, STDOUT_FILENO);
     ::dup2(log_fd, STDERR_FILENO);

@@ -1,7 +1,7 @@
 #pragma once
 // ChildProcess: a program started by a multi-process test or by ioct-demo, with its stdin on a pipe (for
 // the simulators' run-time commands) and stdout+stderr in a log file. Stopped with SIGTERM (then SIGKILL)
-// on destruction.
+// on destruction; it also gets SIGTERM when the starting process dies (Linux PR_SET_PDEATHSIG).
 
 #include <sys/types.h>
 
