@@ -8,7 +8,7 @@ ioct_doctest(ioct_drivers_tests
   LABELS unit)
 ioct_doctest(ioct_drivers_integration_tests
   SOURCES io_module_integration_test.cc
-  DEPS ioct_drivers
+  DEPS ioct_drivers ioct_child_process
   LABELS integration)
 if(TARGET ioct_drivers_integration_tests)
   target_compile_definitions(ioct_drivers_integration_tests PRIVATE IOCT_PYTHON="/usr/bin/python3")

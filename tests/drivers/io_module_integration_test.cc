@@ -4,19 +4,24 @@
 
 #include <chrono>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
 #include "../hal/test_ports.h"
-#include "../integration_can/child_process.h"
 #include "ioct/drivers/io_module.h"
 #include "ioct/hal/clock.h"
 #include "ioct/hal/libmodbus_port.h"
+#include "ioct/tools/child_process.h"
 
 using namespace ioct;
 using namespace ioct::drivers;
 using namespace std::chrono_literals;
 
 namespace {
+
+std::string LogPath(const char* name, std::uint16_t port) {
+  return std::string(IOCT_BINARY_DIR) + "/tests/" + name + "_" + std::to_string(port) + ".log";
+}
 
 // Polls until `predicate(state)` holds or 3 s pass.
 template <typename Predicate>
@@ -33,9 +38,10 @@ bool PollUntil(IoModule& module, IoModuleState& state, Predicate predicate) {
 
 TEST_CASE("IoModule follows pedal and E-stop changes on ioct-modbus-sim") {
   const std::uint16_t port = testing::UniquePort();
-  testing::ChildProcess sim(
-      {IOCT_BINARY_DIR "/bin/ioct-modbus-sim", "--endpoint", "tcp:127.0.0.1:" + std::to_string(port)});
-  REQUIRE_FALSE(sim.WaitForLine("serving", 5s).empty());
+  tools::ChildProcess sim(IOCT_BINARY_DIR "/bin/ioct-modbus-sim",
+                          {"--endpoint", "tcp:127.0.0.1:" + std::to_string(port)},
+                          LogPath("io_module_modbus_sim", port));
+  REQUIRE_MESSAGE(sim.WaitForLog("serving", 5s), sim.Log());
   hal::PosixClock clock;
   hal::LibmodbusPort modbus(hal::ParseModbusEndpoint("tcp:127.0.0.1:" + std::to_string(port)));
   IoModule module(modbus, clock);
@@ -69,9 +75,11 @@ TEST_CASE("IoModule follows pedal and E-stop changes on ioct-modbus-sim") {
 
 TEST_CASE("IoModule reads the same register map from an independent pymodbus server") {
   const std::uint16_t port = testing::UniquePort();
-  testing::ChildProcess server({IOCT_PYTHON, IOCT_SOURCE_DIR "/tests/drivers/pymodbus_io_server.py",
-                                std::to_string(port), "1", "1", "1"});
-  REQUIRE_FALSE(server.WaitForLine("ready", 10s).empty());
+  tools::ChildProcess server(
+      IOCT_PYTHON,
+      {IOCT_SOURCE_DIR "/tests/drivers/pymodbus_io_server.py", std::to_string(port), "1", "1", "1"},
+      LogPath("io_module_pymodbus", port));
+  REQUIRE_MESSAGE(server.WaitForLog("ready", 10s), server.Log());
   hal::PosixClock clock;
   hal::LibmodbusPort modbus(hal::ParseModbusEndpoint("tcp:127.0.0.1:" + std::to_string(port)));
   IoModule module(modbus, clock);
