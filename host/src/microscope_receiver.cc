@@ -15,7 +15,8 @@ void MicroscopeReceiverOptions::Validate() const {
     throw std::invalid_argument("MicroscopeReceiverOptions: endpoint '" + endpoint +
                                 "'; expected tcp:HOST:PORT or unix:PATH");
   }
-  if (hello_timeout.count() < 1) throw std::invalid_argument("MicroscopeReceiverOptions: hello_timeout < 1 ms");
+  if (hello_timeout.count() < 1)
+    throw std::invalid_argument("MicroscopeReceiverOptions: hello_timeout < 1 ms");
   assembler.Validate();
 }
 
@@ -82,9 +83,10 @@ bool MicroscopeReceiver::AcceptPending() {
   }
   if (message.hello().role() != ioct::v1::ROLE_MICROSCOPE ||
       message.hello().protocol_version() != proto::kProtocolVersion) {
-    Problem("peer " + connection.peer() + " '" + message.hello().name() + "' is not a microscope of protocol " +
-            std::to_string(proto::kProtocolVersion) + " (role " + std::to_string(message.hello().role()) +
-            ", version " + std::to_string(message.hello().protocol_version()) + "); connection closed");
+    Problem("peer " + connection.peer() + " '" + message.hello().name() +
+            "' is not a microscope of protocol " + std::to_string(proto::kProtocolVersion) + " (role " +
+            std::to_string(message.hello().role()) + ", version " +
+            std::to_string(message.hello().protocol_version()) + "); connection closed");
     return false;
   }
   connection_ = std::move(connection);
@@ -143,9 +145,9 @@ void MicroscopeReceiver::Run() {
   }
 }
 
-proto::LinkStatus MicroscopeReceiver::WaitForVolume(Clock::time_point not_before, std::chrono::milliseconds timeout,
-                                                    Volume* volume, AxialProjection* projection,
-                                                    AssembledVolumeInfo* info) {
+proto::LinkStatus MicroscopeReceiver::WaitForVolume(Clock::time_point not_before,
+                                                    std::chrono::milliseconds timeout, Volume* volume,
+                                                    AxialProjection* projection, AssembledVolumeInfo* info) {
   const std::int64_t not_before_ns =
       std::chrono::duration_cast<std::chrono::nanoseconds>(not_before.time_since_epoch()).count();
   const Clock::time_point deadline = Clock::now() + timeout;
@@ -155,8 +157,8 @@ proto::LinkStatus MicroscopeReceiver::WaitForVolume(Clock::time_point not_before
     if (have_ready_) break;
     if (changed_.wait_until(lock, deadline) == std::cv_status::timeout && !have_ready_) {
       return {proto::LinkCode::kTimeout,
-              "no volume acquired after the requested time within " + std::to_string(timeout.count()) + " ms" +
-                  (problem_.empty() ? std::string() : " (last problem: " + problem_ + ")")};
+              "no volume acquired after the requested time within " + std::to_string(timeout.count()) +
+                  " ms" + (problem_.empty() ? std::string() : " (last problem: " + problem_ + ")")};
     }
   }
   std::swap(*volume, ready_volume_);

@@ -109,8 +109,9 @@ class NeedleAsIlmSegmenter final : public Segmenter {
 };
 
 TEST_CASE("NeedlePoseEstimator drops the needle's own reflection from the layer profile") {
-  NeedlePoseEstimator estimator(std::make_unique<testing::ShadowThresholdSegmenter>(0.37f, cv::Size(256, 128)),
-                                std::make_unique<NeedleAsIlmSegmenter>(), {});
+  NeedlePoseEstimator estimator(
+      std::make_unique<testing::ShadowThresholdSegmenter>(0.37f, cv::Size(256, 128)),
+      std::make_unique<NeedleAsIlmSegmenter>(), {});
   Volume volume;
   NeedlePose pose;
   RenderSyntheticNeedle({.p_VN_um = {700.0, 600.0, 600.0}, .theta_z_rad = 0.3, .theta_y_rad = 0.25}, &volume);
@@ -121,7 +122,8 @@ TEST_CASE("NeedlePoseEstimator drops the needle's own reflection from the layer 
   // No ILM left near the needle's axis behind the tip; the real ILM beyond the tip is kept.
   const LayerProfile& layers = pose.layers;
   const double s_tip = (pose.p_VN_um.head<2>() - layers.origin_V_um).dot(layers.direction_V);
-  const double slope = std::tan(pose.theta_y_rad) * (pose.direction_V.head<2>().dot(layers.direction_V) >= 0 ? 1 : -1);
+  const double slope =
+      std::tan(pose.theta_y_rad) * (pose.direction_V.head<2>().dot(layers.direction_V) >= 0 ? 1 : -1);
   int kept_beyond_tip = 0;
   for (std::size_t c = 0; c < layers.ilm_depth_um.size(); ++c) {
     const double s = static_cast<double>(c) * layers.column_spacing_um;

@@ -30,10 +30,11 @@ struct Rig {
         truth_path("/tmp/ioct-truth-" + std::to_string(::getpid()) + "-" + std::to_string(port) + ".json"),
         bus(kGroup, port, {}),
         network(bus) {
-    std::vector<std::string> arguments = {"--can",        std::string("udp_multicast:") + kGroup + ":" + std::to_string(port),
-                                          "--nodes",      "1,2,3",
-                                          "--seed",       "11",
-                                          "--truth-file", truth_path};
+    std::vector<std::string> arguments = {
+        "--can",        std::string("udp_multicast:") + kGroup + ":" + std::to_string(port),
+        "--nodes",      "1,2,3",
+        "--seed",       "11",
+        "--truth-file", truth_path};
     arguments.insert(arguments.end(), extra.begin(), extra.end());
     sim = std::make_unique<tools::ChildProcess>(IOCT_BINARY_DIR "/bin/ioct-drive-sim", arguments,
                                                 truth_path + ".log");

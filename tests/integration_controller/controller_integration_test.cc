@@ -267,7 +267,8 @@ TEST_CASE("After lost drive feedback a new host session clears the faults and th
   system.Connect();
   REQUIRE_MESSAGE(system.WaitFor(
                       [](const ioct::v1::ControllerState& s) {
-                        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && s.faults_size() == 0;
+                        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED &&
+                               s.faults_size() == 0;
                       },
                       milliseconds(10000)),
                   system.controller->Log());
@@ -279,8 +280,9 @@ TEST_CASE("After lost drive feedback a new host session clears the faults and th
                                                     {"max_accel_um_per_s2", 5000}}}}});
   REQUIRE(system.client->SendPlan(back).ok());
   REQUIRE_MESSAGE(
-      system.WaitFor([](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
-                     milliseconds(15000)),
+      system.WaitFor(
+          [](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
+          milliseconds(15000)),
       system.controller->Log());
   CHECK(Distance(system.client->last_state().measured_cp_r_um(), 0, 0, 0) < 1.0);
 }

@@ -53,7 +53,8 @@ TEST_CASE("NeedleMount round-trips through JSON and bad mounts are refused with 
   CHECK_THROWS_WITH_AS(NeedleMountFromJson(bad), doctest::Contains("unit vector"), std::invalid_argument);
   bad = NeedleMountToJson(mount);
   bad["tip_um"] = 1;
-  CHECK_THROWS_WITH_AS(NeedleMountFromJson(bad), doctest::Contains("tip_um: unknown key"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(NeedleMountFromJson(bad), doctest::Contains("tip_um: unknown key"),
+                       std::invalid_argument);
   bad = NeedleMountToJson(mount);
   bad["axis_nodes"] = {1, 1, 3};
   CHECK_THROWS_WITH_AS(NeedleMountFromJson(bad), doctest::Contains("different"), std::invalid_argument);
@@ -141,8 +142,8 @@ TEST_CASE("The robot microscope streams the needle at the robot's true position 
   CHECK(receiver.connections() == 1);
 
   // Nothing acquired after now: a timeout that says so.
-  const proto::LinkStatus none = receiver.WaitForVolume(std::chrono::steady_clock::now(),
-                                                        std::chrono::milliseconds(300), &volume, &projection, &info);
+  const proto::LinkStatus none = receiver.WaitForVolume(
+      std::chrono::steady_clock::now(), std::chrono::milliseconds(300), &volume, &projection, &info);
   CHECK(none.code() == proto::LinkCode::kTimeout);
 
   // A restarted microscope (volume ids from 1 again) replaces the first one.

@@ -141,8 +141,7 @@ int main(int argc, char** argv) {
       else if (flag == "--threshold-um") {
         arguments.threshold_um = std::stod(value());
         if (!(arguments.threshold_um >= 0.0)) throw std::invalid_argument("--threshold-um: expected >= 0");
-      }
-      else {
+      } else {
         std::cout << kUsage;
         return flag == "--help" ? 0 : 2;
       }

@@ -122,7 +122,8 @@ void DrawConsole(const ConsoleModel& model, const ConsoleLayout& layout, cv::Mat
     }
   }
   // Below every panel, so that long lines never run into the B-scans.
-  int y = std::max({layout.projection.y + layout.projection.height, layout.needle_bscan.y + layout.needle_bscan.height,
+  int y = std::max({layout.projection.y + layout.projection.height,
+                    layout.needle_bscan.y + layout.needle_bscan.height,
                     layout.target_bscan.y + layout.target_bscan.height}) +
           30;
   for (const auto& line : model.status_lines) {

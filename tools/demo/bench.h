@@ -29,7 +29,8 @@ class Bench {
   virtual ~Bench() = default;
   /// A volume imaged after the end of the last motion. `projection` is filled when the bench assembles
   /// one on arrival (left empty otherwise: the estimator computes it). False with `why`.
-  virtual bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) = 0;
+  virtual bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
+                       std::string* why) = 0;
   /// Where the robot says the tip is (encoders), R.
   virtual Eigen::Vector3d MeasuredTip_R() = 0;
   /// Executes an approved plan and waits for its end.

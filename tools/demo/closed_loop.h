@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "bench.h"
 #include "ioct/host/layer_probe.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/plan_safety.h"
@@ -24,7 +25,6 @@
 #include "ioct/host/workflow.h"
 #include "ioct/proto/approval_token.h"
 #include "ioct/sim/scene_parameters.h"
-#include "bench.h"
 
 namespace ioct::demo {
 

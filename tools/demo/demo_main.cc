@@ -15,11 +15,11 @@
 #include <vector>
 
 #include "closed_loop.h"
-#include "process_bench.h"
 #include "demo_setup.h"
 #include "error_plot.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/tissue_model.h"
+#include "process_bench.h"
 
 namespace {
 
@@ -231,8 +231,8 @@ int main(int argc, char** argv) {
     // Moves the robot through `waypoints` with a plan the scripted operator approves (jogs, retraction).
     auto move = [&](ioct::demo::ClosedLoop* loop, ioct::v1::Phase phase,
                     const std::vector<Eigen::Vector3d>& waypoints) {
-      ioct::v1::Plan plan = ioct::demo::StraightPlan(loop->NewPlanId(), phase, bench.MeasuredTip_R(), waypoints,
-                                                     1000.0, 5000.0);
+      ioct::v1::Plan plan = ioct::demo::StraightPlan(loop->NewPlanId(), phase, bench.MeasuredTip_R(),
+                                                     waypoints, 1000.0, 5000.0);
       if (plan.segments_size() == 0) return ioct::demo::ExecutionResult{true, "", 0.0};
       plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key));
       return bench.Execute(plan);
@@ -272,7 +272,8 @@ int main(int argc, char** argv) {
           const Eigen::Vector3d commanded_delta = sign * 500.0 * Eigen::Vector3d::Unit(axis);
           acknowledge();
           const Eigen::Vector3d true_before = bench.TrueTip_R();
-          const auto moved = move(&loop, ioct::v1::PHASE_FREE_SPACE, {bench.MeasuredTip_R() + commanded_delta});
+          const auto moved =
+              move(&loop, ioct::v1::PHASE_FREE_SPACE, {bench.MeasuredTip_R() + commanded_delta});
           nlohmann::json entry = {{"axis", std::string(1, "xyz"[axis])}, {"trial", n}};
           if (!moved.ok) {
             entry["failure"] = "jog: " + moved.message;
@@ -320,7 +321,8 @@ int main(int argc, char** argv) {
         double highest_ilm_um = model.UndeformedIlmUm(x0, y0);
         for (int step = 1; step <= 20; ++step) {
           const double f = step / 20.0;
-          highest_ilm_um = std::min(highest_ilm_um, model.UndeformedIlmUm(x0 + f * (x - x0), y0 + f * (y - y0)));
+          highest_ilm_um =
+              std::min(highest_ilm_um, model.UndeformedIlmUm(x0 + f * (x - x0), y0 + f * (y - y0)));
         }
         const Eigen::Vector3d start_V(x0, y0, highest_ilm_um - uniform(150.0, 250.0));
         Eigen::Vector3d target;
@@ -391,8 +393,9 @@ int main(int argc, char** argv) {
       std::printf("%-34s %2zu/%-2d %18s %18s %16s\n",
                   air ? "navigation in air" : "insertion near the RPE (tissue)", before.size(), attempted,
                   Show(Of(before)).c_str(), Show(Of(after)).c_str(), air ? "24 +- 5" : "32 +- 4");
-      std::printf("%-34s %5s pose %s ms, planning %s ms, execution %s ms (controller, plan sent to motion end)\n", "  timing",
-                  "", Show(Of(pose)).c_str(), Show(Of(planning)).c_str(), Show(Of(execution)).c_str());
+      std::printf(
+          "%-34s %5s pose %s ms, planning %s ms, execution %s ms (controller, plan sent to motion end)\n",
+          "  timing", "", Show(Of(pose)).c_str(), Show(Of(planning)).c_str(), Show(Of(execution)).c_str());
       groups.push_back({air ? "air" : "tissue", before, air ? 24.0 : 32.0});
       groups.push_back({air ? "air corrected" : "tissue corrected", after, -1.0});
     }
@@ -407,16 +410,17 @@ int main(int argc, char** argv) {
       }
     }
     if (!arguments.json.empty()) {
-      nlohmann::json out = {{"seed", arguments.seed},
-                            {"processes", {"ioct-drive-sim", "ioct-modbus-sim", "ioct-controller", "ioct-sim microscope"}},
-                            {"run_dir", arguments.run_dir},
-                            {"controller_faults_acknowledged", faults_acknowledged},
-                            {"trials_per_experiment", arguments.trials},
-                            {"correction_threshold_um", arguments.threshold_um},
-                            {"joint_error_mean_um", bench_options.joint_error_mean_um},
-                            {"joint_error_sd_um", bench_options.joint_error_sd_um},
-                            {"accuracy", accuracy_json},
-                            {"trials", nlohmann::json::array()}};
+      nlohmann::json out = {
+          {"seed", arguments.seed},
+          {"processes", {"ioct-drive-sim", "ioct-modbus-sim", "ioct-controller", "ioct-sim microscope"}},
+          {"run_dir", arguments.run_dir},
+          {"controller_faults_acknowledged", faults_acknowledged},
+          {"trials_per_experiment", arguments.trials},
+          {"correction_threshold_um", arguments.threshold_um},
+          {"joint_error_mean_um", bench_options.joint_error_mean_um},
+          {"joint_error_sd_um", bench_options.joint_error_sd_um},
+          {"accuracy", accuracy_json},
+          {"trials", nlohmann::json::array()}};
       for (const auto& r : records) out["trials"].push_back(ToJson(r));
       std::ofstream file(arguments.json);
       file << out.dump(2) << "\n";

@@ -12,9 +12,11 @@ namespace ioct::demo {
 /// Not thread-safe.
 class InProcessBench : public Bench {
  public:
-  InProcessBench(const ioct::sim::SceneParameters& scene, SimulatedRobot* robot) : scene_(scene), robot_(robot) {}
+  InProcessBench(const ioct::sim::SceneParameters& scene, SimulatedRobot* robot)
+      : scene_(scene), robot_(robot) {}
 
-  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) override;
+  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
+               std::string* why) override;
   Eigen::Vector3d MeasuredTip_R() override { return robot_->measured_cp_R(); }
   ExecutionResult Execute(const ioct::v1::Plan& plan) override { return robot_->Execute(plan); }
   Eigen::Vector3d TrueTip_R() override { return robot_->X_VR().inverse() * robot_->TrueTip_V(); }

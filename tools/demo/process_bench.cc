@@ -34,8 +34,8 @@ void WriteFile(const std::string& path, const std::string& text) {
 std::string Faults(const ioct::v1::ControllerState& state) {
   std::string text;
   for (const auto& fault : state.faults()) {
-    text += (text.empty() ? "" : "; ") + fault.code() + " (node " + std::to_string(fault.node_id()) + "): " +
-            fault.message();
+    text += (text.empty() ? "" : "; ") + fault.code() + " (node " + std::to_string(fault.node_id()) +
+            "): " + fault.message();
   }
   return text;
 }
@@ -94,38 +94,41 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
                       {"min_position_um", -20000},
                       {"max_position_um", 20000}});
   }
-  const nlohmann::json config = {{"joints", joints},
-                                 {"period_us", 2000},
-                                 // Generous: the simulators, the microscope's renderer and the host's
-                                 // networks share one small machine (2 cores on CI); on the robot the
-                                 // controller has its own.
-                                 {"heartbeat_timeout_ms", 1000},
-                                 {"tpdo_timeout_cycles", 100},
-                                 {"following_error_limit_um", 300},
-                                 // Cover the planner's speeds (PlannerOptions): INSERTION segments run at
-                                 // the approach speed until the expected contact, then at the contact speed.
-                                 {"phase_limits",
-                                  {{"FREE_SPACE", {{"max_speed_um_per_s", 1000}, {"max_accel_um_per_s2", 5000}}},
-                                   {"APPROACH", {{"max_speed_um_per_s", 300}, {"max_accel_um_per_s2", 5000}}},
-                                   {"INSERTION", {{"max_speed_um_per_s", 300}, {"max_accel_um_per_s2", 5000}}},
-                                   {"RETRACT", {{"max_speed_um_per_s", 1000}, {"max_accel_um_per_s2", 5000}}}}},  // 200 ms at 2 ms, the most the controller accepts
-                                 {"drive_heartbeat_period_ms", 100},
-                                 {"approval_key_file", dir + "/approval.key"}};
+  const nlohmann::json config = {
+      {"joints", joints},
+      {"period_us", 2000},
+      // Generous: the simulators, the microscope's renderer and the host's
+      // networks share one small machine (2 cores on CI); on the robot the
+      // controller has its own.
+      {"heartbeat_timeout_ms", 1000},
+      {"tpdo_timeout_cycles", 100},
+      {"following_error_limit_um", 300},
+      // Cover the planner's speeds (PlannerOptions): INSERTION segments run at
+      // the approach speed until the expected contact, then at the contact speed.
+      {"phase_limits",
+       {{"FREE_SPACE", {{"max_speed_um_per_s", 1000}, {"max_accel_um_per_s2", 5000}}},
+        {"APPROACH", {{"max_speed_um_per_s", 300}, {"max_accel_um_per_s2", 5000}}},
+        {"INSERTION", {{"max_speed_um_per_s", 300}, {"max_accel_um_per_s2", 5000}}},
+        {"RETRACT",
+         {{"max_speed_um_per_s", 1000},
+          {"max_accel_um_per_s2", 5000}}}}},  // 200 ms at 2 ms, the most the controller accepts
+      {"drive_heartbeat_period_ms", 100},
+      {"approval_key_file", dir + "/approval.key"}};
   WriteFile(dir + "/controller.json", config.dump(2) + "\n");
 
   // One multicast group and port per demo process, so two demos on a machine do not share a bus.
   const int pid = static_cast<int>(::getpid());
-  const std::string can = "udp_multicast:239.74.165." + std::to_string(1 + pid % 250) + ":" +
-                          std::to_string(21000 + pid % 20000);
+  const std::string can =
+      "udp_multicast:239.74.165." + std::to_string(1 + pid % 250) + ":" + std::to_string(21000 + pid % 20000);
   const int controller_port = ioct::tools::FreeTcpPort();
   const int modbus_port = ioct::tools::FreeTcpPort();
   drives_ = std::make_unique<ioct::tools::ChildProcess>(
       bin + "ioct-drive-sim",
-      std::vector<std::string>{"--can", can, "--nodes", "1,2,3", "--heartbeat-ms", "100", "--initial-position-um",
-                               Join(options_.initial_R_um), "--error-mean-um",
+      std::vector<std::string>{"--can", can, "--nodes", "1,2,3", "--heartbeat-ms", "100",
+                               "--initial-position-um", Join(options_.initial_R_um), "--error-mean-um",
                                std::to_string(options_.joint_error_mean_um), "--error-sd-um",
-                               std::to_string(options_.joint_error_sd_um), "--seed", std::to_string(options_.seed),
-                               "--truth-file", truth_file_, "--no-stdin"},
+                               std::to_string(options_.joint_error_sd_um), "--seed",
+                               std::to_string(options_.seed), "--truth-file", truth_file_, "--no-stdin"},
       dir + "/drive_sim.log");
   io_ = std::make_unique<ioct::tools::ChildProcess>(
       bin + "ioct-modbus-sim",
@@ -152,11 +155,13 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
   receiver_options.assembler.volume_timeout = milliseconds(3000);
   auto listening = ioct::host::MicroscopeReceiver::Listen(receiver_options);
   if (!listening.ok()) {
-    throw std::runtime_error("ProcessBench: cannot listen for the microscope: " + listening.status().ToString());
+    throw std::runtime_error("ProcessBench: cannot listen for the microscope: " +
+                             listening.status().ToString());
   }
   receiver_ = std::move(listening.value());
   // The truth file appears with the drive simulator's first write.
-  for (int n = 0; n < 200 && ::access(truth_file_.c_str(), R_OK) != 0; ++n) std::this_thread::sleep_for(milliseconds(10));
+  for (int n = 0; n < 200 && ::access(truth_file_.c_str(), R_OK) != 0; ++n)
+    std::this_thread::sleep_for(milliseconds(10));
 }
 
 void ProcessBench::ConnectToController() {
@@ -167,13 +172,15 @@ void ProcessBench::ConnectToController() {
   client_options.connect_timeout = milliseconds(5000);
   auto connected = ioct::host::ControllerClient::Connect(client_options);
   if (!connected.ok()) {
-    throw std::runtime_error("ProcessBench: cannot connect to ioct-controller: " + connected.status().ToString() +
-                             Tail(*controller_));
+    throw std::runtime_error("ProcessBench: cannot connect to ioct-controller: " +
+                             connected.status().ToString() + Tail(*controller_));
   }
   client_ = std::move(connected.value());
   const ioct::proto::LinkStatus enabled = client_->WaitForState(
-      [](const ioct::v1::ControllerState& s) { return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED; }, 0,
-      milliseconds(20000));
+      [](const ioct::v1::ControllerState& s) {
+        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
+      },
+      0, milliseconds(20000));
   if (!enabled.ok()) {
     throw std::runtime_error("ProcessBench: the controller did not enable the drives: " + enabled.ToString() +
                              Tail(*controller_) + Tail(*drives_));
@@ -210,15 +217,16 @@ void ProcessBench::ShowScene(const ioct::sim::SceneParameters& scene, const ioct
   // Niced: the renderer must not starve the drives and the controller of the CPU.
   microscope_ = std::make_unique<ioct::tools::ChildProcess>(
       "/usr/bin/nice",
-      std::vector<std::string>{"-n", "10", options_.bin_dir + "/ioct-sim", "microscope", "--endpoint", receiver_->endpoint(), "--scene-file", scene_file,
-                               "--mount-file", mount_file, "--truth-file", truth_file_, "--threads",
-                               std::to_string(options_.render_threads), "--rate-hz",
-                               std::to_string(options_.bscan_rate_hz)},
+      std::vector<std::string>{
+          "-n", "10", options_.bin_dir + "/ioct-sim", "microscope", "--endpoint", receiver_->endpoint(),
+          "--scene-file", scene_file, "--mount-file", mount_file, "--truth-file", truth_file_, "--threads",
+          std::to_string(options_.render_threads), "--rate-hz", std::to_string(options_.bscan_rate_hz)},
       dir + "/microscope_" + std::to_string(scenes_) + ".log");
   last_motion_end_ = Clock::now();  // volumes of an earlier scene are not this one's
 }
 
-bool ProcessBench::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) {
+bool ProcessBench::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
+                           std::string* why) {
   if (!microscope_) {
     *why = "no scene shown (ShowScene first)";
     return false;
@@ -227,7 +235,8 @@ bool ProcessBench::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjecti
   const ioct::proto::LinkStatus got =
       receiver_->WaitForVolume(last_motion_end_, options_.acquire_timeout, volume, projection, &info);
   if (!got.ok()) {
-    *why = "microscope: " + got.ToString() + (microscope_->running() ? "" : " (ioct-sim exited)") + Tail(*microscope_);
+    *why = "microscope: " + got.ToString() + (microscope_->running() ? "" : " (ioct-sim exited)") +
+           Tail(*microscope_);
     return false;
   }
   return true;

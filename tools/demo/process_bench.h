@@ -34,8 +34,8 @@ struct ProcessBenchOptions {
   /// The defaults give a 3-D error of about 5 +- 2 um (the robot accuracy of the issue).
   double joint_error_mean_um = 2.5;
   double joint_error_sd_um = 1.5;
-  int render_threads = 1;            ///< of the microscope, 1..64
-  double bscan_rate_hz = 20.0;       ///< volumes' B-scans streamed over 1 / rate, (0, 1000]
+  int render_threads = 1;       ///< of the microscope, 1..64
+  double bscan_rate_hz = 20.0;  ///< volumes' B-scans streamed over 1 / rate, (0, 1000]
   std::chrono::milliseconds acquire_timeout{30000};
   std::chrono::milliseconds motion_timeout{120000};
   void Validate() const;
@@ -53,7 +53,8 @@ class ProcessBench : public Bench {
   /// (Re)starts the microscope on `scene` with the needle hung on the robot by `mount`.
   void ShowScene(const ioct::sim::SceneParameters& scene, const ioct::sim::NeedleMount& mount);
 
-  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) override;
+  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
+               std::string* why) override;
   Eigen::Vector3d MeasuredTip_R() override;
   ExecutionResult Execute(const ioct::v1::Plan& plan) override;
   Eigen::Vector3d TrueTip_R() override;

@@ -83,7 +83,8 @@ std::string ChildProcess::Log() const {
   return text.str();
 }
 
-bool ChildProcess::WaitForLog(const std::string& text, std::chrono::milliseconds timeout, std::size_t from) const {
+bool ChildProcess::WaitForLog(const std::string& text, std::chrono::milliseconds timeout,
+                              std::size_t from) const {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < deadline) {
     if (Log().find(text, from) != std::string::npos) return true;

@@ -76,7 +76,7 @@ proto::LinkStatus SendVolume(const host::Volume& volume, std::uint64_t volume_id
     bscan->set_ascan_count(static_cast<std::uint32_t>(g.ascan_count));
     bscan->set_samples_per_ascan(static_cast<std::uint32_t>(g.samples_per_ascan));
     bscan->set_sample_type(volume.sample_type() == host::SampleType::kUint8 ? ioct::v1::SAMPLE_TYPE_UINT8
-                                                                             : ioct::v1::SAMPLE_TYPE_UINT16);
+                                                                            : ioct::v1::SAMPLE_TYPE_UINT16);
     bscan->set_spacing_x_um(g.spacing_x_um);
     bscan->set_spacing_y_um(g.spacing_y_um);
     bscan->set_spacing_z_um(g.spacing_z_um);
@@ -117,8 +117,9 @@ proto::LinkStatus StreamVolumes(const SceneParameters& scene, const StreamOption
     const std::vector<int> dropped =
         StreamDroppedBScans(scene.seed, v, g.bscan_count, options.drop_bscan_fraction);
     const auto volume_start = std::max(next_volume, Clock::now());
-    const proto::LinkStatus status = SendVolume(volume, static_cast<std::uint64_t>(v) + 1, dropped,
-                                                volume_start, -1, options, &connection, &summary->bscans_sent);
+    const proto::LinkStatus status =
+        SendVolume(volume, static_cast<std::uint64_t>(v) + 1, dropped, volume_start, -1, options, &connection,
+                   &summary->bscans_sent);
     if (!status.ok()) return status;
     truth.vitreous_surface_k.clear();
     truth.ilm_k.clear();

@@ -40,9 +40,11 @@ constexpr const char* kUsage =
     "                   [--threads T] --out DIR\n"
     "  ioct-sim stream  --endpoint tcp:HOST:PORT|unix:PATH --scene air|tissue --seed N [--volumes K]\n"
     "                   [--rate-hz R] [--drop-bscans F] [--lost-bscans F] [--config FILE] [--threads T]\n"
-    "  ioct-sim microscope --endpoint tcp:HOST:PORT|unix:PATH --scene-file SCENE.json --mount-file MOUNT.json\n"
+    "  ioct-sim microscope --endpoint tcp:HOST:PORT|unix:PATH --scene-file SCENE.json --mount-file "
+    "MOUNT.json\n"
     "                   --truth-file TRUTH.json [--rate-hz R] [--threads T] [--volumes K] [--idle-ms N]\n"
-    "                   images the needle where ioct-drive-sim's truth file says the robot is, until SIGTERM\n"
+    "                   images the needle where ioct-drive-sim's truth file says the robot is, until "
+    "SIGTERM\n"
     "  ioct-sim dataset --out DIR --count N --seed S [--scenes air,tissue] [--threads T]\n";
 
 // A command-line mistake: exit 2 with the usage.
@@ -189,8 +191,8 @@ nlohmann::json ReadJsonFile(const std::string& flag, const std::string& path) {
 
 int Microscope(int argc, char** argv) {
   const Arguments args(argc, argv,
-                       {"--endpoint", "--scene-file", "--mount-file", "--truth-file", "--rate-hz", "--threads",
-                        "--volumes", "--idle-ms"},
+                       {"--endpoint", "--scene-file", "--mount-file", "--truth-file", "--rate-hz",
+                        "--threads", "--volumes", "--idle-ms"},
                        {});
   SceneParameters scene;
   ioct::sim::ApplySceneJson(ReadJsonFile("--scene-file", args.Text("--scene-file")), &scene);
@@ -202,7 +204,8 @@ int Microscope(int argc, char** argv) {
   options.stream.rate_hz = 20.0;
   options.truth_file = args.Text("--truth-file");
   if (args.Has("--rate-hz")) options.stream.rate_hz = args.Number("--rate-hz", 1e-3, 1000.0);
-  if (args.Has("--threads")) options.stream.render_threads = static_cast<int>(args.Number("--threads", 1, 64));
+  if (args.Has("--threads"))
+    options.stream.render_threads = static_cast<int>(args.Number("--threads", 1, 64));
   if (args.Has("--volumes")) options.stream.volume_count = static_cast<int>(args.Number("--volumes", 1, 1e6));
   if (args.Has("--idle-ms")) {
     options.idle_period = std::chrono::milliseconds(static_cast<int>(args.Number("--idle-ms", 1, 600000)));
@@ -214,7 +217,8 @@ int Microscope(int argc, char** argv) {
               options.stream.endpoint.c_str());
   std::fflush(stdout);
   ioct::sim::StreamSummary summary;
-  const ioct::proto::LinkStatus status = ioct::sim::RunRobotMicroscope(scene, mount, options, g_stop, &summary);
+  const ioct::proto::LinkStatus status =
+      ioct::sim::RunRobotMicroscope(scene, mount, options, g_stop, &summary);
   std::printf("ioct-sim microscope: %d volumes, %d B-scans sent in %.1f s\n", summary.volumes_sent,
               summary.bscans_sent, summary.seconds);
   if (!status.ok()) {

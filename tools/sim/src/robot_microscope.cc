@@ -178,8 +178,9 @@ proto::LinkStatus RunRobotMicroscope(const SceneParameters& scene, const NeedleM
         StreamDroppedBScans(scene.seed, v, scene.geometry.bscan_count, options.stream.drop_bscan_fraction);
     const std::int64_t acquired_ns =
         std::chrono::duration_cast<std::chrono::nanoseconds>(sampled.time_since_epoch()).count();
-    const proto::LinkStatus status = SendVolume(volume, static_cast<std::uint64_t>(v) + 1, dropped, Clock::now(),
-                                                acquired_ns, options.stream, &connection, &summary->bscans_sent);
+    const proto::LinkStatus status =
+        SendVolume(volume, static_cast<std::uint64_t>(v) + 1, dropped, Clock::now(), acquired_ns,
+                   options.stream, &connection, &summary->bscans_sent);
     if (!status.ok()) return status;
     summary->dropped_bscans.push_back(dropped);
     ++summary->volumes_sent;

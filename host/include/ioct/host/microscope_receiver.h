@@ -35,7 +35,8 @@ struct MicroscopeReceiverOptions {
 class MicroscopeReceiver {
  public:
   /// Binds and starts the receive thread; the link error when the endpoint cannot be bound.
-  static proto::LinkResult<std::unique_ptr<MicroscopeReceiver>> Listen(const MicroscopeReceiverOptions& options);
+  static proto::LinkResult<std::unique_ptr<MicroscopeReceiver>> Listen(
+      const MicroscopeReceiverOptions& options);
   ~MicroscopeReceiver();
   MicroscopeReceiver(const MicroscopeReceiver&) = delete;
   MicroscopeReceiver& operator=(const MicroscopeReceiver&) = delete;
@@ -44,12 +45,12 @@ class MicroscopeReceiver {
   /// dropped) and moves it into `volume` / `projection` (their buffers are reused). kTimeout when none
   /// came within `timeout`.
   proto::LinkStatus WaitForVolume(std::chrono::steady_clock::time_point not_before,
-                                  std::chrono::milliseconds timeout, Volume* volume, AxialProjection* projection,
-                                  AssembledVolumeInfo* info);
+                                  std::chrono::milliseconds timeout, Volume* volume,
+                                  AxialProjection* projection, AssembledVolumeInfo* info);
 
   /// The bound endpoint, e.g. "tcp:127.0.0.1:40123" (the real port when 0 was asked for).
   std::string endpoint() const;
-  std::uint64_t connections() const;       ///< microscopes accepted so far
+  std::uint64_t connections() const;        ///< microscopes accepted so far
   std::uint64_t volumes_assembled() const;  ///< volumes handed out by the assembler
   std::uint64_t bscans_rejected() const;    ///< invalid, duplicate or stale B-scans
   std::string last_problem() const;         ///< the latest link or B-scan problem, "" when none

@@ -107,10 +107,10 @@ struct PoseTiming {
 
 /// What each stage did (STYLE.md: results with a summary).
 struct PoseSummary {
-  bool projection_ok = false;  ///< a line was fitted in the projection
-  bool bscan_ok = false;       ///< a line was fitted in the virtual B-scan
-  int projection_points = 0;   ///< top-fraction pixels fitted
-  int bscan_points = 0;        ///< needle pixels fitted in the virtual B-scan
+  bool projection_ok = false;       ///< a line was fitted in the projection
+  bool bscan_ok = false;            ///< a line was fitted in the virtual B-scan
+  int projection_points = 0;        ///< top-fraction pixels fitted
+  int bscan_points = 0;             ///< needle pixels fitted in the virtual B-scan
   int layer_samples_on_needle = 0;  ///< ILM / RPE samples dropped as the needle's reflection
   LineFitSummary projection_fit;
   LineFitSummary bscan_fit;
