@@ -104,7 +104,8 @@ TEST_CASE("Our master enables three simulated drives and moves them in CSP to wi
       Cia402Drive& drive = *rig.drives[j];
       if (!drive.operation_enabled()) continue;
       const double step = std::clamp(targets_um[j] - drive.target_um(), -1.0, 1.0);  // 1000 um/s
-      REQUIRE(drive.WriteTarget(drive.target_um() + step).ok());
+      const DriverStatus written = drive.WriteTarget(drive.target_um() + step);
+      REQUIRE_MESSAGE(written.ok(), written.ToString(), " (fault ", DriveFaultName(drive.fault()), ")");
     }
   });
   for (std::size_t j = 0; j < 3; ++j) {

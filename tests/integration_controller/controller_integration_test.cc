@@ -115,7 +115,12 @@ struct System {
 
   // A new host session (Hello): replaces the client.
   void Connect() {
-    client.reset();
+    if (client) {
+      // One host at a time: wait until the controller has seen the old session end.
+      const std::size_t mark = controller->log_size();
+      client.reset();
+      REQUIRE_MESSAGE(controller->WaitForLog("disconnected", milliseconds(5000), mark), controller->Log());
+    }
     auto endpoint = ioct::proto::Endpoint::Parse("tcp:127.0.0.1:" + std::to_string(listen_port));
     REQUIRE(endpoint.ok());
     auto connected = MotionClient::Connect(endpoint.value(), milliseconds(3000), milliseconds(20));

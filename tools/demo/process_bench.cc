@@ -165,7 +165,15 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
 }
 
 void ProcessBench::ConnectToController() {
-  client_.reset();
+  if (client_) {
+    // The controller serves one host at a time: wait until it has seen the old session end.
+    const std::size_t mark = controller_->log_size();
+    client_.reset();
+    if (!controller_->WaitForLog("disconnected", milliseconds(5000), mark)) {
+      throw std::runtime_error("ProcessBench: the controller did not end the old host session" +
+                               Tail(*controller_));
+    }
+  }
   ioct::host::ControllerClientOptions client_options;
   client_options.endpoint = controller_endpoint_;
   client_options.name = "ioct-demo host service";
