@@ -25,8 +25,8 @@ def main():
     json_path = os.path.join(work, "short_demo.json")
     plot_path = os.path.join(work, "short_demo.png")
     command = [demo, "--trials", str(TRIALS), "--seed", "5", "--experiments", "accuracy,air,tissue",
-               "--json", json_path, "--plot", plot_path, "--run-dir", os.path.join(work, "run")]
-    run = subprocess.run(command, capture_output=True, text=True, timeout=850)
+               "--json", json_path, "--plot", plot_path, "--run-dir", "run"]  # relative, as the default is
+    run = subprocess.run(command, capture_output=True, text=True, timeout=850, cwd=work)
     sys.stdout.write(run.stdout)
     sys.stderr.write(run.stderr)
     failures = []

@@ -75,6 +75,8 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
   options_.Validate();
   std::error_code error;
   std::filesystem::create_directories(options_.run_dir, error);
+  // Absolute: the controller resolves the key file relative to its configuration file.
+  if (!error) options_.run_dir = std::filesystem::absolute(options_.run_dir, error).lexically_normal().string();
   if (error) {
     throw std::runtime_error("ProcessBench: cannot create the run directory " + options_.run_dir + ": " +
                              error.message());
