@@ -81,25 +81,20 @@ ioct::v1::Plan StraightPlan(std::uint64_t plan_id, ioct::v1::Phase phase, const 
   ioct::v1::Plan plan;
   plan.set_plan_id(plan_id);
   Eigen::Vector3d from = start_R_um;
-  auto set = [](ioct::v1::Point3Um* p, const Eigen::Vector3d& v) {
-    p->set_x_um(v.x());
-    p->set_y_um(v.y());
-    p->set_z_um(v.z());
-  };
   std::uint32_t sequence = 1;
   for (const Eigen::Vector3d& to : waypoints_R_um) {
     if ((to - from).norm() < 0.5) continue;  // nothing to move
     ioct::v1::TrajectorySegment* segment = plan.add_segments();
     segment->set_sequence_number(sequence++);
     segment->set_phase(phase);
-    set(segment->mutable_start_r_um(), from);
-    set(segment->mutable_end_r_um(), to);
+    *segment->mutable_start_r_um() = ioct::host::ToPoint3Um(from);
+    *segment->mutable_end_r_um() = ioct::host::ToPoint3Um(to);
     segment->set_max_speed_um_per_s(speed_um_per_s);
     segment->set_max_accel_um_per_s2(accel_um_per_s2);
     segment->set_contact_arc_length_um(-1.0);  // no contact expected
     from = to;
   }
-  set(plan.mutable_target_r_um(), from);
+  *plan.mutable_target_r_um() = ioct::host::ToPoint3Um(from);
   return plan;
 }
 
@@ -255,8 +250,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     return fail("plan refused: " + verdict.Summary());
   }
   handle(WorkflowEvent::kPlanAccepted, plan_id, std::to_string(planned.plan.segments_size()) + " segments");
-  const auto& first_end = planned.plan.segments(0).end_r_um();
-  record.retract_R_um.push_back({first_end.x_um(), first_end.y_um(), first_end.z_um()});
+  record.retract_R_um.push_back(ioct::host::FromPoint3Um(planned.plan.segments(0).end_r_um()));
   if (!approve_and_execute(&player, planned.plan)) return fail("execution: " + record.log.back());
 
   // verify (-> correct)

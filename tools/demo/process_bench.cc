@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "demo_setup.h"
+#include "ioct/host/trajectory_planner.h"
 #include "ioct/sim/scene_json.h"
 
 namespace ioct::demo {
@@ -18,8 +19,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
-
-Eigen::Vector3d FromPoint(const ioct::v1::Point3Um& p) { return {p.x_um(), p.y_um(), p.z_um()}; }
 
 std::string Join(const Eigen::Vector3d& v) {
   return std::to_string(v.x()) + "," + std::to_string(v.y()) + "," + std::to_string(v.z());
@@ -76,7 +75,8 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
   std::error_code error;
   std::filesystem::create_directories(options_.run_dir, error);
   // Absolute: the controller resolves the key file relative to its configuration file.
-  if (!error) options_.run_dir = std::filesystem::absolute(options_.run_dir, error).lexically_normal().string();
+  if (!error)
+    options_.run_dir = std::filesystem::absolute(options_.run_dir, error).lexically_normal().string();
   if (error) {
     throw std::runtime_error("ProcessBench: cannot create the run directory " + options_.run_dir + ": " +
                              error.message());
@@ -256,7 +256,9 @@ const ioct::v1::ControllerState ProcessBench::LatestState() const {
   return client_->latest_state().value_or(ioct::v1::ControllerState());
 }
 
-Eigen::Vector3d ProcessBench::MeasuredTip_R() { return FromPoint(LatestState().measured_cp_r_um()); }
+Eigen::Vector3d ProcessBench::MeasuredTip_R() {
+  return ioct::host::FromPoint3Um(LatestState().measured_cp_r_um());
+}
 
 ExecutionResult ProcessBench::Execute(const ioct::v1::Plan& plan) {
   ExecutionResult result;

@@ -3,13 +3,12 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "ioct/host/trajectory_planner.h"
 #include "ioct/proto/motion_validation.h"
 
 namespace ioct::demo {
 
 namespace {
-
-Eigen::Vector3d FromPoint(const ioct::v1::Point3Um& p) { return {p.x_um(), p.y_um(), p.z_um()}; }
 
 // Duration of a rest-to-rest trapezoidal (or triangular) profile over `length` um.
 double ProfileTime(double length, double speed, double accel) {
@@ -74,7 +73,7 @@ ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
     result.message = "replay: plan " + std::to_string(plan.plan_id()) + " was already executed";
     return result;
   }
-  const Eigen::Vector3d start = FromPoint(plan.segments(0).start_r_um());
+  const Eigen::Vector3d start = ioct::host::FromPoint3Um(plan.segments(0).start_r_um());
   if ((start - commanded_R_).norm() > 1.0) {
     result.message = "plan starts " + std::to_string((start - commanded_R_).norm()) +
                      " um away from the commanded position; expected <= 1 um";
@@ -82,7 +81,9 @@ ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
   }
   executed_plans_.insert(plan.plan_id());
   for (const auto& segment : plan.segments()) {
-    const double length = (FromPoint(segment.end_r_um()) - FromPoint(segment.start_r_um())).norm();
+    const double length =
+        (ioct::host::FromPoint3Um(segment.end_r_um()) - ioct::host::FromPoint3Um(segment.start_r_um()))
+            .norm();
     const double contact = segment.contact_arc_length_um();
     if (contact >= 0.0) {
       result.motion_time_s +=
@@ -93,7 +94,7 @@ ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
           ProfileTime(length, segment.max_speed_um_per_s(), segment.max_accel_um_per_s2());
     }
   }
-  MoveTo(FromPoint(plan.segments(plan.segments_size() - 1).end_r_um()));
+  MoveTo(ioct::host::FromPoint3Um(plan.segments(plan.segments_size() - 1).end_r_um()));
   result.ok = true;
   return result;
 }

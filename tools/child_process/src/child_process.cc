@@ -11,6 +11,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -81,6 +82,12 @@ std::string ChildProcess::Log() const {
   std::ostringstream text;
   text << in.rdbuf();
   return text.str();
+}
+
+std::size_t ChildProcess::log_size() const {
+  std::error_code error;
+  const auto size = std::filesystem::file_size(log_path_, error);
+  return error ? 0 : static_cast<std::size_t>(size);
 }
 
 bool ChildProcess::WaitForLog(const std::string& text, std::chrono::milliseconds timeout,

@@ -26,7 +26,7 @@ class ChildProcess {
   /// command, to wait for its answer); false on timeout or when the child exited.
   bool WaitForLog(const std::string& text, std::chrono::milliseconds timeout, std::size_t from = 0) const;
   /// Bytes in the log so far.
-  std::size_t log_size() const { return Log().size(); }
+  std::size_t log_size() const;
   /// SIGTERM, then waits up to `timeout` (SIGKILL after). Returns the exit status (-1 when killed).
   int Stop(std::chrono::milliseconds timeout = std::chrono::milliseconds(5000));
   bool running() const;
