@@ -20,7 +20,7 @@ TRIALS = 3
 
 
 def main():
-    demo, work = sys.argv[1], sys.argv[2]
+    demo, work = os.path.abspath(sys.argv[1]), sys.argv[2]  # it runs from work/
     os.makedirs(work, exist_ok=True)
     json_path = os.path.join(work, "short_demo.json")
     plot_path = os.path.join(work, "short_demo.png")
