@@ -149,6 +149,40 @@ TEST_CASE("CanopenNetwork configures, enables and moves three simulated drives i
   }
 }
 
+TEST_CASE("A simulated stage keeps up when the master's frames arrive just before each drive step") {
+  // ioct-drive-sim steps its drives on its own 1 ms grid; the master's 1 kHz tick drifts against it
+  // and can sit just before the grid for seconds. A drive that took a frame's arrival as the end of a
+  // step lost almost all of its motion time and tripped its following error (issue of a CI run).
+  testing::SimulatedNetwork sim({1});
+  CanopenNetwork network(sim.bus());
+  Cia402DriveConfig config = Config(1);
+  config.map_following_error_tpdo = true;
+  Cia402Drive drive(config);
+  network.AddDrive(drive);
+  REQUIRE(network.ConfigureDrives(sim).ok());
+  REQUIRE(network.StartDrives(sim.Now()).ok());
+  drive.RequestPower(PowerTarget::kEnabled);
+  sim.Advance(995us);  // from here on, every frame reaches the drive 5 us before its next step
+  const double target_um = 300.0;
+  double largest_following_error_um = 0.0;
+  for (int tick = 0; tick < 400; ++tick) {
+    (void)network.Poll(sim.Now());
+    if (drive.operation_enabled()) {
+      const double step = std::clamp(target_um - drive.target_um(), -1.0, 1.0);  // 1000 um/s
+      REQUIRE(drive.WriteTarget(drive.target_um() + step).ok());
+    }
+    largest_following_error_um = std::max(largest_following_error_um, std::abs(drive.following_error_um()));
+    REQUIRE(network.SendRpdos().ok());
+    REQUIRE(network.SendSync().ok());
+    sim.Advance(1ms);
+  }
+  CHECK_FALSE(network.AnyFault());
+  CHECK(drive.target_um() == doctest::Approx(target_um));
+  CHECK(std::abs(drive.position_actual_um() - target_um) <= 0.2);
+  // 2 ms of stage lag at 1000 um/s, plus one tick: a few um, far from the 200 um window.
+  CHECK(largest_following_error_um < 5.0);
+}
+
 TEST_CASE("CanopenNetwork reports a drive that goes silent within the TPDO timeout") {
   testing::SimulatedNetwork sim({1});
   CanopenNetwork network(sim.bus());

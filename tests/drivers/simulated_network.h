@@ -1,6 +1,6 @@
 #pragma once
 // Test fixture: simulated CiA 402 drives (tools/drive_sim's SimulatedDrive) behind a MockCanBus, and a
-// Clock whose SleepUntil/Advance steps the drives in 1 ms increments. Frames our drivers send reach the
+// Clock whose SleepUntil/Advance steps the drives on a 1 ms grid. Frames our drivers send reach the
 // drives at once; the drives' answers are queued for our Receive with the simulated time as timestamp.
 // Deterministic: no sockets, no threads, no wall-clock time.
 #include <chrono>
@@ -34,9 +34,19 @@ class SimulatedNetwork final : public hal::Clock {
   }
 
   hal::TimePoint Now() const override { return now_; }
+  /// The drives step on a fixed 1 ms grid, as ioct-drive-sim's loop does; time between grid points
+  /// only moves the clock, so frames sent then reach the drives between two steps.
   void SleepUntil(hal::TimePoint deadline) override {
     while (now_ < deadline) {
-      now_ = std::min(deadline, now_ + std::chrono::milliseconds(1));
+      const auto since_epoch = now_.time_since_epoch();
+      const hal::TimePoint next_step = hal::TimePoint{} +
+                                       std::chrono::floor<std::chrono::milliseconds>(since_epoch) +
+                                       std::chrono::milliseconds(1);
+      if (next_step > deadline) {
+        now_ = deadline;
+        break;
+      }
+      now_ = next_step;
       for (auto& drive : drives_) drive->Step(now_);
     }
   }

@@ -105,7 +105,10 @@ TEST_CASE("Our master enables three simulated drives and moves them in CSP to wi
       if (!drive.operation_enabled()) continue;
       const double step = std::clamp(targets_um[j] - drive.target_um(), -1.0, 1.0);  // 1000 um/s
       const DriverStatus written = drive.WriteTarget(drive.target_um() + step);
-      REQUIRE_MESSAGE(written.ok(), written.ToString(), " (fault ", DriveFaultName(drive.fault()), ")");
+      REQUIRE_MESSAGE(written.ok(), written.ToString()
+                                        << " (fault " << DriveFaultName(drive.fault()) << ", last EMCY 0x"
+                                        << std::hex << drive.last_emcy().error_code << std::dec << ")\n"
+                                        << rig.sim->Log());
     }
   });
   for (std::size_t j = 0; j < 3; ++j) {

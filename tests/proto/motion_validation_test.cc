@@ -54,12 +54,16 @@ TEST_CASE("ValidatePlan rejects each kind of malformed plan with a reason") {
        "strictly increase"},
       {"gap", [](ioct::v1::Plan* p) { p->mutable_segments(1)->mutable_start_r_um()->set_x_um(101); },
        "contiguous"},
-      {"nan point", [](ioct::v1::Plan* p) { p->mutable_segments(0)->mutable_end_r_um()->set_y_um(std::numeric_limits<double>::quiet_NaN()); },
+      {"nan point",
+       [](ioct::v1::Plan* p) {
+         p->mutable_segments(0)->mutable_end_r_um()->set_y_um(std::numeric_limits<double>::quiet_NaN());
+       },
        "finite"},
       {"unknown phase",
-       [](ioct::v1::Plan* p) { p->mutable_segments(0)->set_phase(static_cast<ioct::v1::Phase>(77)); }, "phase"},
-      {"unspecified phase", [](ioct::v1::Plan* p) { p->mutable_segments(0)->set_phase(ioct::v1::PHASE_UNSPECIFIED); },
+       [](ioct::v1::Plan* p) { p->mutable_segments(0)->set_phase(static_cast<ioct::v1::Phase>(77)); },
        "phase"},
+      {"unspecified phase",
+       [](ioct::v1::Plan* p) { p->mutable_segments(0)->set_phase(ioct::v1::PHASE_UNSPECIFIED); }, "phase"},
       {"zero speed", [](ioct::v1::Plan* p) { p->mutable_segments(0)->set_max_speed_um_per_s(0); },
        "max_speed_um_per_s"},
       {"infinite accel",
@@ -67,11 +71,13 @@ TEST_CASE("ValidatePlan rejects each kind of malformed plan with a reason") {
          p->mutable_segments(0)->set_max_accel_um_per_s2(std::numeric_limits<double>::infinity());
        },
        "max_accel_um_per_s2"},
-      {"contact beyond end", [](ioct::v1::Plan* p) { p->mutable_segments(1)->set_contact_arc_length_um(301); },
-       "beyond"},
-      {"contact faster than max", [](ioct::v1::Plan* p) { p->mutable_segments(1)->set_contact_speed_um_per_s(600); },
+      {"contact beyond end",
+       [](ioct::v1::Plan* p) { p->mutable_segments(1)->set_contact_arc_length_um(301); }, "beyond"},
+      {"contact faster than max",
+       [](ioct::v1::Plan* p) { p->mutable_segments(1)->set_contact_speed_um_per_s(600); },
        "contact_speed_um_per_s"},
-      {"contact on free space", [](ioct::v1::Plan* p) { p->mutable_segments(0)->set_contact_arc_length_um(10); },
+      {"contact on free space",
+       [](ioct::v1::Plan* p) { p->mutable_segments(0)->set_contact_arc_length_um(10); },
        "only APPROACH and INSERTION"},
   };
   for (const Case& c : cases) {
@@ -79,7 +85,8 @@ TEST_CASE("ValidatePlan rejects each kind of malformed plan with a reason") {
     c.mutate(&plan);
     const LinkStatus status = ValidatePlan(plan);
     CHECK_MESSAGE(!status.ok(), c.name);
-    CHECK_MESSAGE(status.message().find(c.expected_text) != std::string::npos, c.name, ": ", status.message());
+    CHECK_MESSAGE(status.message().find(c.expected_text) != std::string::npos,
+                  c.name << ": " << status.message());
   }
 }
 

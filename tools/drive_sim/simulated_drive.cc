@@ -72,7 +72,7 @@ void SimulatedDrive::BuildDictionary() {
   d.AddString(0x2100, 0, "axis",
               Access::kReadWrite);  // manufacturer-specific: axis label (segmented download)
   d.AddU16(od::kHeartbeatProducerTime, 0, options_.heartbeat_ms, Access::kReadWrite).after_write = [this] {
-    next_heartbeat_ = last_step_;
+    next_heartbeat_ = now_;
   };
   d.AddU8(od::kIdentity, 0, 4, Access::kConstant);
   d.AddU32(od::kIdentity, 1, 0x000010C7, Access::kConstant);  // vendor id (simulation)
@@ -209,6 +209,7 @@ void SimulatedDrive::UpdateObjects() {
 void SimulatedDrive::Boot(hal::TimePoint now) {
   booted_ = true;
   last_step_ = now;
+  now_ = now;
   nmt_state_ = drivers::NmtState::kPreOperational;
   power_state_ = error_code_ != 0 ? PowerState::kFault : PowerState::kSwitchOnDisabled;
   emit_(drivers::MakeHeartbeatFrame(options_.node_id, drivers::NmtState::kBootUp));

@@ -87,7 +87,8 @@ class SimulatedDrive {
   double csp_setpoint_counts_ = 0.0;
   double position_error_um_ = 0.0;
   double moved_since_draw_counts_ = 0.0;
-  hal::TimePoint last_step_{};
+  hal::TimePoint last_step_{};  ///< the time the stage was last integrated to (Step only)
+  hal::TimePoint now_{};        ///< the latest time seen, by Step or OnFrame: for time stamps
   hal::TimePoint next_heartbeat_{};
   hal::TimePoint fault_reaction_end_{};
   hal::TimePoint quick_stop_end_{};

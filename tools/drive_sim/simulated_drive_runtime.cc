@@ -36,7 +36,7 @@ void SimulatedDrive::EnterFault(std::uint16_t error_code) {
   if (power_state_ == PowerState::kFault || power_state_ == PowerState::kFaultReactionActive) return;
   error_code_ = error_code;
   power_state_ = PowerState::kFaultReactionActive;
-  fault_reaction_end_ = last_step_ + kFaultReactionTime;
+  fault_reaction_end_ = now_ + kFaultReactionTime;
   profile_.Halt();
   SendEmcy(error_code);
   UpdateObjects();
@@ -85,7 +85,7 @@ void SimulatedDrive::ApplyControlword(std::uint16_t controlword) {
       if (command == DeviceCommand::kDisableVoltage) power_state_ = PowerState::kSwitchOnDisabled;  // 9
       if (command == DeviceCommand::kQuickStop) {
         power_state_ = PowerState::kQuickStopActive;  // 11
-        quick_stop_end_ = last_step_ + kQuickStopTime;
+        quick_stop_end_ = now_ + kQuickStopTime;
         profile_.Halt();
         csp_setpoint_counts_ = stage_.position_counts();
       }
@@ -121,7 +121,9 @@ void SimulatedDrive::ApplyControlword(std::uint16_t controlword) {
 
 void SimulatedDrive::OnFrame(const hal::CanFrame& frame, hal::TimePoint now) {
   if (!booted_ || frame.error || frame.extended) return;
-  last_step_ = std::max(last_step_, now);
+  // Only the time stamps move here; the stage is integrated by Step from its last step, so a frame
+  // that arrives just before a step does not take the step's time away from the motion.
+  now_ = std::max(now_, now);
   const std::uint8_t node = options_.node_id;
   if (frame.id == drivers::cob::kNmt && frame.dlc >= 2) {
     if (frame.data[1] != 0 && frame.data[1] != node) return;
@@ -252,6 +254,7 @@ void SimulatedDrive::Step(hal::TimePoint now) {
   if (!booted_) return;
   const double dt_s = std::chrono::duration<double>(now - last_step_).count();
   last_step_ = now;
+  now_ = std::max(now_, now);
   if (dt_s > 0.0) {
     double setpoint = stage_.position_counts();  // unpowered / stopped: the stage holds where it is
     if (power_state_ == PowerState::kOperationEnabled) {
