@@ -89,4 +89,29 @@ std::optional<LayerDepths> LayerMap::DepthsAt(const Eigen::Vector2d& p_V_um) con
   return best;
 }
 
+int DropLayerSamplesOnNeedle(const Eigen::Vector3d& tip_V_um, const Eigen::Vector3d& direction_V,
+                             double band_um, LayerProfile* profile) {
+  constexpr double kBeyondTipUm = 30.0;
+  const Eigen::Vector2d lateral = direction_V.head<2>();
+  const double lateral_norm = lateral.norm();
+  if (lateral_norm < 1e-9) return 0;  // a vertical needle has no shaft along any lateral line
+  const Eigen::Vector2d along = lateral / lateral_norm;
+  const double slope = direction_V.z() / lateral_norm;  // depth per um of lateral travel
+  int dropped = 0;
+  for (std::size_t c = 0; c < profile->column_count(); ++c) {
+    const Eigen::Vector2d offset = profile->LateralPointOf(static_cast<double>(c)) - tip_V_um.head<2>();
+    const double ahead_um = offset.dot(along);
+    if (ahead_um > kBeyondTipUm) continue;
+    if ((offset - ahead_um * along).norm() > band_um) continue;
+    const double axis_z = tip_V_um.z() + ahead_um * slope;
+    for (double* depth : {&profile->ilm_depth_um[c], &profile->rpe_depth_um[c]}) {
+      if (std::isfinite(*depth) && std::abs(*depth - axis_z) < band_um) {
+        *depth = std::numeric_limits<double>::quiet_NaN();
+        ++dropped;
+      }
+    }
+  }
+  return dropped;
+}
+
 }  // namespace ioct::host

@@ -244,19 +244,8 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
   }
   // The needle's own reflection is no layer: drop ILM / RPE within the exclusion band of its axis, from the
   // shaft up to just beyond the tip.
-  const double slope = direction.y() / (std::abs(direction.x()) > 1e-9 ? direction.x() : 1e-9);
-  for (std::size_t c = 0; c < static_cast<std::size_t>(columns); ++c) {
-    const double s = static_cast<double>(c) * pitch;
-    const double ahead_um = (s - tip_sz.x()) * (direction.x() >= 0.0 ? 1.0 : -1.0);
-    if (ahead_um > 30.0) continue;
-    const double axis_z = tip_sz.y() + (s - tip_sz.x()) * slope;
-    for (double* depth : {&profile.ilm_depth_um[c], &profile.rpe_depth_um[c]}) {
-      if (std::isfinite(*depth) && std::abs(*depth - axis_z) < options_.needle_layer_exclusion_um) {
-        *depth = std::numeric_limits<double>::quiet_NaN();
-        ++pose->summary.layer_samples_on_needle;
-      }
-    }
-  }
+  pose->summary.layer_samples_on_needle += DropLayerSamplesOnNeedle(
+      pose->p_VN_um, pose->direction_V, options_.needle_layer_exclusion_um, &profile);
   const int tip_column = std::clamp(static_cast<int>(std::lround(tip_sz.x() / pitch)), 0, columns - 1);
   const int search = static_cast<int>(std::ceil(100.0 / pitch));
   for (int offset = 0; offset <= search && !pose->ilm_found_at_tip; ++offset) {

@@ -37,6 +37,7 @@ std::optional<S> Next(S state, E event) {
       break;
     case S::kExecute:
       if (event == E::kExecutionDone) return S::kVerify;
+      if (event == E::kFreeSpaceDone) return S::kReplan;
       if (event == E::kExecutionFailed) return S::kAborted;
       break;
     case S::kVerify:
@@ -46,6 +47,10 @@ std::optional<S> Next(S state, E event) {
     case S::kCorrect:
       if (event == E::kPlanAccepted) return S::kWaitForApproval;
       if (event == E::kPlanRefused) return S::kDone;
+      break;
+    case S::kReplan:
+      if (event == E::kPlanAccepted) return S::kWaitForApproval;
+      if (event == E::kPlanRefused) return S::kWaitForTarget;  // the needle waits at J, above the tissue
       break;
     case S::kDone:
       if (event == E::kStart) return S::kAcquire;
@@ -80,6 +85,8 @@ const char* WorkflowStateName(WorkflowState state) {
       return "verify";
     case S::kCorrect:
       return "correct";
+    case S::kReplan:
+      return "replan";
     case S::kDone:
       return "done";
     case S::kAborted:
@@ -110,6 +117,8 @@ const char* WorkflowEventName(WorkflowEvent event) {
       return "rejected";
     case E::kExecutionDone:
       return "execution_done";
+    case E::kFreeSpaceDone:
+      return "free_space_done";
     case E::kExecutionFailed:
       return "execution_failed";
     case E::kWithinTolerance:

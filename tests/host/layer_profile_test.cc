@@ -55,6 +55,35 @@ TEST_CASE("LayerMap answers from the nearest profile within the tolerance only")
   CHECK_FALSE(map.DepthsAt({160.0, 50.0}).has_value());
 }
 
+TEST_CASE("DropLayerSamplesOnNeedle drops the needle's reflection along its shaft and nothing else") {
+  // A profile along +x, 10 um columns; a needle along +x descending 0.4 rad with its tip at x = 500 um.
+  LayerProfile profile;
+  profile.origin_V_um = {0.0, 100.0};
+  profile.direction_V = {1.0, 0.0};
+  profile.column_spacing_um = 10.0;
+  const Eigen::Vector3d tip(500.0, 100.0, 800.0);
+  const Eigen::Vector3d direction(std::cos(0.4), 0.0, std::sin(0.4));
+  const double slope = std::tan(0.4);
+  for (int c = 0; c < 100; ++c) {
+    const double x = 10.0 * c;
+    profile.ilm_depth_um.push_back(800.0 + (x - 500.0) * slope + 20.0);  // 20 um under the axis: the needle
+    profile.rpe_depth_um.push_back(1300.0);                              // far below it: a real RPE
+  }
+  LayerProfile along = profile;
+  const int dropped = DropLayerSamplesOnNeedle(tip, direction, 90.0, &along);
+  CHECK(dropped == 54);  // columns 0..53: the shaft and up to 30 um beyond the tip
+  CHECK(std::isnan(along.ilm_depth_um[0]));
+  CHECK(std::isnan(along.ilm_depth_um[53]));
+  CHECK(std::isfinite(along.ilm_depth_um[54]));  // 40 um ahead of the tip
+  for (double rpe : along.rpe_depth_um) CHECK(std::isfinite(rpe));
+  // A parallel profile 150 um to the side does not see the needle.
+  LayerProfile beside = profile;
+  beside.origin_V_um.y() += 150.0;
+  CHECK(DropLayerSamplesOnNeedle(tip, direction, 90.0, &beside) == 0);
+  // A vertical needle has no shaft along a lateral line.
+  CHECK(DropLayerSamplesOnNeedle(tip, Eigen::Vector3d::UnitZ(), 90.0, &beside) == 0);
+}
+
 TEST_CASE("LayerProfile and LayerMap reject invalid configuration with the field name") {
   LayerProfile profile = RampProfile();
   profile.direction_V = {1.0, 1.0};

@@ -40,6 +40,35 @@ TEST_CASE("WorkflowStateMachine runs a navigation with one corrective step and l
   CHECK(log.back() == "workflow plan 2: verify -> done on within_tolerance");
 }
 
+TEST_CASE("WorkflowStateMachine stages the execution at J and re-plans t_B there") {
+  std::vector<std::string> log;
+  WorkflowStateMachine machine([&](const std::string& line) { log.push_back(line); }, 1);
+  for (E event :
+       {E::kStart, E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked, E::kPlanAccepted, E::kApproved}) {
+    REQUIRE(machine.Handle(event, 7).ok);
+  }
+  REQUIRE(machine.Handle(E::kFreeSpaceDone, 0, "t_A done").ok);
+  CHECK(machine.state() == S::kReplan);
+  CHECK(log.back() == "workflow plan 7: execute -> replan on free_space_done (t_A done)");
+  CHECK_FALSE(machine.Handle(E::kApproved).ok);  // the re-planned t_B needs its own safety check first
+  CHECK_FALSE(machine.Handle(E::kWithinTolerance).ok);
+  REQUIRE(machine.Handle(E::kPlanAccepted, 8, "t_B from J").ok);
+  REQUIRE(machine.Handle(E::kApproved, 8).ok);
+  REQUIRE(machine.Handle(E::kExecutionDone).ok);
+  CHECK(machine.state() == S::kVerify);
+  CHECK(machine.corrections_done() == 0);  // the re-plan is not a corrective step
+  REQUIRE(machine.Handle(E::kCorrectionNeeded, 9).ok);
+  CHECK(machine.state() == S::kCorrect);
+
+  WorkflowStateMachine refused;
+  for (E event : {E::kStart, E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked, E::kPlanAccepted,
+                  E::kApproved, E::kFreeSpaceDone}) {
+    REQUIRE(refused.Handle(event, 3).ok);
+  }
+  REQUIRE(refused.Handle(E::kPlanRefused, 0, "low-layer-quality").ok);
+  CHECK(refused.state() == S::kWaitForTarget);  // the surgeon picks again or aborts; nothing moves
+}
+
 TEST_CASE("WorkflowStateMachine goes to done when verify asks for more corrections than allowed") {
   WorkflowStateMachine machine({}, 0);
   for (E event : {E::kStart, E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked, E::kPlanAccepted,
@@ -54,6 +83,8 @@ TEST_CASE("WorkflowStateMachine goes to done when verify asks for more correctio
 TEST_CASE("WorkflowStateMachine aborts from every state") {
   const std::vector<E> path = {E::kStart,        E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked,
                                E::kPlanAccepted, E::kApproved,       E::kExecutionDone, E::kCorrectionNeeded};
+  const std::vector<E> staged = {E::kStart,        E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked,
+                                 E::kPlanAccepted, E::kApproved,       E::kFreeSpaceDone};
   for (std::size_t depth = 0; depth <= path.size(); ++depth) {
     WorkflowStateMachine machine;
     for (std::size_t i = 0; i < depth; ++i) REQUIRE(machine.Handle(path[i], 9).ok);
@@ -62,6 +93,11 @@ TEST_CASE("WorkflowStateMachine aborts from every state") {
     CHECK(machine.Handle(E::kReset).ok);
     CHECK(machine.state() == S::kIdle);
   }
+  WorkflowStateMachine at_j;
+  for (E event : staged) REQUIRE(at_j.Handle(event, 9).ok);
+  REQUIRE(at_j.state() == S::kReplan);
+  REQUIRE(at_j.Handle(E::kAbort, 0, "surgeon pressed abort").ok);
+  CHECK(at_j.state() == S::kAborted);
 }
 
 TEST_CASE("WorkflowStateMachine refuses execution without approval and other out-of-order events") {

@@ -55,7 +55,12 @@ struct Rig {
     REQUIRE_MESSAGE(configured.ok(), configured.ToString());
     REQUIRE(network.StartDrives(clock.Now()).ok());
   }
-  ~Rig() { std::remove(truth_path.c_str()); }
+  ~Rig() {
+    // Stop the simulator first: it rewrites the truth file at 100 Hz. A failing check has printed its log.
+    sim.reset();
+    std::remove(truth_path.c_str());
+    std::remove((truth_path + ".log").c_str());
+  }
 
   // One controller tick at 1 kHz; `command` may write targets.
   template <typename Command>

@@ -225,6 +225,11 @@ int main(int argc, char** argv) {
     auto set_target_xy = [&](const Eigen::Vector2d& xy, std::optional<double> z,
                              std::optional<double> above_rpe) {
       have_target_bscan = probe.Probe(loop.volume(), xy, pose.direction_V.head<2>(), &target_layers).ok;
+      if (have_target_bscan) {
+        (void)ioct::host::DropLayerSamplesOnNeedle(pose.p_VN_um, pose.direction_V,
+                                                   loop.estimator().options().needle_layer_exclusion_um,
+                                                   &target_layers);
+      }
       ioct::host::LayerMap map(15.0);
       if (have_target_bscan) map.Add(target_layers);
       ioct::host::OperatorAction action;

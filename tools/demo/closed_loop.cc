@@ -184,7 +184,12 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     ioct::host::LayerProfile profile;
     const ioct::host::LayerProbeStatus probed =
         probe_->Probe(volume_, p_VT.head<2>(), pose.direction_V.head<2>(), &profile);
-    if (probed.ok) context->layers.Add(profile);
+    if (probed.ok) {
+      // At J the needle lies in this slice (it points at the target): its reflection is no ILM.
+      (void)ioct::host::DropLayerSamplesOnNeedle(pose.p_VN_um, pose.direction_V,
+                                                 estimator_->options().needle_layer_exclusion_um, &profile);
+      context->layers.Add(profile);
+    }
     if (pose.layers.column_count() > 0) context->layers.Add(pose.layers);
     const ioct::host::RefractionCorrection correction(context->layers, options_.planner.refraction);
     const Eigen::Vector3d p_GN = correction.GeometricFromOptical(pose.p_VN_um);
@@ -198,7 +203,8 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     request.T_RG = Eigen::Affine3d(X_RG.matrix());
   };
   // Approve (token bound to the plan id) and execute.
-  auto approve_and_execute = [&](ioct::host::ScriptedOperator* player, ioct::v1::Plan plan) {
+  auto approve_and_execute = [&](ioct::host::ScriptedOperator* player, ioct::v1::Plan plan,
+                                 WorkflowEvent done = WorkflowEvent::kExecutionDone) {
     const auto decision = player->Next();
     if (!decision || decision->kind != ioct::host::OperatorAction::Kind::kApprove) {
       handle(WorkflowEvent::kRejected, 0, "operator did not approve");
@@ -213,7 +219,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
       return false;
     }
     record.timing.execution_ms += 1000.0 * executed.motion_time_s;
-    handle(WorkflowEvent::kExecutionDone, 0, "motion " + std::to_string(executed.motion_time_s) + " s");
+    handle(done, 0, "motion " + std::to_string(executed.motion_time_s) + " s");
     return true;
   };
 
@@ -224,11 +230,13 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   record.timing.pose_ms = pose.timing.total_ms;
   handle(WorkflowEvent::kPoseEstimated, 0, "tip " + Format(pose.p_VN_um) + " optical");
 
-  // The scripted operator clicks the target where the volume shows it and approves up to two plans.
+  // The scripted operator clicks the target where the volume shows it and approves up to three plans
+  // (the plan, or its t_A and the t_B planned again at J, and the corrective step).
   const double z_optical = OpticalDepthOf(scene, target_true_V_um);
   const nlohmann::json script = {
       {"actions",
        {{{"target", {{"x_um", target_true_V_um.x()}, {"y_um", target_true_V_um.y()}, {"z_um", z_optical}}}},
+        {{"approve", true}},
         {{"approve", true}},
         {{"approve", true}}}}};
   ioct::host::ScriptedOperator player(ioct::host::ParseOperatorScript(script));
@@ -251,7 +259,55 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   }
   handle(WorkflowEvent::kPlanAccepted, plan_id, std::to_string(planned.plan.segments_size()) + " segments");
   record.retract_R_um.push_back(ioct::host::FromPoint3Um(planned.plan.segments(0).end_r_um()));
-  if (!approve_and_execute(&player, planned.plan)) return fail("execution: " + record.log.back());
+  const bool staged = options_.staged && planned.plan.segments_size() > 1 &&
+                      planned.plan.segments(0).phase() == ioct::v1::PHASE_FREE_SPACE;
+  if (!staged) {
+    if (!approve_and_execute(&player, planned.plan)) return fail("execution: " + record.log.back());
+  } else {
+    // t_A alone, then a volume at J and t_B planned again from the tip measured there.
+    ioct::v1::Plan t_A = planned.plan;
+    t_A.mutable_segments()->DeleteSubrange(1, t_A.segments_size() - 1);
+    *t_A.mutable_target_r_um() = t_A.segments(0).end_r_um();
+    if (!approve_and_execute(&player, t_A, WorkflowEvent::kFreeSpaceDone)) {
+      return fail("execution: " + record.log.back());
+    }
+    const auto replan_start = Clock::now();
+    StepTiming entry_timing;
+    NeedlePose entry_pose;
+    const std::uint64_t replan_id = next_plan_id_++;
+    ioct::v1::Plan t_B;
+    std::string refusal;
+    if (acquire(&entry_pose, &entry_timing, false)) {
+      PlanningContext entry_context;
+      context_for(entry_pose, p_VT, replan_id, &entry_context);
+      const ioct::host::PlanningResult replanned =
+          ioct::host::PlanTrajectory(entry_context.request, options_.planner);
+      const ioct::host::SafetyVerdict entry_verdict =
+          ioct::host::CheckPlanSafety(entry_context.request, replanned, options_.planner, options_.safety);
+      if (entry_verdict.accepted()) {
+        t_B = replanned.plan;
+        record.replanned = true;
+      } else {
+        refusal = "re-plan at J refused: " + entry_verdict.Summary();
+      }
+    } else {
+      refusal = "no pose at J: " + entry_pose.message;
+    }
+    if (!record.replanned) {
+      // The first plan passed the safety checks as a whole: its t_B, from where the robot now is.
+      t_B = planned.plan;
+      t_B.mutable_segments()->DeleteSubrange(0, 1);
+      *t_B.mutable_segments(0)->mutable_start_r_um() = ioct::host::ToPoint3Um(bench->MeasuredTip_R());
+      for (int i = 0; i < t_B.segments_size(); ++i) t_B.mutable_segments(i)->set_sequence_number(i + 1);
+      t_B.set_plan_id(replan_id);
+    }
+    record.timing.replan_ms = MsSince(replan_start);
+    handle(WorkflowEvent::kPlanAccepted, replan_id,
+           record.replanned ? "t_B planned again from the tip at J " + Format(entry_pose.p_VN_um) + " optical"
+                            : refusal + "; the first plan's t_B");
+    record.retract_R_um.back() = ioct::host::FromPoint3Um(t_B.segments(0).start_r_um());
+    if (!approve_and_execute(&player, t_B)) return fail("execution: " + record.log.back());
+  }
 
   // verify (-> correct)
   const auto verify_start = Clock::now();

@@ -4,7 +4,9 @@
 /// acquire (a volume imaged after the last motion) -> estimate
 /// (the host's 5-DoF pipeline with its networks) -> wait for target (scripted operator) -> plan (online
 /// registration, second virtual B-scan through the target, refraction, t_A/t_B, safety) -> wait for
-/// approval (token bound to the plan id) -> execute -> verify (-> one corrective step).
+/// approval (token bound to the plan id) -> execute -> verify (-> one corrective step). With staged
+/// execution, execute runs t_A only, then replan (a volume at J, the tip estimated there, t_B planned
+/// again and approved) -> execute -> verify.
 /// The host side sees only volumes, its own estimates and the robot's measured position; the scoring
 /// uses the simulator's truth.
 ///
@@ -35,6 +37,7 @@ struct StepTiming {
   double planning_ms = 0.0;   ///< host: second virtual B-scan, registration, plan, safety
   double execution_ms = 0.0;  ///< robot: from sending the plan to the end of its motion
   double verify_ms = 0.0;     ///< host: pose of the re-acquired volume (and correction planning)
+  double replan_ms = 0.0;     ///< staged execution, at J: re-acquire, pose, re-plan of t_B
 };
 
 /// One navigation's record (the --json contract: scene, error_um, error_after_correction_um, timing_ms).
@@ -49,6 +52,7 @@ struct TrialRecord {
   double error_after_correction_um = -1.0;
   double estimated_error_um = -1.0;  ///< what the host measured before deciding on the correction
   bool corrected = false;
+  bool replanned = false;  ///< staged execution: t_B was planned again at J (false: the first plan's t_B)
   Eigen::Vector3d target_true_V_um = Eigen::Vector3d::Zero();
   Eigen::Vector3d tip_true_V_um = Eigen::Vector3d::Zero();
   /// Robot positions (measured, R) to retract through, last first: the start and the end of t_A.
@@ -64,6 +68,10 @@ struct ClosedLoopOptions {
   double correction_threshold_um = 5.0;  ///< correct when the estimated error is above this
   int max_corrections = 1;
   int pose_retries = 2;  ///< extra volumes when the pose fails
+  /// Staged execution: stop after the free-space part t_A, re-acquire at J (the needle above the
+  /// tissue, near the target, more of it in view), and plan t_B again from the tip measured there.
+  /// false: the paper's single two-part plan.
+  bool staged = true;
   /// Physical tip relative to the tip the pose pipeline reports, in the needle frame N (x_N along the
   /// needle), um: p_VN += R_VN * tip_offset_N_um after every estimate (see CalibrateTipOffset).
   Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();

@@ -32,6 +32,8 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --plot FILE       PNG of the error distributions (default ioct-demo-errors.png)
   --experiments L   comma-separated subset of accuracy,air,tissue (default all)
   --threshold-um X  corrective step when the estimated error is above X (default 5)
+  --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A,
+                    re-acquire, and plan t_B again from the tip measured there)
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
                     classifier, host/intensity_bscan_classifier.h; default)
   --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
@@ -48,6 +50,7 @@ struct Arguments {
   std::string plot = "ioct-demo-errors.png";
   std::string experiments = "accuracy,air,tissue";
   double threshold_um = 5.0;
+  bool staged = true;
   std::string bscan_model = "classical";
   int tip_calibration = 8;
   std::string run_dir = "ioct-demo-run";
@@ -95,6 +98,8 @@ Arguments Parse(int argc, char** argv) {
       if (arguments.render_threads < 1 || arguments.render_threads > 64) {
         throw std::invalid_argument("--render-threads: expected 1..64");
       }
+    } else if (flag == "--single-plan") {
+      arguments.staged = false;
     } else if (flag == "--verbose") {
       arguments.verbose = true;
     } else {
@@ -160,6 +165,7 @@ nlohmann::json ToJson(const TrialRecord& r) {
           {"error_after_correction_um", number_or_null(r.error_after_correction_um)},
           {"estimated_error_um", number_or_null(r.estimated_error_um)},
           {"corrected", r.corrected},
+          {"replanned", r.replanned},
           {"target_true_V_um", {r.target_true_V_um.x(), r.target_true_V_um.y(), r.target_true_V_um.z()}},
           {"tip_true_V_um", {r.tip_true_V_um.x(), r.tip_true_V_um.y(), r.tip_true_V_um.z()}},
           {"timing_ms",
@@ -167,6 +173,7 @@ nlohmann::json ToJson(const TrialRecord& r) {
             {"planning", r.timing.planning_ms},
             {"execution", r.timing.execution_ms},
             {"verify", r.timing.verify_ms},
+            {"replan", r.timing.replan_ms},
             {"acquire", r.timing.acquire_ms}}},
           {"workflow", r.log}};
 }
@@ -194,6 +201,7 @@ int main(int argc, char** argv) {
       options.planner.refraction = {1.0, 1.38};  // open sky: air above the ILM, tissue below
       options.safety.require_subretinal_target = tissue;
       options.correction_threshold_um = arguments.threshold_um;
+      options.staged = arguments.staged;
       options.tip_offset_N_um = tip_offset_N_um;
       ioct::demo::ClosedLoop loop(std::move(estimator), std::move(probe), key, options);
       loop.set_next_plan_id(next_plan_id);
@@ -417,6 +425,7 @@ int main(int argc, char** argv) {
           {"controller_faults_acknowledged", faults_acknowledged},
           {"trials_per_experiment", arguments.trials},
           {"correction_threshold_um", arguments.threshold_um},
+          {"staged", arguments.staged},
           {"joint_error_mean_um", bench_options.joint_error_mean_um},
           {"joint_error_sd_um", bench_options.joint_error_sd_um},
           {"accuracy", accuracy_json},

@@ -54,6 +54,14 @@ struct LayerProfile {
   double FoundFraction(double column, double half_width_columns) const;
 };
 
+/// Drops the ILM and RPE samples of `profile` that are the needle's own reflection: columns within
+/// `band_um` laterally of the needle's axis (tip `tip_V_um`, optical, and unit `direction_V` towards the
+/// tip), from the shaft up to 30 um beyond the tip, whose depth lies within `band_um` of the axis. For a
+/// profile along the needle (the pose's slice, or the planner's slice through a target the needle points
+/// at) that is the band around the needle's line in the slice. Returns how many samples were dropped.
+int DropLayerSamplesOnNeedle(const Eigen::Vector3d& tip_V_um, const Eigen::Vector3d& direction_V,
+                             double band_um, LayerProfile* profile);
+
 /// Several layer profiles of the same volume; a query uses the nearest profile whose line passes within
 /// a tolerance. Not thread-safe for modification; const queries are.
 class LayerMap {

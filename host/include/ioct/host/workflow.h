@@ -2,6 +2,10 @@
 /// @file The host service's workflow as an explicit state machine (issue 7):
 ///   idle -> acquire -> estimate -> wait for target -> plan -> wait for approval -> execute -> verify
 ///   (-> correct -> wait for approval -> execute -> verify) -> done, with abort from every state.
+/// Staged execution (optional) stops after the free-space part t_A, at J above the tissue:
+///   execute -> replan (re-acquire, estimate the tip at J, plan t_B again from it) -> wait for approval
+///   -> execute -> verify, so that the insertion starts from a tip measured with the needle near the
+///   target rather than from the first estimate.
 /// Events come from the pipeline (volume acquired, pose estimated, plan accepted by the safety checks,
 /// execution finished), from the surgeon (target picked, approved, rejected, abort) and from the
 /// controller (execution failed). Every transition is recorded and logged with the plan id, e.g.
@@ -27,6 +31,7 @@ enum class WorkflowState {
   kExecute,
   kVerify,
   kCorrect,
+  kReplan,  ///< staged execution: at J after t_A, re-plan t_B from the tip measured there
   kDone,
   kAborted,
 };
@@ -38,11 +43,12 @@ enum class WorkflowEvent {
   kPoseEstimated,     ///< estimate -> wait for target
   kPoseFailed,        ///< estimate -> acquire (try the next volume)
   kTargetPicked,      ///< wait for target -> plan
-  kPlanAccepted,      ///< plan or correct -> wait for approval (safety checks passed)
-  kPlanRefused,       ///< plan -> wait for target; correct -> done (no corrective step)
+  kPlanAccepted,      ///< plan, correct or replan -> wait for approval (safety checks passed)
+  kPlanRefused,       ///< plan or replan -> wait for target; correct -> done (no corrective step)
   kApproved,          ///< wait for approval -> execute (approval token made)
   kRejected,          ///< wait for approval -> wait for target (surgeon declined)
   kExecutionDone,     ///< execute -> verify
+  kFreeSpaceDone,     ///< execute -> replan (staged execution: only t_A was executed)
   kExecutionFailed,   ///< execute -> aborted (controller reject or fault)
   kWithinTolerance,   ///< verify -> done
   kCorrectionNeeded,  ///< verify -> correct
