@@ -9,13 +9,13 @@ import os
 import subprocess
 import sys
 
-# Regression guards, not the goals: the goal of the full run is <= 10 um (air) and <= 12 um (tissue),
-# which the system does not meet yet (docs/results.md: 10.7 and 32.0 um). This short run (seed 5, 3
-# trials, the separate processes) measured 8.4 um (air) and 21.8 um (tissue) after correction on the idle
-# 2-core VM; the guards sit well above that so the test catches a broken loop, not the known accuracy gap.
-# Trials that do not complete are reported by ioct-demo (exit status 3) and tolerated here as long as one
-# trial per scene completes.
-MAX_MEAN_ERROR_AFTER_CORRECTION_UM = {"air": 30.0, "tissue": 80.0}
+# Regression guards, not the goals (<= 10 um in air, <= 12 um in tissue for the full run,
+# docs/results.md). This short run (seed 5, 3 trials, the separate processes, staged execution) measured
+# 14.4 um (air) and 11.6 um (tissue) after correction on the idle 2-core VM, and 25.2 / 29.4 um with
+# --single-plan; the guards sit above that so the test catches a broken loop or a staging that never
+# re-plans, not run-to-run scatter. Trials that do not complete are reported by ioct-demo (exit status 3)
+# and tolerated here as long as one trial per scene completes.
+MAX_MEAN_ERROR_AFTER_CORRECTION_UM = {"air": 30.0, "tissue": 45.0}
 TRIALS = 3
 
 
@@ -40,6 +40,7 @@ def main():
     with open(json_path) as f:
         result = json.load(f)
     errors = {"air": [], "tissue": []}
+    replanned = {"air": 0, "tissue": 0}  # staged execution: t_B planned again at J
     for record in result["trials"]:
         for key in ("scene", "error_um", "error_after_correction_um", "timing_ms"):
             if key not in record:
@@ -55,10 +56,13 @@ def main():
             failures.append(f"error_after_correction_um not a finite number: {error}")
             continue
         errors[record["scene"]].append(error)
+        replanned[record["scene"]] += 1 if record.get("replanned") else 0
     for scene, values in errors.items():
         if not values:
             failures.append(f"{scene}: no completed trial out of {TRIALS}")
             continue
+        if result.get("staged") and replanned[scene] == 0:
+            failures.append(f"{scene}: t_B was never planned again at J (every re-plan refused or failed)")
         mean = sum(values) / len(values)
         if mean > MAX_MEAN_ERROR_AFTER_CORRECTION_UM[scene]:
             failures.append(f"{scene}: mean error after correction {mean:.1f} um > "

@@ -5,8 +5,10 @@
 #include <cmath>
 #include <random>
 #include <sstream>
+#include <stdexcept>
 
 #include "ioct/host/operator_script.h"
+#include "ioct/host/pose_fusion.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/renderer.h"
 #include "ioct/sim/tissue_model.h"
@@ -58,6 +60,10 @@ ClosedLoop::ClosedLoop(std::unique_ptr<ioct::host::NeedlePoseEstimator> estimato
     : estimator_(std::move(estimator)), probe_(std::move(probe)), key_(key), options_(options) {
   options_.planner.Validate();
   options_.safety.Validate();
+  if (options_.volumes_at_rest < 1 || options_.volumes_at_rest > 9) {
+    throw std::invalid_argument("ClosedLoopOptions::volumes_at_rest = " +
+                                std::to_string(options_.volumes_at_rest) + "; expected 1..9");
+  }
 }
 
 bool ClosedLoop::AcquireAndEstimate(Bench* bench, ioct::host::NeedlePose* pose, StepTiming* timing) {
@@ -73,6 +79,24 @@ bool ClosedLoop::AcquireAndEstimate(Bench* bench, ioct::host::NeedlePose* pose, 
   estimator_->Estimate(volume_, projection_.image().empty() ? nullptr : &projection_, pose);
   if (pose->ok()) pose->p_VN_um += pose->R_VN * options_.tip_offset_N_um;
   return pose->ok();
+}
+
+bool ClosedLoop::AcquireAndEstimateAtRest(Bench* bench, int volumes, ioct::host::NeedlePose* pose,
+                                          StepTiming* timing, int* poses_used) {
+  std::vector<ioct::host::NeedlePose> estimates(static_cast<std::size_t>(std::max(volumes, 1)));
+  for (ioct::host::NeedlePose& estimate : estimates) {
+    const bool ok = AcquireAndEstimate(bench, &estimate, timing);
+    if (!ok && estimate.message.rfind("no volume", 0) == 0) break;  // the microscope stopped
+  }
+  const int used = ioct::host::FuseRestingPoses(estimates, pose);
+  if (poses_used != nullptr) *poses_used = used;
+  if (used == 0) {
+    for (const auto& estimate : estimates) {  // the last failure says why
+      if (!estimate.message.empty()) *pose = estimate;
+    }
+    return false;
+  }
+  return true;
 }
 
 ioct::v1::Plan StraightPlan(std::uint64_t plan_id, ioct::v1::Phase phase, const Eigen::Vector3d& start_R_um,
@@ -170,10 +194,11 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   };
   // acquire -> estimate, retrying on a failed pose.
   // In verify the re-acquisition belongs to the verify state: no acquire/estimate events then.
-  auto acquire = [&](NeedlePose* pose, StepTiming* timing, bool emit_events) {
+  // At rest before a motion that depends on the tip (at J, at verification), `volumes` estimates are fused.
+  auto acquire = [&](NeedlePose* pose, StepTiming* timing, bool emit_events, int volumes = 1) {
     for (int attempt = 0; attempt <= options_.pose_retries; ++attempt) {
       if (emit_events) handle(WorkflowEvent::kVolumeAcquired, 0, "");
-      if (AcquireAndEstimate(bench, pose, timing)) return true;
+      if (AcquireAndEstimateAtRest(bench, volumes, pose, timing)) return true;
       if (emit_events) handle(WorkflowEvent::kPoseFailed, 0, pose->message);
     }
     return false;
@@ -277,7 +302,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     const std::uint64_t replan_id = next_plan_id_++;
     ioct::v1::Plan t_B;
     std::string refusal;
-    if (acquire(&entry_pose, &entry_timing, false)) {
+    if (acquire(&entry_pose, &entry_timing, false, options_.volumes_at_rest)) {
       PlanningContext entry_context;
       context_for(entry_pose, p_VT, replan_id, &entry_context);
       const ioct::host::PlanningResult replanned =
@@ -312,7 +337,8 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   // verify (-> correct)
   const auto verify_start = Clock::now();
   StepTiming verify_timing;
-  if (!acquire(&pose, &verify_timing, false)) return fail("verify pose: " + pose.message);
+  if (!acquire(&pose, &verify_timing, false, options_.volumes_at_rest))
+    return fail("verify pose: " + pose.message);
   record.error_um = (bench->TrueTip_V() - target_true_V_um).norm();
   const std::uint64_t correction_id = next_plan_id_++;
   PlanningContext verify_context;

@@ -72,6 +72,9 @@ struct ClosedLoopOptions {
   /// tissue, near the target, more of it in view), and plan t_B again from the tip measured there.
   /// false: the paper's single two-part plan.
   bool staged = true;
+  /// Volumes whose estimates are fused (AcquireAndEstimateAtRest) where the next motion depends on the
+  /// tip: at J and at verification; [1, 9]. The first estimate, before t_A, uses one.
+  int volumes_at_rest = 3;
   /// Physical tip relative to the tip the pose pipeline reports, in the needle frame N (x_N along the
   /// needle), um: p_VN += R_VN * tip_offset_N_um after every estimate (see CalibrateTipOffset).
   Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
@@ -95,6 +98,14 @@ class ClosedLoop {
   /// Acquires a volume from `bench` into the loop's volume, then estimates. Returns false
   /// (pose->message says why) when no volume or no pose came out.
   bool AcquireAndEstimate(Bench* bench, ioct::host::NeedlePose* pose, StepTiming* timing);
+
+  /// The needle at rest, seen in `volumes` successive volumes (each imaged after the last motion): the
+  /// tip is the per-axis median of the estimates, the rest of the pose (direction, layers) that of the
+  /// estimate nearest to it. The tip's position along the needle varies from volume to volume by about
+  /// 15 um (speckle on the thin tip), and the median of 3 halves that. False when no volume gave a pose;
+  /// `poses_used` (optional) says how many did.
+  bool AcquireAndEstimateAtRest(Bench* bench, int volumes, ioct::host::NeedlePose* pose, StepTiming* timing,
+                                int* poses_used = nullptr);
 
   /// Navigates to the true target `target_true_V_um` (geometric) of `scene` (the scene the bench shows);
   /// the scripted operator clicks it in the optical volume and approves every accepted plan.

@@ -32,6 +32,7 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --plot FILE       PNG of the error distributions (default ioct-demo-errors.png)
   --experiments L   comma-separated subset of accuracy,air,tissue (default all)
   --threshold-um X  corrective step when the estimated error is above X (default 5)
+  --volumes-at-rest N  volumes fused into one tip estimate at J and at verification (default 3; 1..9)
   --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A,
                     re-acquire, and plan t_B again from the tip measured there)
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
@@ -51,6 +52,7 @@ struct Arguments {
   std::string experiments = "accuracy,air,tissue";
   double threshold_um = 5.0;
   bool staged = true;
+  int volumes_at_rest = 3;
   std::string bscan_model = "classical";
   int tip_calibration = 8;
   std::string run_dir = "ioct-demo-run";
@@ -98,6 +100,10 @@ Arguments Parse(int argc, char** argv) {
       if (arguments.render_threads < 1 || arguments.render_threads > 64) {
         throw std::invalid_argument("--render-threads: expected 1..64");
       }
+    } else if (flag == "--volumes-at-rest") {
+      arguments.volumes_at_rest = std::stoi(value());
+      if (arguments.volumes_at_rest < 1 || arguments.volumes_at_rest > 9)
+        throw std::invalid_argument("--volumes-at-rest: expected 1..9");
     } else if (flag == "--single-plan") {
       arguments.staged = false;
     } else if (flag == "--verbose") {
@@ -202,6 +208,7 @@ int main(int argc, char** argv) {
       options.safety.require_subretinal_target = tissue;
       options.correction_threshold_um = arguments.threshold_um;
       options.staged = arguments.staged;
+      options.volumes_at_rest = arguments.volumes_at_rest;
       options.tip_offset_N_um = tip_offset_N_um;
       ioct::demo::ClosedLoop loop(std::move(estimator), std::move(probe), key, options);
       loop.set_next_plan_id(next_plan_id);
@@ -426,6 +433,7 @@ int main(int argc, char** argv) {
           {"trials_per_experiment", arguments.trials},
           {"correction_threshold_um", arguments.threshold_um},
           {"staged", arguments.staged},
+          {"volumes_at_rest", arguments.volumes_at_rest},
           {"joint_error_mean_um", bench_options.joint_error_mean_um},
           {"joint_error_sd_um", bench_options.joint_error_sd_um},
           {"accuracy", accuracy_json},

@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -239,7 +240,15 @@ Options Parse(int argc, char** argv) {
       if (n + 1 >= argc) throw std::invalid_argument(flag + " needs a value");
       return argv[++n];
     };
-    if (flag == "--count") {
+    if (flag == "--help" || flag == "-h") {
+      std::cout
+          << "usage: ioct-eval-pose [--count N] [--seed S] [--lost-fraction F] [--width-scale W]\n"
+             "                      [--projection-model M] [--bscan-model M] [--engine opencv|libtorch]\n"
+             "                      [--threads T] [--real-npz-dir DIR] [--json] [--json-file FILE]\n"
+             "                      [--debug-png-dir DIR] [--debug-count N]\n"
+             "See docs/vision.md (\"Evaluation tool\") for what each prints.\n";
+      std::exit(0);
+    } else if (flag == "--count") {
       options.count = std::stoi(value());
     } else if (flag == "--seed") {
       options.seed = std::stoull(value());
@@ -270,7 +279,7 @@ Options Parse(int argc, char** argv) {
     } else if (flag == "--debug-count") {
       options.debug_count = std::stoi(value());
     } else {
-      throw std::invalid_argument("unknown argument " + flag);
+      throw std::invalid_argument("unknown argument " + flag + " (--help lists the options)");
     }
   }
   if (options.count < 0 || options.count > 100000) throw std::invalid_argument("--count: expected 0..100000");
