@@ -37,7 +37,7 @@ std::optional<S> Next(S state, E event) {
       break;
     case S::kExecute:
       if (event == E::kExecutionDone) return S::kVerify;
-      if (event == E::kFreeSpaceDone) return S::kReplan;
+      if (event == E::kStageDone) return S::kReplan;
       if (event == E::kExecutionFailed) return S::kAborted;
       break;
     case S::kVerify:
@@ -117,8 +117,8 @@ const char* WorkflowEventName(WorkflowEvent event) {
       return "rejected";
     case E::kExecutionDone:
       return "execution_done";
-    case E::kFreeSpaceDone:
-      return "free_space_done";
+    case E::kStageDone:
+      return "stage_done";
     case E::kExecutionFailed:
       return "execution_failed";
     case E::kWithinTolerance:

@@ -47,9 +47,9 @@ TEST_CASE("WorkflowStateMachine stages the execution at J and re-plans t_B there
        {E::kStart, E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked, E::kPlanAccepted, E::kApproved}) {
     REQUIRE(machine.Handle(event, 7).ok);
   }
-  REQUIRE(machine.Handle(E::kFreeSpaceDone, 0, "t_A done").ok);
+  REQUIRE(machine.Handle(E::kStageDone, 0, "t_A done").ok);
   CHECK(machine.state() == S::kReplan);
-  CHECK(log.back() == "workflow plan 7: execute -> replan on free_space_done (t_A done)");
+  CHECK(log.back() == "workflow plan 7: execute -> replan on stage_done (t_A done)");
   CHECK_FALSE(machine.Handle(E::kApproved).ok);  // the re-planned t_B needs its own safety check first
   CHECK_FALSE(machine.Handle(E::kWithinTolerance).ok);
   REQUIRE(machine.Handle(E::kPlanAccepted, 8, "t_B from J").ok);
@@ -62,7 +62,7 @@ TEST_CASE("WorkflowStateMachine stages the execution at J and re-plans t_B there
 
   WorkflowStateMachine refused;
   for (E event : {E::kStart, E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked, E::kPlanAccepted,
-                  E::kApproved, E::kFreeSpaceDone}) {
+                  E::kApproved, E::kStageDone}) {
     REQUIRE(refused.Handle(event, 3).ok);
   }
   REQUIRE(refused.Handle(E::kPlanRefused, 0, "low-layer-quality").ok);
@@ -84,7 +84,7 @@ TEST_CASE("WorkflowStateMachine aborts from every state") {
   const std::vector<E> path = {E::kStart,        E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked,
                                E::kPlanAccepted, E::kApproved,       E::kExecutionDone, E::kCorrectionNeeded};
   const std::vector<E> staged = {E::kStart,        E::kVolumeAcquired, E::kPoseEstimated, E::kTargetPicked,
-                                 E::kPlanAccepted, E::kApproved,       E::kFreeSpaceDone};
+                                 E::kPlanAccepted, E::kApproved,       E::kStageDone};
   for (std::size_t depth = 0; depth <= path.size(); ++depth) {
     WorkflowStateMachine machine;
     for (std::size_t i = 0; i < depth; ++i) REQUIRE(machine.Handle(path[i], 9).ok);

@@ -255,12 +255,14 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   record.timing.pose_ms = pose.timing.total_ms;
   handle(WorkflowEvent::kPoseEstimated, 0, "tip " + Format(pose.p_VN_um) + " optical");
 
-  // The scripted operator clicks the target where the volume shows it and approves up to three plans
-  // (the plan, or its t_A and the t_B planned again at J, and the corrective step).
+  // The scripted operator clicks the target where the volume shows it and approves up to four plans
+  // (the plan, or its t_A, the t_B planned again at J and the insertion planned before contact; and the
+  // corrective step).
   const double z_optical = OpticalDepthOf(scene, target_true_V_um);
   const nlohmann::json script = {
       {"actions",
        {{{"target", {{"x_um", target_true_V_um.x()}, {"y_um", target_true_V_um.y()}, {"z_um", z_optical}}}},
+        {{"approve", true}},
         {{"approve", true}},
         {{"approve", true}},
         {{"approve", true}}}}};
@@ -284,55 +286,86 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   }
   handle(WorkflowEvent::kPlanAccepted, plan_id, std::to_string(planned.plan.segments_size()) + " segments");
   record.retract_R_um.push_back(ioct::host::FromPoint3Um(planned.plan.segments(0).end_r_um()));
-  const bool staged = options_.staged && planned.plan.segments_size() > 1 &&
-                      planned.plan.segments(0).phase() == ioct::v1::PHASE_FREE_SPACE;
-  if (!staged) {
-    if (!approve_and_execute(&player, planned.plan)) return fail("execution: " + record.log.back());
-  } else {
-    // t_A alone, then a volume at J and t_B planned again from the tip measured there.
-    ioct::v1::Plan t_A = planned.plan;
-    t_A.mutable_segments()->DeleteSubrange(1, t_A.segments_size() - 1);
-    *t_A.mutable_target_r_um() = t_A.segments(0).end_r_um();
-    if (!approve_and_execute(&player, t_A, WorkflowEvent::kFreeSpaceDone)) {
+  // Staged execution: the plan runs up to a stop (J after t_A; the end of the approach, before contact),
+  // the needle is measured there at rest, and the rest is planned again from that tip (t_B from J by the
+  // planner; the insertion from before contact as a straight step). A refused re-plan, or no pose, keeps
+  // the current plan's remainder (it passed the safety checks), started from where the robot is.
+  // Returns the index of the first segment after the stop, or 0 where `plan` has no stop.
+  // Each stop is made once: J (after the first FREE_SPACE segment), then the end of the free-space and
+  // approach segments that precede the INSERTION (the re-plan at J may start with a small t_A).
+  bool stopped_at_j = false, stopped_before_contact = false;
+  auto stop_of = [&](const ioct::v1::Plan& plan) -> int {
+    if (!options_.staged || plan.segments_size() < 2) return 0;
+    if (!stopped_at_j && plan.segments(0).phase() == ioct::v1::PHASE_FREE_SPACE) return 1;
+    if (stopped_before_contact || !options_.stop_before_contact) return 0;
+    int before_contact = 0;
+    while (before_contact < plan.segments_size() &&
+           (plan.segments(before_contact).phase() == ioct::v1::PHASE_FREE_SPACE ||
+            plan.segments(before_contact).phase() == ioct::v1::PHASE_APPROACH)) {
+      ++before_contact;
+    }
+    const bool contact_follows = before_contact > 0 && before_contact < plan.segments_size() &&
+                                 plan.segments(before_contact).phase() == ioct::v1::PHASE_INSERTION;
+    return contact_follows ? before_contact : 0;
+  };
+  auto segments_of = [](const ioct::v1::Plan& plan, int from, int to, std::uint64_t id,
+                        const Eigen::Vector3d& start_R_um) {
+    ioct::v1::Plan part = plan;
+    part.set_plan_id(id);
+    part.mutable_segments()->DeleteSubrange(to, plan.segments_size() - to);
+    part.mutable_segments()->DeleteSubrange(0, from);
+    *part.mutable_segments(0)->mutable_start_r_um() = ioct::host::ToPoint3Um(start_R_um);
+    for (int i = 0; i < part.segments_size(); ++i) part.mutable_segments(i)->set_sequence_number(i + 1);
+    *part.mutable_target_r_um() = part.segments(part.segments_size() - 1).end_r_um();
+    return part;
+  };
+  ioct::v1::Plan current = planned.plan;
+  for (int stop = stop_of(current); stop > 0; stop = stop_of(current)) {
+    const bool at_j = !stopped_at_j && current.segments(0).phase() == ioct::v1::PHASE_FREE_SPACE;
+    (at_j ? stopped_at_j : stopped_before_contact) = true;
+    const ioct::v1::Plan part = segments_of(current, 0, stop, current.plan_id(),
+                                            ioct::host::FromPoint3Um(current.segments(0).start_r_um()));
+    if (!approve_and_execute(&player, part, WorkflowEvent::kStageDone)) {
       return fail("execution: " + record.log.back());
     }
     const auto replan_start = Clock::now();
-    StepTiming entry_timing;
-    NeedlePose entry_pose;
+    StepTiming stop_timing;
+    NeedlePose stop_pose;
     const std::uint64_t replan_id = next_plan_id_++;
-    ioct::v1::Plan t_B;
-    std::string refusal;
-    if (acquire(&entry_pose, &entry_timing, false, options_.volumes_at_rest)) {
-      PlanningContext entry_context;
-      context_for(entry_pose, p_VT, replan_id, &entry_context);
-      const ioct::host::PlanningResult replanned =
-          ioct::host::PlanTrajectory(entry_context.request, options_.planner);
-      const ioct::host::SafetyVerdict entry_verdict =
-          ioct::host::CheckPlanSafety(entry_context.request, replanned, options_.planner, options_.safety);
-      if (entry_verdict.accepted()) {
-        t_B = replanned.plan;
-        record.replanned = true;
+    const char* where = at_j ? "at J" : "before contact";
+    std::string outcome;
+    bool replanned = false;
+    ioct::v1::Plan next;
+    if (acquire(&stop_pose, &stop_timing, false, options_.volumes_at_rest)) {
+      PlanningContext stop_context;
+      context_for(stop_pose, p_VT, replan_id, &stop_context);
+      const ioct::host::PlanningResult again =
+          at_j ? ioct::host::PlanTrajectory(stop_context.request, options_.planner)
+               : ioct::host::PlanCorrection(stop_context.request, options_.planner);
+      const ioct::host::SafetyVerdict stop_verdict =
+          ioct::host::CheckPlanSafety(stop_context.request, again, options_.planner, options_.safety);
+      if (stop_verdict.accepted()) {
+        next = again.plan;
+        replanned = true;
+        outcome = std::string(at_j ? "t_B" : "the insertion") + " planned again from the tip " + where + " " +
+                  Format(stop_pose.p_VN_um) + " optical";
       } else {
-        refusal = "re-plan at J refused: " + entry_verdict.Summary();
+        outcome = std::string("re-plan ") + where + " refused: " + stop_verdict.Summary();
       }
     } else {
-      refusal = "no pose at J: " + entry_pose.message;
+      outcome = std::string("no pose ") + where + ": " + stop_pose.message;
     }
-    if (!record.replanned) {
-      // The first plan passed the safety checks as a whole: its t_B, from where the robot now is.
-      t_B = planned.plan;
-      t_B.mutable_segments()->DeleteSubrange(0, 1);
-      *t_B.mutable_segments(0)->mutable_start_r_um() = ioct::host::ToPoint3Um(bench->MeasuredTip_R());
-      for (int i = 0; i < t_B.segments_size(); ++i) t_B.mutable_segments(i)->set_sequence_number(i + 1);
-      t_B.set_plan_id(replan_id);
+    if (!replanned) {
+      next = segments_of(current, stop, current.segments_size(), replan_id, bench->MeasuredTip_R());
+      outcome += "; the rest of plan " + std::to_string(current.plan_id());
     }
-    record.timing.replan_ms = MsSince(replan_start);
-    handle(WorkflowEvent::kPlanAccepted, replan_id,
-           record.replanned ? "t_B planned again from the tip at J " + Format(entry_pose.p_VN_um) + " optical"
-                            : refusal + "; the first plan's t_B");
-    record.retract_R_um.back() = ioct::host::FromPoint3Um(t_B.segments(0).start_r_um());
-    if (!approve_and_execute(&player, t_B)) return fail("execution: " + record.log.back());
+    (at_j ? record.replanned : record.replanned_before_contact) = replanned;
+    record.timing.replan_ms += MsSince(replan_start);
+    handle(WorkflowEvent::kPlanAccepted, replan_id, outcome);
+    if (at_j) record.retract_R_um.back() = ioct::host::FromPoint3Um(next.segments(0).start_r_um());
+    current = next;
   }
+  if (!approve_and_execute(&player, current)) return fail("execution: " + record.log.back());
 
   // verify (-> correct)
   const auto verify_start = Clock::now();

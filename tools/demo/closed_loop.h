@@ -5,8 +5,9 @@
 /// (the host's 5-DoF pipeline with its networks) -> wait for target (scripted operator) -> plan (online
 /// registration, second virtual B-scan through the target, refraction, t_A/t_B, safety) -> wait for
 /// approval (token bound to the plan id) -> execute -> verify (-> one corrective step). With staged
-/// execution, execute runs t_A only, then replan (a volume at J, the tip estimated there, t_B planned
-/// again and approved) -> execute -> verify.
+/// execution, execute runs t_A only, then replan (volumes at J, the tip estimated there, t_B planned
+/// again and approved) -> execute the approach -> replan before contact (the insertion planned again)
+/// -> execute -> verify.
 /// The host side sees only volumes, its own estimates and the robot's measured position; the scoring
 /// uses the simulator's truth.
 ///
@@ -37,7 +38,7 @@ struct StepTiming {
   double planning_ms = 0.0;   ///< host: second virtual B-scan, registration, plan, safety
   double execution_ms = 0.0;  ///< robot: from sending the plan to the end of its motion
   double verify_ms = 0.0;     ///< host: pose of the re-acquired volume (and correction planning)
-  double replan_ms = 0.0;     ///< staged execution, at J: re-acquire, pose, re-plan of t_B
+  double replan_ms = 0.0;     ///< staged execution, at each stop: re-acquire, pose, re-plan
 };
 
 /// One navigation's record (the --json contract: scene, error_um, error_after_correction_um, timing_ms).
@@ -53,6 +54,7 @@ struct TrialRecord {
   double estimated_error_um = -1.0;  ///< what the host measured before deciding on the correction
   bool corrected = false;
   bool replanned = false;  ///< staged execution: t_B was planned again at J (false: the first plan's t_B)
+  bool replanned_before_contact = false;  ///< staged: the insertion was planned again before contact
   Eigen::Vector3d target_true_V_um = Eigen::Vector3d::Zero();
   Eigen::Vector3d tip_true_V_um = Eigen::Vector3d::Zero();
   /// Robot positions (measured, R) to retract through, last first: the start and the end of t_A.
@@ -72,6 +74,10 @@ struct ClosedLoopOptions {
   /// tissue, near the target, more of it in view), and plan t_B again from the tip measured there.
   /// false: the paper's single two-part plan.
   bool staged = true;
+  /// Staged execution also stops at the end of the approach, just before the needle meets the ILM (the
+  /// contact margin before it), measures the tip there and plans the insertion as a straight step to the
+  /// target (PlanCorrection) through the safety checks.
+  bool stop_before_contact = true;
   /// Volumes whose estimates are fused (AcquireAndEstimateAtRest) where the next motion depends on the
   /// tip: at J and at verification; [1, 9]. The first estimate, before t_A, uses one.
   int volumes_at_rest = 3;

@@ -33,8 +33,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --experiments L   comma-separated subset of accuracy,air,tissue (default all)
   --threshold-um X  corrective step when the estimated error is above X (default 5)
   --volumes-at-rest N  volumes fused into one tip estimate at J and at verification (default 3; 1..9)
-  --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A,
-                    re-acquire, and plan t_B again from the tip measured there)
+  --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A and
+                    again before contact, re-acquire, and plan the rest again from the tip measured there)
+  --no-stop-before-contact  stop at J only
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
                     classifier, host/intensity_bscan_classifier.h; default)
   --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
@@ -52,6 +53,7 @@ struct Arguments {
   std::string experiments = "accuracy,air,tissue";
   double threshold_um = 5.0;
   bool staged = true;
+  bool stop_before_contact = true;
   int volumes_at_rest = 3;
   std::string bscan_model = "classical";
   int tip_calibration = 8;
@@ -104,6 +106,8 @@ Arguments Parse(int argc, char** argv) {
       arguments.volumes_at_rest = std::stoi(value());
       if (arguments.volumes_at_rest < 1 || arguments.volumes_at_rest > 9)
         throw std::invalid_argument("--volumes-at-rest: expected 1..9");
+    } else if (flag == "--no-stop-before-contact") {
+      arguments.stop_before_contact = false;
     } else if (flag == "--single-plan") {
       arguments.staged = false;
     } else if (flag == "--verbose") {
@@ -172,6 +176,7 @@ nlohmann::json ToJson(const TrialRecord& r) {
           {"estimated_error_um", number_or_null(r.estimated_error_um)},
           {"corrected", r.corrected},
           {"replanned", r.replanned},
+          {"replanned_before_contact", r.replanned_before_contact},
           {"target_true_V_um", {r.target_true_V_um.x(), r.target_true_V_um.y(), r.target_true_V_um.z()}},
           {"tip_true_V_um", {r.tip_true_V_um.x(), r.tip_true_V_um.y(), r.tip_true_V_um.z()}},
           {"timing_ms",
@@ -208,6 +213,7 @@ int main(int argc, char** argv) {
       options.safety.require_subretinal_target = tissue;
       options.correction_threshold_um = arguments.threshold_um;
       options.staged = arguments.staged;
+      options.stop_before_contact = arguments.stop_before_contact;
       options.volumes_at_rest = arguments.volumes_at_rest;
       options.tip_offset_N_um = tip_offset_N_um;
       ioct::demo::ClosedLoop loop(std::move(estimator), std::move(probe), key, options);
@@ -433,6 +439,7 @@ int main(int argc, char** argv) {
           {"trials_per_experiment", arguments.trials},
           {"correction_threshold_um", arguments.threshold_um},
           {"staged", arguments.staged},
+          {"stop_before_contact", arguments.stop_before_contact},
           {"volumes_at_rest", arguments.volumes_at_rest},
           {"joint_error_mean_um", bench_options.joint_error_mean_um},
           {"joint_error_sd_um", bench_options.joint_error_sd_um},

@@ -2,10 +2,11 @@
 /// @file The host service's workflow as an explicit state machine (issue 7):
 ///   idle -> acquire -> estimate -> wait for target -> plan -> wait for approval -> execute -> verify
 ///   (-> correct -> wait for approval -> execute -> verify) -> done, with abort from every state.
-/// Staged execution (optional) stops after the free-space part t_A, at J above the tissue:
-///   execute -> replan (re-acquire, estimate the tip at J, plan t_B again from it) -> wait for approval
-///   -> execute -> verify, so that the insertion starts from a tip measured with the needle near the
-///   target rather than from the first estimate.
+/// Staged execution (optional) stops after the free-space part t_A, at J above the tissue, and again at
+/// the end of the approach, just before contact:
+///   execute -> replan (re-acquire, estimate the tip, plan the rest again from it) -> wait for approval
+///   -> execute -> ... -> verify, so that the insertion starts from a tip measured with the needle near
+///   the target rather than from the first estimate.
 /// Events come from the pipeline (volume acquired, pose estimated, plan accepted by the safety checks,
 /// execution finished), from the surgeon (target picked, approved, rejected, abort) and from the
 /// controller (execution failed). Every transition is recorded and logged with the plan id, e.g.
@@ -48,7 +49,7 @@ enum class WorkflowEvent {
   kApproved,          ///< wait for approval -> execute (approval token made)
   kRejected,          ///< wait for approval -> wait for target (surgeon declined)
   kExecutionDone,     ///< execute -> verify
-  kFreeSpaceDone,     ///< execute -> replan (staged execution: only t_A was executed)
+  kStageDone,         ///< execute -> replan (staged execution: the plan ran up to a stop)
   kExecutionFailed,   ///< execute -> aborted (controller reject or fault)
   kWithinTolerance,   ///< verify -> done
   kCorrectionNeeded,  ///< verify -> correct
