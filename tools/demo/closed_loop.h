@@ -79,7 +79,7 @@ struct ClosedLoopOptions {
   /// target (PlanCorrection) through the safety checks.
   bool stop_before_contact = true;
   /// Volumes whose estimates are fused (AcquireAndEstimateAtRest) where the next motion depends on the
-  /// tip: at J and at verification; [1, 9]. The first estimate, before t_A, uses one.
+  /// tip: at each stop and at verification; [1, 9]. The first estimate, before t_A, uses one.
   int volumes_at_rest = 3;
   /// Physical tip relative to the tip the pose pipeline reports, in the needle frame N (x_N along the
   /// needle), um: p_VN += R_VN * tip_offset_N_um after every estimate (see CalibrateTipOffset).

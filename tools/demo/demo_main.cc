@@ -32,7 +32,8 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --plot FILE       PNG of the error distributions (default ioct-demo-errors.png)
   --experiments L   comma-separated subset of accuracy,air,tissue (default all)
   --threshold-um X  corrective step when the estimated error is above X (default 5)
-  --volumes-at-rest N  volumes fused into one tip estimate at J and at verification (default 3; 1..9)
+  --volumes-at-rest N  volumes fused into one tip estimate at each stop and at verification (default 3;
+                    1..9)
   --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A and
                     again before contact, re-acquire, and plan the rest again from the tip measured there)
   --no-stop-before-contact  stop at J only
