@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -319,6 +320,9 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     *part.mutable_target_r_um() = part.segments(part.segments_size() - 1).end_r_um();
     return part;
   };
+  // The registration of the last stop, anchored at the tip measured there: with the robot's measured
+  // position it predicts where the tip is after the next part (the robot moves to ~5 um).
+  std::optional<Eigen::Affine3d> last_stop_T_RG;
   ioct::v1::Plan current = planned.plan;
   for (int stop = stop_of(current); stop > 0; stop = stop_of(current)) {
     const bool at_j = !stopped_at_j && current.segments(0).phase() == ioct::v1::PHASE_FREE_SPACE;
@@ -339,6 +343,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     if (acquire(&stop_pose, &stop_timing, false, options_.volumes_at_rest)) {
       PlanningContext stop_context;
       context_for(stop_pose, p_VT, replan_id, &stop_context);
+      last_stop_T_RG = stop_context.request.T_RG;
       const ioct::host::PlanningResult again =
           at_j ? ioct::host::PlanTrajectory(stop_context.request, options_.planner)
                : ioct::host::PlanCorrection(stop_context.request, options_.planner);
@@ -376,6 +381,16 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   const std::uint64_t correction_id = next_plan_id_++;
   PlanningContext verify_context;
   context_for(pose, p_VT, correction_id, &verify_context);
+  if (options_.fuse_odometry && last_stop_T_RG) {
+    // Two independent measurements of the same tip: the verification's estimate, and the last stop's
+    // estimate carried here by the robot's measured motion. Their mean, in geometric G.
+    const ioct::host::RefractionCorrection layers(verify_context.layers, options_.planner.refraction);
+    const Eigen::Vector3d predicted_G = last_stop_T_RG->inverse() * bench->MeasuredTip_R();
+    const Eigen::Vector3d fused_G = 0.5 * (predicted_G + layers.GeometricFromOptical(pose.p_VN_um));
+    pose.p_VN_um = layers.OpticalFromGeometric(fused_G);
+    verify_context = PlanningContext();
+    context_for(pose, p_VT, correction_id, &verify_context);
+  }
   const ioct::host::RefractionCorrection correction(verify_context.layers, options_.planner.refraction);
   record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
   record.error_after_correction_um = record.error_um;

@@ -81,6 +81,9 @@ struct ClosedLoopOptions {
   /// Volumes whose estimates are fused (AcquireAndEstimateAtRest) where the next motion depends on the
   /// tip: at each stop and at verification; [1, 9]. The first estimate, before t_A, uses one.
   int volumes_at_rest = 3;
+  /// Staged execution: the verification's tip is the mean of its own estimate and the last stop's
+  /// estimate carried forward by the robot's measured motion (the stop's registration).
+  bool fuse_odometry = true;
   /// Physical tip relative to the tip the pose pipeline reports, in the needle frame N (x_N along the
   /// needle), um: p_VN += R_VN * tip_offset_N_um after every estimate (see CalibrateTipOffset).
   Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();

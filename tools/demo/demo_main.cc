@@ -37,6 +37,8 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A and
                     again before contact, re-acquire, and plan the rest again from the tip measured there)
   --no-stop-before-contact  stop at J only
+  --no-odometry     verify with the tip estimated after the motion only (default: its mean with the last
+                    stop's estimate carried forward by the robot's measured motion)
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
                     classifier, host/intensity_bscan_classifier.h; default)
   --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
@@ -55,6 +57,7 @@ struct Arguments {
   double threshold_um = 5.0;
   bool staged = true;
   bool stop_before_contact = true;
+  bool fuse_odometry = true;
   int volumes_at_rest = 3;
   std::string bscan_model = "classical";
   int tip_calibration = 8;
@@ -107,6 +110,8 @@ Arguments Parse(int argc, char** argv) {
       arguments.volumes_at_rest = std::stoi(value());
       if (arguments.volumes_at_rest < 1 || arguments.volumes_at_rest > 9)
         throw std::invalid_argument("--volumes-at-rest: expected 1..9");
+    } else if (flag == "--no-odometry") {
+      arguments.fuse_odometry = false;
     } else if (flag == "--no-stop-before-contact") {
       arguments.stop_before_contact = false;
     } else if (flag == "--single-plan") {
@@ -215,6 +220,7 @@ int main(int argc, char** argv) {
       options.correction_threshold_um = arguments.threshold_um;
       options.staged = arguments.staged;
       options.stop_before_contact = arguments.stop_before_contact;
+      options.fuse_odometry = arguments.fuse_odometry;
       options.volumes_at_rest = arguments.volumes_at_rest;
       options.tip_offset_N_um = tip_offset_N_um;
       ioct::demo::ClosedLoop loop(std::move(estimator), std::move(probe), key, options);
@@ -441,6 +447,7 @@ int main(int argc, char** argv) {
           {"correction_threshold_um", arguments.threshold_um},
           {"staged", arguments.staged},
           {"stop_before_contact", arguments.stop_before_contact},
+          {"fuse_odometry", arguments.fuse_odometry},
           {"volumes_at_rest", arguments.volumes_at_rest},
           {"joint_error_mean_um", bench_options.joint_error_mean_um},
           {"joint_error_sd_um", bench_options.joint_error_sd_um},
