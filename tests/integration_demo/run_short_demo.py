@@ -10,8 +10,8 @@ import subprocess
 import sys
 
 # Regression guards, not the goals (<= 10 um in air, <= 12 um in tissue for the full run,
-# docs/results.md). This short run (seed 5, 3 trials, the separate processes, staged execution) measured
-# 14.4 um (air) and 11.6 um (tissue) after correction on the idle 2-core VM, and 25.2 / 29.4 um with
+# docs/results.md). This short run (seed 5, 3 trials, the separate processes) measured, with a stop at J
+# only, 14.4 um (air) and 11.6 um (tissue) after correction on the idle 2-core VM, and 25.2 / 29.4 um with
 # --single-plan; the guards sit above that so the test catches a broken loop or a staging that never
 # re-plans, not run-to-run scatter. Trials that do not complete are reported by ioct-demo (exit status 3)
 # and tolerated here as long as one trial per scene completes.
