@@ -50,7 +50,8 @@ std::optional<S> Next(S state, E event) {
       break;
     case S::kReplan:
       if (event == E::kPlanAccepted) return S::kWaitForApproval;
-      if (event == E::kPlanRefused) return S::kWaitForTarget;  // the needle waits at J, above the tissue
+      if (event == E::kPlanRefused)
+        return S::kWaitForTarget;  // the needle waits where it stopped, outside tissue
       break;
     case S::kDone:
       if (event == E::kStart) return S::kAcquire;

@@ -83,15 +83,13 @@ bool ClosedLoop::AcquireAndEstimate(Bench* bench, ioct::host::NeedlePose* pose, 
 }
 
 bool ClosedLoop::AcquireAndEstimateAtRest(Bench* bench, int volumes, ioct::host::NeedlePose* pose,
-                                          StepTiming* timing, int* poses_used) {
+                                          StepTiming* timing) {
   std::vector<ioct::host::NeedlePose> estimates(static_cast<std::size_t>(std::max(volumes, 1)));
   for (ioct::host::NeedlePose& estimate : estimates) {
     const bool ok = AcquireAndEstimate(bench, &estimate, timing);
     if (!ok && estimate.message.rfind("no volume", 0) == 0) break;  // the microscope stopped
   }
-  const int used = ioct::host::FuseRestingPoses(estimates, pose);
-  if (poses_used != nullptr) *poses_used = used;
-  if (used == 0) {
+  if (ioct::host::FuseRestingPoses(estimates, pose) == 0) {
     for (const auto& estimate : estimates) {  // the last failure says why
       if (!estimate.message.empty()) *pose = estimate;
     }
@@ -204,9 +202,8 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     }
     return false;
   };
-  // Layers through the target along the needle, registration anchored at the estimated tip.
-  auto context_for = [&](const NeedlePose& pose, const Eigen::Vector3d& p_VT, std::uint64_t plan_id,
-                         PlanningContext* context) {
+  // Layers through the target along the needle...
+  auto layers_for = [&](const NeedlePose& pose, const Eigen::Vector3d& p_VT, PlanningContext* context) {
     ioct::host::LayerProfile profile;
     const ioct::host::LayerProbeStatus probed =
         probe_->Probe(volume_, p_VT.head<2>(), pose.direction_V.head<2>(), &profile);
@@ -217,6 +214,10 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
       context->layers.Add(profile);
     }
     if (pose.layers.column_count() > 0) context->layers.Add(pose.layers);
+  };
+  // ... and the request with the registration anchored at the estimated tip.
+  auto request_for = [&](const NeedlePose& pose, const Eigen::Vector3d& p_VT, std::uint64_t plan_id,
+                         PlanningContext* context) {
     const ioct::host::RefractionCorrection correction(context->layers, options_.planner.refraction);
     const Eigen::Vector3d p_GN = correction.GeometricFromOptical(pose.p_VN_um);
     const double theta_z = ioct::host::ThetaZFromNeedleDirection(pose.direction_V);
@@ -227,6 +228,11 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     request.p_VT = p_VT;
     request.layers = &context->layers;
     request.T_RG = Eigen::Affine3d(X_RG.matrix());
+  };
+  auto context_for = [&](const NeedlePose& pose, const Eigen::Vector3d& p_VT, std::uint64_t plan_id,
+                         PlanningContext* context) {
+    layers_for(pose, p_VT, context);
+    request_for(pose, p_VT, plan_id, context);
   };
   // Approve (token bound to the plan id) and execute.
   auto approve_and_execute = [&](ioct::host::ScriptedOperator* player, ioct::v1::Plan plan,
@@ -291,9 +297,9 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   // the needle is measured there at rest, and the rest is planned again from that tip (t_B from J by the
   // planner; the insertion from before contact as a straight step). A refused re-plan, or no pose, keeps
   // the current plan's remainder (it passed the safety checks), started from where the robot is.
-  // Returns the index of the first segment after the stop, or 0 where `plan` has no stop.
-  // Each stop is made once: J (after the first FREE_SPACE segment), then the end of the free-space and
-  // approach segments that precede the INSERTION (the re-plan at J may start with a small t_A).
+  // stop_of: the index of the first segment after `plan`'s next stop, or 0 where it has none. Each stop
+  // is made once: J (after the first FREE_SPACE segment), then the end of the free-space and approach
+  // segments that precede the INSERTION (the re-plan at J may start with a small t_A).
   bool stopped_at_j = false, stopped_before_contact = false;
   auto stop_of = [&](const ioct::v1::Plan& plan) -> int {
     if (!options_.staged || plan.segments_size() < 2) return 0;
@@ -309,13 +315,12 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
                                  plan.segments(before_contact).phase() == ioct::v1::PHASE_INSERTION;
     return contact_follows ? before_contact : 0;
   };
-  auto segments_of = [](const ioct::v1::Plan& plan, int from, int to, std::uint64_t id,
-                        const Eigen::Vector3d& start_R_um) {
+  // Segments [from, to) of `plan` as plan `id`, renumbered from 1, with the target at their end.
+  auto segments_of = [](const ioct::v1::Plan& plan, int from, int to, std::uint64_t id) {
     ioct::v1::Plan part = plan;
     part.set_plan_id(id);
     part.mutable_segments()->DeleteSubrange(to, plan.segments_size() - to);
     part.mutable_segments()->DeleteSubrange(0, from);
-    *part.mutable_segments(0)->mutable_start_r_um() = ioct::host::ToPoint3Um(start_R_um);
     for (int i = 0; i < part.segments_size(); ++i) part.mutable_segments(i)->set_sequence_number(i + 1);
     *part.mutable_target_r_um() = part.segments(part.segments_size() - 1).end_r_um();
     return part;
@@ -327,8 +332,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   for (int stop = stop_of(current); stop > 0; stop = stop_of(current)) {
     const bool at_j = !stopped_at_j && current.segments(0).phase() == ioct::v1::PHASE_FREE_SPACE;
     (at_j ? stopped_at_j : stopped_before_contact) = true;
-    const ioct::v1::Plan part = segments_of(current, 0, stop, current.plan_id(),
-                                            ioct::host::FromPoint3Um(current.segments(0).start_r_um()));
+    const ioct::v1::Plan part = segments_of(current, 0, stop, current.plan_id());
     if (!approve_and_execute(&player, part, WorkflowEvent::kStageDone)) {
       return fail("execution: " + record.log.back());
     }
@@ -361,7 +365,8 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
       outcome = std::string("no pose ") + where + ": " + stop_pose.message;
     }
     if (!replanned) {
-      next = segments_of(current, stop, current.segments_size(), replan_id, bench->MeasuredTip_R());
+      next = segments_of(current, stop, current.segments_size(), replan_id);
+      *next.mutable_segments(0)->mutable_start_r_um() = ioct::host::ToPoint3Um(bench->MeasuredTip_R());
       outcome += "; the rest of plan " + std::to_string(current.plan_id());
     }
     (at_j ? record.replanned : record.replanned_before_contact) = replanned;
@@ -380,18 +385,16 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   record.error_um = (bench->TrueTip_V() - target_true_V_um).norm();
   const std::uint64_t correction_id = next_plan_id_++;
   PlanningContext verify_context;
-  context_for(pose, p_VT, correction_id, &verify_context);
+  layers_for(pose, p_VT, &verify_context);
+  const ioct::host::RefractionCorrection correction(verify_context.layers, options_.planner.refraction);
   if (options_.fuse_odometry && last_stop_T_RG) {
     // Two independent measurements of the same tip: the verification's estimate, and the last stop's
     // estimate carried here by the robot's measured motion. Their mean, in geometric G.
-    const ioct::host::RefractionCorrection layers(verify_context.layers, options_.planner.refraction);
     const Eigen::Vector3d predicted_G = last_stop_T_RG->inverse() * bench->MeasuredTip_R();
-    const Eigen::Vector3d fused_G = 0.5 * (predicted_G + layers.GeometricFromOptical(pose.p_VN_um));
-    pose.p_VN_um = layers.OpticalFromGeometric(fused_G);
-    verify_context = PlanningContext();
-    context_for(pose, p_VT, correction_id, &verify_context);
+    const Eigen::Vector3d fused_G = 0.5 * (predicted_G + correction.GeometricFromOptical(pose.p_VN_um));
+    pose.p_VN_um = correction.OpticalFromGeometric(fused_G);
   }
-  const ioct::host::RefractionCorrection correction(verify_context.layers, options_.planner.refraction);
+  request_for(pose, p_VT, correction_id, &verify_context);
   record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
   record.error_after_correction_um = record.error_um;
   if (record.estimated_error_um <= options_.correction_threshold_um) {

@@ -111,10 +111,9 @@ class ClosedLoop {
   /// The needle at rest, seen in `volumes` successive volumes (each imaged after the last motion): the
   /// tip is the per-axis median of the estimates, the rest of the pose (direction, layers) that of the
   /// estimate nearest to it. The tip's position along the needle varies from volume to volume by about
-  /// 15 um (speckle on the thin tip), and the median of 3 halves that. False when no volume gave a pose;
-  /// `poses_used` (optional) says how many did.
-  bool AcquireAndEstimateAtRest(Bench* bench, int volumes, ioct::host::NeedlePose* pose, StepTiming* timing,
-                                int* poses_used = nullptr);
+  /// 15 um (speckle on the thin tip), and the median of 3 halves that. False (pose->message says why)
+  /// when no volume gave a pose.
+  bool AcquireAndEstimateAtRest(Bench* bench, int volumes, ioct::host::NeedlePose* pose, StepTiming* timing);
 
   /// Navigates to the true target `target_true_V_um` (geometric) of `scene` (the scene the bench shows);
   /// the scripted operator clicks it in the optical volume and approves every accepted plan.

@@ -32,7 +32,7 @@ enum class WorkflowState {
   kExecute,
   kVerify,
   kCorrect,
-  kReplan,  ///< staged execution: at J after t_A, re-plan t_B from the tip measured there
+  kReplan,  ///< staged execution: at a stop (J, or before contact), re-plan the rest from the tip there
   kDone,
   kAborted,
 };
