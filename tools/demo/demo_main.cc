@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <random>
@@ -74,15 +75,29 @@ Arguments Parse(int argc, char** argv) {
       if (i + 1 >= argc) throw std::invalid_argument(flag + " needs a value");
       return argv[++i];
     };
+    // The flag's value as a whole number in [low, high] (a non-number names the flag, not "stoi").
+    auto integer = [&](long long low, long long high) {
+      const std::string text = value();
+      std::size_t used = 0;
+      long long number = 0;
+      try {
+        number = std::stoll(text, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used == 0 || used != text.size() || number < low || number > high) {
+        throw std::invalid_argument(flag + " '" + text + "': expected a whole number in " +
+                                    std::to_string(low) + ".." + std::to_string(high));
+      }
+      return number;
+    };
     if (flag == "--help" || flag == "-h") {
       std::cout << kUsage;
       std::exit(0);
     } else if (flag == "--trials") {
-      arguments.trials = std::stoi(value());
-      if (arguments.trials < 1 || arguments.trials > 1000)
-        throw std::invalid_argument("--trials: expected 1..1000");
+      arguments.trials = static_cast<int>(integer(1, 1000));
     } else if (flag == "--seed") {
-      arguments.seed = std::stoull(value());
+      arguments.seed = static_cast<std::uint64_t>(integer(0, std::numeric_limits<long long>::max()));
     } else if (flag == "--json") {
       arguments.json = value();
     } else if (flag == "--plot") {
@@ -90,26 +105,27 @@ Arguments Parse(int argc, char** argv) {
     } else if (flag == "--experiments") {
       arguments.experiments = value();
     } else if (flag == "--threshold-um") {
-      arguments.threshold_um = std::stod(value());
-      if (!(arguments.threshold_um >= 0.0)) throw std::invalid_argument("--threshold-um: expected >= 0");
+      const std::string text = value();
+      std::size_t used = 0;
+      try {
+        arguments.threshold_um = std::stod(text, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used == 0 || used != text.size() || !(arguments.threshold_um >= 0.0) ||
+          !std::isfinite(arguments.threshold_um)) {
+        throw std::invalid_argument("--threshold-um '" + text + "': expected a number >= 0 (um)");
+      }
     } else if (flag == "--bscan-model") {
       arguments.bscan_model = value();
     } else if (flag == "--tip-calibration") {
-      arguments.tip_calibration = std::stoi(value());
-      if (arguments.tip_calibration < 0 || arguments.tip_calibration > 200) {
-        throw std::invalid_argument("--tip-calibration: expected 0..200");
-      }
+      arguments.tip_calibration = static_cast<int>(integer(0, 200));
     } else if (flag == "--run-dir") {
       arguments.run_dir = value();
     } else if (flag == "--render-threads") {
-      arguments.render_threads = std::stoi(value());
-      if (arguments.render_threads < 1 || arguments.render_threads > 64) {
-        throw std::invalid_argument("--render-threads: expected 1..64");
-      }
+      arguments.render_threads = static_cast<int>(integer(1, 64));
     } else if (flag == "--volumes-at-rest") {
-      arguments.volumes_at_rest = std::stoi(value());
-      if (arguments.volumes_at_rest < 1 || arguments.volumes_at_rest > 9)
-        throw std::invalid_argument("--volumes-at-rest: expected 1..9");
+      arguments.volumes_at_rest = static_cast<int>(integer(1, 9));
     } else if (flag == "--no-odometry") {
       arguments.fuse_odometry = false;
     } else if (flag == "--no-stop-before-contact") {
