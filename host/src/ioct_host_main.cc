@@ -151,12 +151,21 @@ json PoseJson(const NeedlePose& pose) {
     for (int r = 0; r < 3; ++r)
       rotation.push_back(json::array({pose.R_VN(r, 0), pose.R_VN(r, 1), pose.R_VN(r, 2)}));
     out["R_VN"] = rotation;
+    json covariance = json::array();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) covariance.push_back(pose.tip_covariance_um2(r, c));
+    out["tip_covariance_um2"] = covariance;  // 3 x 3 in V, row-major
+    out["theta_z_sigma_rad"] = pose.theta_z_sigma_rad;
+    out["theta_y_sigma_rad"] = pose.theta_y_sigma_rad;
     out["ilm_depth_at_tip_um"] = pose.ilm_found_at_tip ? json(pose.ilm_depth_at_tip_um) : json(nullptr);
   } else {
     out["tip_voxel"] = nullptr;
     out["p_VN_um"] = nullptr;
     out["theta_z_rad"] = nullptr;
     out["theta_y_rad"] = nullptr;
+    out["tip_covariance_um2"] = nullptr;
+    out["theta_z_sigma_rad"] = nullptr;
+    out["theta_y_sigma_rad"] = nullptr;
   }
   const ioct::host::PoseSummary& s = pose.summary;
   out["summary"] = {{"projection_ok", s.projection_ok},
@@ -168,6 +177,10 @@ json PoseJson(const NeedlePose& pose) {
                     {"lost_bscans", s.lost_bscans},
                     {"tip_bscan_span_um", s.tip_bscan_span_um},
                     {"orientation", s.orientation},
+                    {"tip_fit", s.tip_fit},
+                    {"tip_fit_moved_um", s.tip_fit_moved_um},
+                    {"tip_fit_footprint_ascans", s.tip_fit_footprint_ascans},
+                    {"tip_fit_suppressed_rows", s.tip_fit_suppressed_rows},
                     {"virtual_bscan_columns", s.virtual_bscan_columns}};
   const ioct::host::PoseTiming& t = pose.timing;
   out["timing_ms"] = {{"projection", t.projection_ms},

@@ -66,6 +66,9 @@ void NeedlePoseOptions::Validate() const {
   if (!std::isfinite(tip_band_um) || tip_band_um <= 0.0)
     fail("tip_band_um = " + std::to_string(tip_band_um) + "; expected a finite value > 0 um");
   ridge.Validate();
+  tip_fit.Validate();
+  if (!std::isfinite(network_tip_sigma_um) || network_tip_sigma_um <= 0.0)
+    fail("network_tip_sigma_um = " + std::to_string(network_tip_sigma_um) + "; expected a finite value > 0 um");
   refraction.Validate();
   layers.Validate();
   if (threads < 1 || threads > 64) fail("threads = " + std::to_string(threads) + "; expected 1..64");
@@ -200,6 +203,11 @@ bool NeedlePoseEstimator::FitProjection(const Volume& volume, const AxialProject
     }
   }
   line_xy_ = fit.line;
+  projection_length_um_ = t_max - t_min;
+  // Slope standard deviation of a line fitted to n points spread evenly over length L: rms / (L sqrt(n / 12)).
+  pose->theta_z_sigma_rad =
+      fit.summary.residual_rms_um /
+      std::max(projection_length_um_ * std::sqrt(std::max(fit.summary.inlier_count, 1) / 12.0), 1.0);
   extent_low_xy_ = line_xy_.point_um + t_min * line_xy_.direction;
   extent_high_xy_ = line_xy_.point_um + t_max * line_xy_.direction;
   // An end within the margin plus one A-scan / B-scan pitch (the grid's own quantisation) is at the edge.

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "ioct/host/needle_tip_fit.h"
+
 #include "ioct/host/needle_pose.h"
 #include "needle_pose_internal.h"
 
@@ -184,10 +186,12 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
   // The tip end: the needle pixel farthest along the axis within tip_band_um of it (the bevel's point
   // lies below the axis).
   double t_tip = -std::numeric_limits<double>::infinity();
+  double t_tail = std::numeric_limits<double>::infinity();
   Eigen::Vector2d tip_point = fit.line.point_um;
   for (const Eigen::Vector2d& p : points_) {
     if (std::abs(fit.line.SignedDistanceUm(p)) > options_.tip_band_um) continue;
     const double t = (p - fit.line.point_um).dot(direction);
+    t_tail = std::min(t_tail, t);
     if (t > t_tip) {
       t_tip = t;
       tip_point = p;
@@ -221,8 +225,40 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
   pose->theta_y_rad = std::atan2(direction.y(), std::abs(direction.x()));
   pose->direction_V = NeedleAxisFromAngles(pose->theta_z_rad, pose->theta_y_rad);
   pose->R_VN = RotationVNFromAngles(pose->theta_z_rad, pose->theta_y_rad);
-  const Eigen::Vector2d tip_xy = virtual_bscan_.start_xy_um + tip_sz.x() * virtual_bscan_.direction_xy;
+  pose->theta_y_sigma_rad =
+      fit.summary.residual_rms_um /
+      std::max((t_tip - t_tail) * std::sqrt(std::max(fit.summary.inlier_count, 1) / 12.0), 1.0);
+  Eigen::Vector2d tip_xy = virtual_bscan_.start_xy_um + tip_sz.x() * virtual_bscan_.direction_xy;
   pose->p_VN_um = {tip_xy.x(), tip_xy.y(), tip_sz.y()};
+  // The networks' tip: quantised to the network's pixel, plus what the networks miss.
+  const double network_column_um = pitch * virtual_bscan_.columns() / std::max(needle.cols, 1);
+  const double network_row_um = row_pitch * virtual_bscan_.rows() / std::max(needle.rows, 1);
+  const double sigma2 = options_.network_tip_sigma_um * options_.network_tip_sigma_um;
+  pose->tip_covariance_um2 = Eigen::Vector3d(network_column_um * network_column_um / 12.0 + sigma2,
+                                             network_column_um * network_column_um / 12.0 + sigma2,
+                                             network_row_um * network_row_um / 12.0 + sigma2)
+                                 .asDiagonal();
+  // Stage 5b: the tip measured in 3-D from the raw intensities around the networks' tip.
+  pose->summary.tip_fit = "off";
+  if (options_.fit_tip_in_volume) {
+    const NeedleTipFit tip = FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, options_.tip_fit,
+                                          &tip_fit_scratch_);
+    pose->summary.tip_fit = NeedleTipFitCodeName(tip.code);
+    pose->summary.tip_fit_footprint_ascans = tip.footprint_ascans;
+    pose->summary.tip_fit_suppressed_rows = tip.suppressed_rows;
+    if (tip.code == NeedleTipFitCode::kTipAtBorder) {
+      finish();
+      Fail(pose, PoseCode::kTipHidden, "3-D tip fit: " + tip.message);
+      return false;
+    }
+    if (tip.ok()) {
+      pose->summary.tip_fit_moved_um = tip.moved_along_um;
+      pose->p_VN_um = tip.p_VN_um;
+      pose->tip_covariance_um2 = tip.covariance_um2;
+      tip_xy = tip.p_VN_um.head<2>();
+      tip_sz = {virtual_bscan_.AlongLineUm({tip_xy.x(), tip_xy.y(), 0.0}), tip.p_VN_um.z()};
+    }
+  }
   pose->tip_voxel = g.VoxelFromPoint(pose->p_VN_um);
   pose->summary.bscan_ok = true;
 

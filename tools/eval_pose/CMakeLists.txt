@@ -7,6 +7,6 @@ if(NOT EXISTS ${PROJECT_SOURCE_DIR}/tools/sim/CMakeLists.txt)
   message(STATUS "ioct: tools/eval_pose skipped (tools/sim absent)")
   return()
 endif()
-ioct_executable(ioct-eval-pose SOURCES eval_pose_main.cc debug_images.cc rigid_fit.cc tip_error_breakdown.cc
+ioct_executable(ioct-eval-pose SOURCES eval_pose_main.cc debug_images.cc tip_error_breakdown.cc
                 DEPS ioct_sim ioct_host)
 target_include_directories(ioct-eval-pose PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

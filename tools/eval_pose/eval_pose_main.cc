@@ -26,17 +26,18 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <numeric>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "debug_images.h"
+#include "ioct/host/calibration.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/segmenter.h"
 #include "ioct/host/volume_io.h"
 #include "ioct/sim/renderer.h"
 #include "ioct/sim/scene_parameters.h"
-#include "rigid_fit.h"
 #include "tip_error_breakdown.h"
 
 namespace {
@@ -53,6 +54,9 @@ struct Options {
   ioct::host::SegmenterEngine engine = ioct::host::SegmenterEngine::kOpenCvDnn;
   int threads = 2;
   std::string real_npz_dir;
+  std::string real_split = "all";  // all | training | validation (files in name order, every 5th validates)
+  int real_limit = 0;              // > 0: at most this many files of the split (quick runs)
+  bool tip_fit = true;             // false: the networks' tip only (the pipeline before issue 11)
   bool json = false;
   std::string json_file;      // also write the JSON here
   std::string debug_png_dir;  // diagnostic images (debug_images.h) when set
@@ -73,6 +77,23 @@ void WriteDebugImages(const Options& options, const ioct::host::NeedlePoseEstima
   }
 }
 
+// The q-quantile of the errors with every volume that gave no pose counted as an infinite error.
+double QuantileWithFailures(const std::vector<double>& errors, int volumes, double q) {
+  std::vector<double> all = errors;
+  all.resize(static_cast<std::size_t>(std::max(volumes, static_cast<int>(errors.size()))),
+             std::numeric_limits<double>::infinity());
+  std::sort(all.begin(), all.end());
+  if (all.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const double position = q * static_cast<double>(all.size() - 1);
+  const std::size_t low = static_cast<std::size_t>(std::floor(position));
+  const std::size_t high = std::min(low + 1, all.size() - 1);
+  if (std::isinf(all[high])) return std::isinf(all[low]) || position > low ? all[high] : all[low];
+  return all[low] + (position - low) * (all[high] - all[low]);
+}
+
+// JSON has no infinity: an infinite quantile is written as the string "inf".
+json Finite(double value) { return std::isfinite(value) ? json(value) : json("inf"); }
+
 json Stats(const std::vector<double>& values) {
   if (values.empty()) return {{"count", 0}};
   return {{"count", values.size()},
@@ -89,6 +110,7 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& op
   bscan.model_path = options.bscan_model;
   ioct::host::NeedlePoseOptions pose;
   pose.threads = options.threads;
+  pose.fit_tip_in_volume = options.tip_fit;
   return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(projection),
                                                            ioct::host::MakeSegmenter(bscan), pose);
 }
@@ -99,6 +121,10 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
       projection_theta_z_deg;
   std::map<std::string, int> statuses;
   std::vector<ioct::eval::TipErrorRecord> records;
+  // Per group ("all", "scene=...", "needle=..."): volumes, and the tip errors of those that gave a pose.
+  std::map<std::string, std::pair<int, std::vector<double>>> groups;
+  int inside_95 = 0, covariance_checked = 0;  // true tips inside the reported 95 % ellipsoid
+  std::map<std::string, int> tip_fit_codes;
   ioct::host::Volume volume;
   ioct::sim::GroundTruth truth;
   ioct::host::NeedlePose pose;
@@ -130,8 +156,23 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
           std::abs(std::remainder(pose.theta_z_rad - truth.theta_z_rad, 2.0 * std::numbers::pi)) * 180.0 /
           std::numbers::pi);
     }
+    const std::string scene_group = std::string("scene=") + ioct::sim::SceneKindName(kind);
+    const std::string needle_group = std::string("needle=") + ioct::sim::NeedleKindName(scene.needle.kind);
+    for (const std::string& group : {std::string("all"), scene_group, needle_group}) ++groups[group].first;
     if (!pose.ok()) continue;
+    ++tip_fit_codes[pose.summary.tip_fit];
     tip_um.push_back((pose.p_VN_um - truth_optical).norm());
+    for (const std::string& group : {std::string("all"), scene_group, needle_group})
+      groups[group].second.push_back(tip_um.back());
+    {
+      // Chi-square with 3 degrees of freedom: 95 % at 7.815.
+      const Eigen::Vector3d e = pose.p_VN_um - truth_optical;
+      const Eigen::LDLT<Eigen::Matrix3d> ldlt(pose.tip_covariance_um2);
+      if (ldlt.info() == Eigen::Success) {
+        ++covariance_checked;
+        inside_95 += e.dot(ldlt.solve(e)) <= 7.815 ? 1 : 0;
+      }
+    }
     tip_geometric_um.push_back((pose.p_VN_geometric_um - truth.p_VN_um).norm());
     theta_z_deg.push_back(
         std::abs(std::remainder(pose.theta_z_rad - truth.theta_z_rad, 2.0 * std::numbers::pi)) * 180.0 /
@@ -155,9 +196,33 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
   std::cerr << "tip error breakdown, " << lost_fraction * 100.0 << " % B-scans lost (um, deg; in the true "
             << "needle frame: along = beyond the tip, normal = below the axis):\n"
             << ioct::eval::TipErrorBreakdownTable(breakdown);
+  json found = json::object();
+  std::cerr << "found rate and tip error (um) per group, " << lost_fraction * 100.0
+            << " % lost; p95 counts a volume without a pose as an infinite error:\n";
+  for (const auto& [group, entry] : groups) {
+    const auto& [volumes, errors] = entry;
+    const double median_found = ioct::eval::Quantile(errors, 0.5), p95_found = ioct::eval::Quantile(errors, 0.95);
+    const double p95_all = QuantileWithFailures(errors, volumes, 0.95);
+    found[group] = {{"volumes", volumes},
+                    {"found", errors.size()},
+                    {"found_rate", volumes > 0 ? static_cast<double>(errors.size()) / volumes : 0.0},
+                    {"tip_error_median_found_um", Finite(median_found)},
+                    {"tip_error_p95_found_um", Finite(p95_found)},
+                    {"tip_error_p95_failures_infinite_um", Finite(p95_all)}};
+    char line[200];
+    std::snprintf(line, sizeof line, "  %-14s found %3zu / %3d  median %7.1f  p95 %7.1f  p95 incl. failures %7.1f\n",
+                  group.c_str(), errors.size(), volumes, median_found, p95_found, p95_all);
+    std::cerr << line;
+  }
   return {{"lost_fraction", lost_fraction},
           {"volumes", options.count},
           {"statuses", statuses},
+          {"found", found},
+          {"tip_fit_codes", tip_fit_codes},
+          {"covariance_coverage_95",
+           {{"checked", covariance_checked},
+            {"inside", inside_95},
+            {"fraction", covariance_checked > 0 ? static_cast<double>(inside_95) / covariance_checked : 0.0}}},
           {"tip_error_um", Stats(tip_um)},
           {"tip_error_geometric_um", Stats(tip_geometric_um)},
           {"theta_z_error_deg", Stats(theta_z_deg)},
@@ -178,57 +243,112 @@ Eigen::Matrix3d HexapodRotation(const std::array<double, 6>& pose) {
       .toRotationMatrix();
 }
 
+// Robot-consistency of the tips on the real needle volumes: T_VR (rotation, per-axis scale, translation) and
+// the tool offset p_EN fitted to (robot pose, tip) pairs by host/calibration, with the residual of every
+// sample and the leave-one-out residual (each sample predicted by the fit of all the others).
+json RobotConsistency(const std::vector<ioct::host::CalibrationSample>& samples) {
+  json out = {{"samples", samples.size()}};
+  const ioct::host::CalibrationOptions options{.fit_scale = true, .fit_tip_offset = true};
+  if (samples.size() < 8) {
+    out["message"] = "fewer than 8 tips with robot poses: no fit";
+    return out;
+  }
+  const ioct::host::CalibrationResult all = ioct::host::FitRobotToVolume(samples, options);
+  out["fit"] = all.Summary();
+  if (!all.ok()) return out;
+  out["rms_um"] = all.rms_residual_um;
+  out["residual_um"] = Stats(all.residuals_um);
+  out["scale"] = {all.scale.x(), all.scale.y(), all.scale.z()};
+  out["tip_offset_um"] = {all.p_EN.x(), all.p_EN.y(), all.p_EN.z()};
+  std::vector<double> loo;
+  std::vector<ioct::host::CalibrationSample> others(samples.size() - 1);
+  for (std::size_t n = 0; n < samples.size(); ++n) {
+    std::copy(samples.begin(), samples.begin() + static_cast<std::ptrdiff_t>(n), others.begin());
+    std::copy(samples.begin() + static_cast<std::ptrdiff_t>(n) + 1, samples.end(),
+              others.begin() + static_cast<std::ptrdiff_t>(n));
+    const ioct::host::CalibrationResult fit = ioct::host::FitRobotToVolume(others, options);
+    if (!fit.ok()) continue;
+    const Eigen::Vector3d predicted = fit.T_VR() * (samples[n].p_RN + samples[n].R_RE * fit.p_EN);
+    loo.push_back((predicted - samples[n].p_VN).norm());
+  }
+  double sum2 = 0.0;
+  for (const double r : loo) sum2 += r * r;
+  out["leave_one_out_rms_um"] = loo.empty() ? 0.0 : std::sqrt(sum2 / static_cast<double>(loo.size()));
+  out["leave_one_out_um"] = Stats(loo);
+  return out;
+}
+
 json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estimator) {
   std::vector<std::filesystem::path> files;
   for (const auto& entry : std::filesystem::directory_iterator(options.real_npz_dir)) {
     if (entry.path().extension() == ".npz") files.push_back(entry.path());
   }
   std::sort(files.begin(), files.end());
+  // The split is by file: in name order, every 5th file (index % 5 == 4) is validation, the rest training.
+  std::vector<std::filesystem::path> chosen;
+  for (std::size_t n = 0; n < files.size(); ++n) {
+    const bool validation = n % 5 == 4;
+    if (options.real_split == "all" || (options.real_split == "validation") == validation) chosen.push_back(files[n]);
+  }
+  if (options.real_limit > 0 && static_cast<int>(chosen.size()) > options.real_limit)
+    chosen.resize(static_cast<std::size_t>(options.real_limit));
   json per_file = json::array();
-  std::vector<Eigen::Vector3d> t_RF, p_VN;
-  std::vector<Eigen::Matrix3d> R_RF;
+  std::vector<ioct::host::CalibrationSample> samples;
+  std::map<std::string, int> statuses, tip_fit_codes;
+  std::vector<double> total_ms;
   ioct::host::Volume volume;
   ioct::host::NeedlePose pose;
-  for (const auto& file : files) {
+  for (const auto& file : chosen) {
     ioct::host::VolumeFileInfo info;
     const ioct::host::FileStatus status = ioct::host::ReadVolumeFile(file.string(), {}, &volume, &info);
     if (!status.ok()) {
+      ++statuses["file_error"];
       per_file.push_back(
           {{"file", file.filename().string()}, {"status", "file_error"}, {"message", status.message()}});
       continue;
     }
     estimator->Estimate(volume, nullptr, &pose);
-    WriteDebugImages(options, *estimator, volume.geometry(), pose,
-                     "real_" + file.stem().string() + "_" + ioct::host::PoseCodeName(pose.code),
-                     std::nullopt);
+    ++statuses[ioct::host::PoseCodeName(pose.code)];
+    total_ms.push_back(pose.timing.total_ms);
+    if (chosen.size() <= 50) {
+      WriteDebugImages(options, *estimator, volume.geometry(), pose,
+                       "real_" + file.stem().string() + "_" + ioct::host::PoseCodeName(pose.code), std::nullopt);
+    }
     json row = {{"file", file.filename().string()}, {"status", ioct::host::PoseCodeName(pose.code)}};
     if (pose.ok()) {
+      ++tip_fit_codes[pose.summary.tip_fit];
       row["p_VN_um"] = {pose.p_VN_um.x(), pose.p_VN_um.y(), pose.p_VN_um.z()};
       row["theta_z_rad"] = pose.theta_z_rad;
       row["theta_y_rad"] = pose.theta_y_rad;
       row["orientation"] = pose.summary.orientation;
-      row["tip_refined"] = pose.summary.tip_refined;
-      row["tip_refinement_um"] = pose.summary.tip_refinement_um;
-      row["bscan_components"] = pose.summary.bscan_components;
+      row["tip_fit"] = pose.summary.tip_fit;
+      row["tip_fit_moved_um"] = pose.summary.tip_fit_moved_um;
       if (info.robot_pose.present) {
         const auto& v = info.robot_pose.values;
-        t_RF.emplace_back(1000.0 * v[0], 1000.0 * v[1], 1000.0 * v[2]);  // mm -> um
-        R_RF.push_back(HexapodRotation(v));
-        p_VN.push_back(pose.p_VN_um);
+        samples.push_back({.p_RN = Eigen::Vector3d(1000.0 * v[0], 1000.0 * v[1], 1000.0 * v[2]),  // mm -> um
+                           .p_VN = pose.p_VN_um,
+                           .R_RE = HexapodRotation(v)});
       }
     } else {
       row["message"] = pose.message;
     }
     per_file.push_back(row);
   }
-  json out = {{"files", per_file}, {"tips_found", p_VN.size()}, {"volumes", files.size()}};
-  if (p_VN.size() >= 3) {
-    const auto translation_only = ioct::eval::FitRobotToVolume(t_RF, {}, p_VN);
-    const auto with_offset = ioct::eval::FitRobotToVolume(t_RF, R_RF, p_VN);
-    out["rigid_fit_translations_rms_um"] = translation_only.residual_rms_um;
-    out["rigid_fit_with_tip_offset_rms_um"] = with_offset.residual_rms_um;
-    out["tip_offset_um"] = {with_offset.p_FN_um.x(), with_offset.p_FN_um.y(), with_offset.p_FN_um.z()};
-  }
+  json out = {{"split", options.real_split},
+              {"volumes", chosen.size()},
+              {"statuses", statuses},
+              {"tip_fit_codes", tip_fit_codes},
+              {"tips_found", samples.size()},
+              {"found_rate", chosen.empty() ? 0.0 : static_cast<double>(samples.size()) / chosen.size()},
+              {"total_ms", Stats(total_ms)},
+              {"robot_consistency", RobotConsistency(samples)},
+              {"files", per_file}};
+  const json& rc = out["robot_consistency"];
+  std::cerr << "real (" << options.real_split << "): " << samples.size() << " of " << chosen.size()
+            << " tips found; robot-consistency RMS "
+            << (rc.contains("rms_um") ? rc["rms_um"].dump() : std::string("-")) << " um, leave-one-out RMS "
+            << (rc.contains("leave_one_out_rms_um") ? rc["leave_one_out_rms_um"].dump() : std::string("-"))
+            << " um\n";
   return out;
 }
 
@@ -244,7 +364,8 @@ Options Parse(int argc, char** argv) {
       std::cout
           << "usage: ioct-eval-pose [--count N] [--seed S] [--lost-fraction F] [--width-scale W]\n"
              "                      [--projection-model M] [--bscan-model M] [--engine opencv|libtorch]\n"
-             "                      [--threads T] [--real-npz-dir DIR] [--json] [--json-file FILE]\n"
+             "                      [--threads T] [--real-npz-dir DIR] [--real-split all|training|validation]\n"
+             "                      [--real-limit N] [--no-tip-fit] [--json] [--json-file FILE]\n"
              "                      [--debug-png-dir DIR] [--debug-count N]\n"
              "See docs/vision.md (\"Evaluation tool\") for what each prints.\n";
       std::exit(0);
@@ -270,6 +391,14 @@ Options Parse(int argc, char** argv) {
       options.threads = std::stoi(value());
     } else if (flag == "--real-npz-dir") {
       options.real_npz_dir = value();
+    } else if (flag == "--real-split") {
+      options.real_split = value();
+      if (options.real_split != "all" && options.real_split != "training" && options.real_split != "validation")
+        throw std::invalid_argument("--real-split: all, training or validation (got '" + options.real_split + "')");
+    } else if (flag == "--real-limit") {
+      options.real_limit = std::stoi(value());
+    } else if (flag == "--no-tip-fit") {
+      options.tip_fit = false;
     } else if (flag == "--json") {
       options.json = true;
     } else if (flag == "--json-file") {

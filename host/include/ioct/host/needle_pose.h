@@ -30,6 +30,7 @@
 #include "ioct/host/bscan_needle_tip.h"
 #include "ioct/host/layer_boundaries.h"
 #include "ioct/host/needle_line_fit.h"
+#include "ioct/host/needle_tip_fit.h"
 #include "ioct/host/refraction.h"
 #include "ioct/host/segmenter.h"
 #include "ioct/host/virtual_bscan.h"
@@ -88,6 +89,14 @@ struct NeedlePoseOptions {
   /// from the pose's layer profile (the planner would otherwise see tissue at the needle). >= 0.
   double needle_layer_exclusion_um = 90.0;
   RidgeTipOptions ridge{};
+  /// Measure the tip in 3-D from the raw intensities around the networks' tip (needle_tip_fit.h, stage
+  /// 5b). When it fails for a reason other than the border, the networks' tip is kept with the fallback
+  /// covariance below.
+  bool fit_tip_in_volume = true;
+  NeedleTipFitOptions tip_fit{};
+  /// Standard deviation of each axis of the networks' tip when the 3-D fit did not measure it, added to the
+  /// network pixel's quantisation, um. Finite, > 0.
+  double network_tip_sigma_um = 40.0;
   RefractionOptions refraction{};
   LayerBoundaryOptions layers{};
   int threads = 2;  ///< for the projection; 1..64
@@ -130,6 +139,13 @@ struct PoseSummary {
   double tip_refinement_um = 0.0;
   int tip_ridge_columns = 0;
   int virtual_bscan_columns = 0;
+  /// The 3-D tip fit (needle_tip_fit.h): its code ("ok", "no_shaft", ..., or "off"), how far it moved the
+  /// tip along the axis from the networks' tip (um, positive = forward), the A-scans of the needle's
+  /// footprint, and the depths suppressed as fixed-pattern reflections.
+  std::string tip_fit = "off";
+  double tip_fit_moved_um = 0.0;
+  int tip_fit_footprint_ascans = 0;
+  int tip_fit_suppressed_rows = 0;
 };
 
 /// The estimate: a pose when code == kOk, otherwise the code and a message (stage fields as far as
@@ -144,6 +160,12 @@ struct NeedlePose {
   Eigen::Vector3d p_VN_um = Eigen::Vector3d::Zero();            ///< tip, optical depth
   Eigen::Vector3d p_VN_geometric_um = Eigen::Vector3d::Zero();  ///< tip, geometric depth
   VoxelIndex tip_voxel;                                         ///< T_IV(p_VN_um)
+  /// Covariance of p_VN_um in V, um^2 (3 x 3, symmetric): from the 3-D tip fit when it measured the tip,
+  /// otherwise the networks' pixel quantisation plus network_tip_sigma_um.
+  Eigen::Matrix3d tip_covariance_um2 = Eigen::Matrix3d::Identity();
+  /// Standard deviations of theta_z and theta_y from their line fits' residuals and lengths, rad.
+  double theta_z_sigma_rad = 0.0;
+  double theta_y_sigma_rad = 0.0;
   bool ilm_found_at_tip = false;
   double ilm_depth_at_tip_um = 0.0;  ///< optical z of the ILM above the tip when found
   /// ILM / RPE (inner edge) optical depths along the virtual B-scan's columns (planner's layer map).
@@ -206,12 +228,14 @@ class NeedlePoseEstimator {
   std::vector<double> mean_ascan_;
   std::vector<int> pixel_labels_;
   std::vector<float> ridge_scratch_;
+  NeedleTipFitScratch tip_fit_scratch_;
   // Between the stages: the XY line (oriented towards the tip when known) and the needle's extent
   // along it in the projection (ends in V, um).
   Line2 line_xy_;
   Eigen::Vector2d extent_low_xy_ = Eigen::Vector2d::Zero();
   Eigen::Vector2d extent_high_xy_ = Eigen::Vector2d::Zero();
   bool orientation_known_ = true;
+  double projection_length_um_ = 0.0;  // the needle's extent along the projection's line
 };
 
 }  // namespace ioct::host

@@ -1,0 +1,139 @@
+#pragma once
+/// @file The needle tip in 3-D, sub-voxel, from the volume's raw intensities (issue 11; stage 5b of
+/// docs/vision.md). The networks give the prior (the projection's line, the virtual B-scan's axis and
+/// tip); this stage measures the tip in the full-resolution volume around that prior:
+///  1. Fixed-pattern suppression: a per-depth background level, the `background_quantile` of the samples at
+///     that depth over a grid of A-scans, is subtracted from every sample. Reflections that most A-scans
+///     show at one depth (the Laves volumes' artefact rows, a flat fluid surface) vanish; a needle, which
+///     covers a small share of the A-scans at any depth, keeps its level.
+///  2. Needle surface per A-scan: in every A-scan of a corridor around the prior axis, the peak of the
+///     suppressed samples in a depth window around the axis, and the top surface = where the samples first
+///     reach half that peak from above (linear interpolation between samples: sub-sample depth).
+///  3. Footprint: the A-scans whose peak reaches `footprint_level` x the shaft's level (median peak along
+///     the shaft behind the prior tip), grown as one region from the shaft (gaps up to `bridge_gap_um`
+///     bridged); each new A-scan is examined in a depth window around the top surface of the A-scan it was
+///     reached from, so that a needle that bends or tapers away from the prior's straight axis is followed
+///     and bright structures that do not touch the needle (tissue, a second reflection) are not.
+///  4. The tip along the axis: the amplitude map (peaks inside the region, 0 outside) is sampled along lines
+///     parallel to the axis; the tip is the last position where the profile reaches half the level of the
+///     needle's own front part (the last `front_length` of the footprint, i.e. the bevel's level, not the
+///     shaft's), interpolated between the samples: sub-pitch. Its lateral position is where that front
+///     profile peaks, its depth the top surface there, extrapolated to the end along the surface's own slope.
+///  5. Covariance in the needle frame (along, lateral, normal) from the fit: the grid's quantisation along
+///     each direction, the noise over the edge's slope along the axis, the top surface's residual in depth,
+///     and a floor (`model_sigma_um`), rotated into V.
+/// Every length that matters for sampling is derived from the volume's spacing (the step along the axis,
+/// the lateral sampling, the front length's minimum of three pitches), so that the same code works at 2.5 um
+/// and at 47 um lateral pitch.
+///
+/// Frames and units: V = volume frame (volume.h), um, z = optical depth. Needle frame (for the covariance):
+/// along = d_V (towards the tip), lateral = horizontal unit perpendicular to d_V, normal = along x lateral
+/// (downwards for a horizontal needle).
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "ioct/host/volume.h"
+
+namespace ioct::host {
+
+/// Options of FitNeedleTip. Aggregate with defaults; Validate() throws std::invalid_argument naming the
+/// field and the accepted range.
+struct NeedleTipFitOptions {
+  /// Per-depth background: this quantile of the samples at each depth over the A-scan grid. (0, 1).
+  double background_quantile = 0.75;
+  /// Half width of the corridor around the prior axis in which A-scans are examined, um. Finite, > 0.
+  double corridor_half_width_um = 400.0;
+  /// How far behind the prior tip the corridor starts (the shaft's reference section lies there), um.
+  double behind_um = 600.0;
+  /// Length of the shaft section behind the prior tip that sets the needle's level, um; at least three
+  /// A-scan pitches are used. Finite, > 0.
+  double reference_length_um = 200.0;
+  /// Depth window around the prior axis in which the needle's surface is looked for: this far above it
+  /// and `depth_below_um` below it, um (optical). Finite, > 0.
+  double depth_above_um = 400.0;
+  double depth_below_um = 400.0;
+  /// The footprint: A-scans whose peak reaches this share of the shaft's level. (0, 1).
+  double footprint_level = 0.3;
+  /// Gaps in the footprint up to this length are bridged (at least two A-scans and two B-scans), um.
+  /// Finite, > 0.
+  double bridge_gap_um = 20.0;
+  /// Depth margin around the neighbour's top surface in which the footprint's growth looks for the
+  /// surface of the next A-scan (plus the lateral distance between them, i.e. up to 45 deg of slope), um.
+  /// Finite, > 0.
+  double track_depth_um = 60.0;
+  /// The end: where the profile along the axis falls below this share of the front part's level. (0, 1).
+  double end_level = 0.5;
+  /// Length of the needle's front part whose level the end is judged against, um; at least three
+  /// A-scan pitches along the axis. Finite, > 0.
+  double front_length_um = 60.0;
+  /// Smallest shaft level, in robust standard deviations of the background noise; a needle dimmer than
+  /// this is not measured (kLowContrast). Finite, > 0.
+  double min_contrast_sigma = 6.0;
+  /// A tip whose footprint touches the volume's XY border within this many A-scan pitches may go on
+  /// outside: kTipAtBorder. Finite, >= 0.
+  double border_pitches = 1.0;
+  /// Floor of each standard deviation of the covariance: what the fit does not see (bevel roll, the
+  /// needle model), um. Finite, >= 0.
+  double model_sigma_um = 4.0;
+  /// Scale applied to the covariance after the floor, calibrated on simulated volumes so that ~95 % of the
+  /// true tips lie inside the 95 % ellipsoid (docs/vision.md). Finite, > 0.
+  double covariance_scale = 1.0;
+  void Validate() const;
+};
+
+/// Why FitNeedleTip stopped.
+enum class NeedleTipFitCode {
+  kOk,
+  kNoShaft,       ///< no needle surface along the shaft behind the prior tip (the prior is not on a needle)
+  kLowContrast,   ///< the shaft's level is not above the background noise
+  kTipAtBorder,   ///< the footprint's front touches the volume's XY border: the tip may be outside
+  kBadPrior,      ///< the prior tip or axis is not finite or outside the volume
+};
+
+/// Stable text: "ok", "no_shaft", "low_contrast", "tip_at_border", "bad_prior".
+const char* NeedleTipFitCodeName(NeedleTipFitCode code);
+
+/// Result of FitNeedleTip with its summary.
+struct [[nodiscard]] NeedleTipFit {
+  NeedleTipFitCode code = NeedleTipFitCode::kBadPrior;
+  std::string message;
+  Eigen::Vector3d p_VN_um = Eigen::Vector3d::Zero();  ///< the tip, optical depth
+  /// Covariance of p_VN_um in V, um^2 (symmetric positive definite when ok).
+  Eigen::Matrix3d covariance_um2 = Eigen::Matrix3d::Identity();
+  /// Standard deviations in the needle frame (along, lateral, normal), um, before the rotation into V.
+  Eigen::Vector3d sigma_needle_um = Eigen::Vector3d::Zero();
+  double shaft_level = 0.0;        ///< median peak along the reference shaft, sample units above background
+  double front_level = 0.0;        ///< level of the front part the end is judged against
+  double noise_sigma = 0.0;        ///< robust standard deviation of the suppressed background, sample units
+  double moved_along_um = 0.0;     ///< tip - prior tip along d_V, um (positive = further forward)
+  int footprint_ascans = 0;        ///< A-scans in the needle's region
+  int corridor_ascans = 0;         ///< A-scans examined
+  int suppressed_rows = 0;         ///< depths whose background level is above the noise (fixed pattern)
+  bool ok() const { return code == NeedleTipFitCode::kOk; }
+};
+
+/// Scratch buffers of FitNeedleTip, reused between volumes (no allocation once large enough).
+struct NeedleTipFitScratch {
+  std::vector<double> background;  // per depth
+  std::vector<std::size_t> grid;   // offsets of the background's A-scans
+  std::vector<float> values;
+  std::vector<float> amplitude;  // per A-scan of the local box
+  std::vector<float> top_um;     // per A-scan of the local box, NaN where no surface
+  std::vector<int> region;       // per A-scan of the local box
+  std::vector<float> window_center_um;  // per A-scan: depth its window was centred on
+  std::vector<int> stack;
+  std::vector<double> profile;
+  std::vector<Eigen::Vector3d> near_points;
+};
+
+/// Measures the tip around the prior `prior_tip_V_um` with the axis `prior_axis_V` (unit, towards the
+/// tip). Lost B-scans are never read (they count as no needle). Never throws for data (only for invalid
+/// options); returns a code and a message when no tip could be measured.
+NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip_V_um,
+                          const Eigen::Vector3d& prior_axis_V, const NeedleTipFitOptions& options,
+                          NeedleTipFitScratch* scratch);
+
+}  // namespace ioct::host
