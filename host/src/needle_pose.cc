@@ -67,6 +67,12 @@ void NeedlePoseOptions::Validate() const {
     fail("tip_band_um = " + std::to_string(tip_band_um) + "; expected a finite value > 0 um");
   ridge.Validate();
   tip_fit.Validate();
+  if (!(gate_probability >= 0.0 && gate_probability < 1.0))
+    fail("gate_probability = " + std::to_string(gate_probability) + "; expected [0, 1)");
+  if (!(gate_tissue_fraction >= 0.0 && gate_tissue_fraction <= 1.0))
+    fail("gate_tissue_fraction = " + std::to_string(gate_tissue_fraction) + "; expected [0, 1]");
+  if (!std::isfinite(gate_margin_um) || gate_margin_um < 0.0)
+    fail("gate_margin_um = " + std::to_string(gate_margin_um) + "; expected a finite value >= 0 um");
   if (!std::isfinite(network_tip_sigma_um) || network_tip_sigma_um <= 0.0)
     fail("network_tip_sigma_um = " + std::to_string(network_tip_sigma_um) + "; expected a finite value > 0 um");
   refraction.Validate();

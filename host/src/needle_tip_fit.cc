@@ -88,6 +88,9 @@ void NeedleTipFitOptions::Validate() const {
   positive(front_length_um, "front_length_um");
   positive(bridge_gap_um, "bridge_gap_um");
   positive(track_depth_um, "track_depth_um");
+  positive(max_surface_slope, "max_surface_slope");
+  positive(shadow_depth_um, "shadow_depth_um");
+  fraction(shadow_fraction, "shadow_fraction");
   positive(min_contrast_sigma, "min_contrast_sigma");
   positive(covariance_scale, "covariance_scale");
   if (!std::isfinite(border_pitches) || border_pitches < 0.0)
@@ -114,7 +117,7 @@ const char* NeedleTipFitCodeName(NeedleTipFitCode code) {
 
 NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip_V_um,
                           const Eigen::Vector3d& prior_axis_V, const NeedleTipFitOptions& options,
-                          NeedleTipFitScratch* scratch) {
+                          NeedleTipFitScratch* scratch, const NeedleFootprintGate* gate) {
   options.Validate();
   NeedleTipFit fit;
   const VolumeGeometry& g = volume.geometry();
@@ -153,6 +156,7 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   const int j0 = std::clamp(static_cast<int>(std::floor(lo_y / g.spacing_y_um)), 0, g.bscan_count - 1);
   const int j1 = std::clamp(static_cast<int>(std::ceil(hi_y / g.spacing_y_um)), 0, g.bscan_count - 1);
   const int ni = i1 - i0 + 1, nj = j1 - j0 + 1;
+  scratch->box_i0 = i0, scratch->box_j0 = j0, scratch->box_ni = ni, scratch->box_nj = nj;
   auto cell = [&](int i, int j) { return static_cast<std::size_t>(j - j0) * ni + (i - i0); };
   auto depth_window = [&](double t, int* k_lo, int* k_hi) {
     const double z_axis = prior_tip_V_um.z() + slope_prior * t;
@@ -228,6 +232,18 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
     top[c] = peak > 0.0f ? static_cast<float>(TopSurfaceUm(volume, background, offset, k_lo, k_hi, 0.5f * peak, dz))
                          : kNoSurface;
     ++fit.corridor_ascans;
+    if (options.require_shadow && !std::isnan(top[c])) {
+      // A metal needle hides what lies below its top surface; tissue goes on reflecting.
+      const int s0 = std::min(K - 1, static_cast<int>(std::ceil((top[c] + std::max(3.0 * dz, 10.0)) / dz)));
+      const int s1 = std::min(K - 1, static_cast<int>(std::floor((top[c] + options.shadow_depth_um) / dz)));
+      // Raw samples against the raw level at the surface: the background suppression would also remove a
+      // flat retina's own contrast.
+      double sum = 0.0;
+      for (int k = s0; k <= s1; ++k) sum += Sample(volume, offset + static_cast<std::size_t>(k));
+      const int k_top = std::clamp(static_cast<int>(std::lround(top[c] / dz)), 0, K - 1);
+      const double surface = Sample(volume, offset + static_cast<std::size_t>(k_top));
+      if (s1 >= s0 && sum / (s1 - s0 + 1) > options.shadow_fraction * surface) amplitude[c] = 0.0f;
+    }
   };
   const double reference = std::max(options.reference_length_um, 3.0 * pitch_along);
   const double reference_half_width = std::max(1.5 * pitch_lateral, 50.0);
@@ -303,9 +319,12 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
         // speck of clutter above the needle.
         if (amplitude[n] < 0.0f || std::abs(window_center[n] - z_parent) > options.track_depth_um) {
           if (along(in, jn) < -behind || std::abs(across(in, jn)) > R) continue;
+          if (gate != nullptr && !gate->Allows(in, jn)) continue;
           window_center[n] = static_cast<float>(z_parent);
-          // The surface may step by the distance to the parent (45 deg) plus the tracking margin.
-          const double step_um = std::hypot(di * g.spacing_x_um, dj * g.spacing_y_um) + options.track_depth_um;
+          // The surface may step by the distance to the parent times the steepest surface slope, plus the
+          // tracking margin.
+          const double step_um = options.max_surface_slope * std::hypot(di * g.spacing_x_um, dj * g.spacing_y_um) +
+                                 options.track_depth_um;
           const int k_lo = std::clamp(static_cast<int>(std::floor((z_parent - step_um) / dz)), 0, K - 1);
           const int k_hi = std::clamp(static_cast<int>(std::ceil((z_parent + step_um) / dz)), 0, K - 1);
           examine(in, jn, k_lo, k_hi);

@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 
 #include "ioct/host/needle_tip_fit.h"
 
@@ -238,11 +239,41 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
                                              network_column_um * network_column_um / 12.0 + sigma2,
                                              network_row_um * network_row_um / 12.0 + sigma2)
                                  .asDiagonal();
-  // Stage 5b: the tip measured in 3-D from the raw intensities around the networks' tip.
+  // The layers along the slice (used below for the profile; here: is there tissue in the slice?).
+  const int columns = virtual_bscan_.columns();
+  const bool have_layers =
+      ExtractLayerBoundaries(bscan_output_, columns, virtual_bscan_.rows(), options_.layers, &boundaries_);
+  int ilm_columns = 0;
+  if (have_layers) {
+    for (const float ilm : boundaries_.ilm_px) ilm_columns += std::isfinite(ilm) ? 1 : 0;
+  }
+  pose->summary.tissue_in_slice = ilm_columns >= options_.gate_tissue_fraction * columns;
+  // Stage 5b: the tip measured in 3-D from the raw intensities around the networks' tip. With tissue in
+  // the slice, the footprint stays inside the projection network's needle map: in a log-scaled display the
+  // retina is as bright as the needle, and intensity alone would follow it.
   pose->summary.tip_fit = "off";
   if (options_.fit_tip_in_volume) {
-    const NeedleTipFit tip = FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, options_.tip_fit,
-                                          &tip_fit_scratch_);
+    const NeedleFootprintGate* gate = nullptr;
+    if (options_.gate_probability > 0.0 && pose->summary.tissue_in_slice) {
+      // The projection network's needle map, thresholded and dilated by the margin (in network pixels).
+      const cv::Mat& map = projection_output_.probability[1];
+      cv::compare(map, options_.gate_probability, gate_.allowed, cv::CMP_GE);
+      // At least one A-scan / B-scan pitch along each axis: a coarse grid's edge A-scans are partly needle.
+      const int radius_u = std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_x_um) /
+                                                                  (projection_output_.scale_x * g.spacing_x_um))));
+      const int radius_v = std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_y_um) /
+                                                                  (projection_output_.scale_y * g.spacing_y_um))));
+      if (gate_kernel_.cols != 2 * radius_u + 1 || gate_kernel_.rows != 2 * radius_v + 1)
+        gate_kernel_ = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius_u + 1, 2 * radius_v + 1));
+      cv::dilate(gate_.allowed, gate_.allowed, gate_kernel_);
+      gate_.scale_x = projection_output_.scale_x;
+      gate_.scale_y = projection_output_.scale_y;
+      gate = &gate_;
+    }
+    NeedleTipFitOptions tip_options = options_.tip_fit;
+    tip_options.require_shadow = tip_options.require_shadow || (options_.shadow_in_tissue && pose->summary.tissue_in_slice);
+    const NeedleTipFit tip = FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, tip_options,
+                                          &tip_fit_scratch_, gate);
     pose->summary.tip_fit = NeedleTipFitCodeName(tip.code);
     pose->summary.tip_fit_footprint_ascans = tip.footprint_ascans;
     pose->summary.tip_fit_suppressed_rows = tip.suppressed_rows;
@@ -263,9 +294,6 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
   pose->summary.bscan_ok = true;
 
   // Layers along the slice and the ILM above the tip (nearest column with an ILM within 100 um).
-  const int columns = virtual_bscan_.columns();
-  const bool have_layers =
-      ExtractLayerBoundaries(bscan_output_, columns, virtual_bscan_.rows(), options_.layers, &boundaries_);
   LayerProfile& profile = pose->layers;
   profile.origin_V_um = virtual_bscan_.start_xy_um;
   profile.direction_V = virtual_bscan_.direction_xy;

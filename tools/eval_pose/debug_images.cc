@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -53,6 +54,46 @@ bool WritePoseDebugImages(const host::NeedlePoseEstimator& estimator, const host
                           const host::NeedlePose& pose, const std::string& prefix,
                           const DebugImageOptions& options, std::string* error) {
   const cv::Scalar kGreen(0, 255, 0), kBlue(255, 128, 0), kYellow(0, 255, 255);
+
+  // The 3-D tip fit's footprint (needle_tip_fit.h): examined A-scans dark grey, footprint A-scans coloured
+  // by their top surface's depth (blue shallow .. red deep over the footprint's range), the tips as above.
+  const host::NeedleTipFitScratch& maps = estimator.tip_fit_maps();
+  if (pose.summary.tip_fit != "off" && maps.box_ni > 0 && maps.box_nj > 0 &&
+      maps.region.size() == static_cast<std::size_t>(maps.box_ni) * maps.box_nj) {
+    const int scale_i = std::max(1, static_cast<int>(std::lround(4.0 * g.spacing_x_um / std::min(g.spacing_x_um, g.spacing_y_um))));
+    const int scale_j = std::max(1, static_cast<int>(std::lround(4.0 * g.spacing_y_um / std::min(g.spacing_x_um, g.spacing_y_um))));
+    const int cell_i = std::max(1, std::min(scale_i, 2400 / std::max(maps.box_ni, 1)));
+    const int cell_j = std::max(1, std::min(scale_j, 2400 / std::max(maps.box_nj, 1)));
+    float low = std::numeric_limits<float>::infinity(), high = -low;
+    for (std::size_t c = 0; c < maps.region.size(); ++c) {
+      if (!maps.region[c] || std::isnan(maps.top_um[c])) continue;
+      low = std::min(low, maps.top_um[c]), high = std::max(high, maps.top_um[c]);
+    }
+    cv::Mat image(maps.box_nj * cell_j, maps.box_ni * cell_i, CV_8UC3, cv::Scalar(0, 0, 0));
+    for (int j = 0; j < maps.box_nj; ++j) {
+      for (int i = 0; i < maps.box_ni; ++i) {
+        const std::size_t c = static_cast<std::size_t>(j) * maps.box_ni + i;
+        cv::Scalar colour(0, 0, 0);
+        if (maps.region[c] && !std::isnan(maps.top_um[c])) {
+          const double f = high > low ? (maps.top_um[c] - low) / (high - low) : 0.5;
+          colour = cv::Scalar(255 * (1 - f), 64, 255 * f);
+        } else if (maps.amplitude[c] >= 0.0f) {
+          colour = cv::Scalar(60, 60, 60);
+        }
+        cv::rectangle(image, cv::Rect(i * cell_i, j * cell_j, cell_i, cell_j), colour, cv::FILLED);
+      }
+    }
+    auto to_cell = [&](const Eigen::Vector3d& p) {
+      return cv::Point(static_cast<int>(std::lround((p.x() / g.spacing_x_um - maps.box_i0 + 0.5) * cell_i)),
+                       static_cast<int>(std::lround((p.y() / g.spacing_y_um - maps.box_j0 + 0.5) * cell_j)));
+    };
+    if (pose.summary.bscan_ok) cv::circle(image, to_cell(pose.p_VN_um), 6, kBlue, 2);
+    if (options.truth_p_VN_um) cv::circle(image, to_cell(*options.truth_p_VN_um), 6, kYellow, 2);
+    if (!cv::imwrite(prefix + "_footprint.png", image)) {
+      *error = "cannot write " + prefix + "_footprint.png";
+      return false;
+    }
+  }
   // Projection: x to the right, y down, physical aspect.
   const cv::Mat& projection = estimator.projection_input();
   if (!projection.empty()) {

@@ -57,6 +57,8 @@ struct Options {
   std::string real_split = "all";  // all | training | validation (files in name order, every 5th validates)
   int real_limit = 0;              // > 0: at most this many files of the split (quick runs)
   bool tip_fit = true;             // false: the networks' tip only (the pipeline before issue 11)
+  double gate_probability = -1.0;  // >= 0: overrides NeedlePoseOptions::gate_probability (0 = no gate)
+  bool per_volume = false;         // one line per simulated volume on stderr (its error and the tip fit)
   bool json = false;
   std::string json_file;      // also write the JSON here
   std::string debug_png_dir;  // diagnostic images (debug_images.h) when set
@@ -111,6 +113,7 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& op
   ioct::host::NeedlePoseOptions pose;
   pose.threads = options.threads;
   pose.fit_tip_in_volume = options.tip_fit;
+  if (options.gate_probability >= 0.0) pose.gate_probability = options.gate_probability;
   return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(projection),
                                                            ioct::host::MakeSegmenter(bscan), pose);
 }
@@ -187,6 +190,13 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
                                                 truth.theta_y_optical_rad),
          .theta_z_error_deg = theta_z_deg.back(),
          .theta_y_error_deg = (pose.theta_y_rad - truth.theta_y_optical_rad) * 180.0 / std::numbers::pi});
+    if (options.per_volume) {
+      const auto& e = records.back().error;
+      std::fprintf(stderr, "volume %3d %-6s %-8s %-5s along %8.1f lateral %7.1f normal %7.1f  tip_fit %-12s moved %7.1f um tissue %d\n", n,
+                   ioct::sim::SceneKindName(kind), truth.contact_state.c_str(),
+                   ioct::sim::NeedleKindName(scene.needle.kind), e.along_um, e.lateral_um, e.normal_um,
+                   pose.summary.tip_fit.c_str(), pose.summary.tip_fit_moved_um, pose.summary.tissue_in_slice ? 1 : 0);
+    }
     if (!options.json && n % 20 == 0) {
       std::cerr << "volume " << n << ": tip error " << tip_um.back() << " um, " << pose.timing.total_ms
                 << " ms\n";
@@ -365,7 +375,7 @@ Options Parse(int argc, char** argv) {
           << "usage: ioct-eval-pose [--count N] [--seed S] [--lost-fraction F] [--width-scale W]\n"
              "                      [--projection-model M] [--bscan-model M] [--engine opencv|libtorch]\n"
              "                      [--threads T] [--real-npz-dir DIR] [--real-split all|training|validation]\n"
-             "                      [--real-limit N] [--no-tip-fit] [--json] [--json-file FILE]\n"
+             "                      [--real-limit N] [--no-tip-fit] [--gate-probability P] [--per-volume] [--json] [--json-file FILE]\n"
              "                      [--debug-png-dir DIR] [--debug-count N]\n"
              "See docs/vision.md (\"Evaluation tool\") for what each prints.\n";
       std::exit(0);
@@ -397,6 +407,10 @@ Options Parse(int argc, char** argv) {
         throw std::invalid_argument("--real-split: all, training or validation (got '" + options.real_split + "')");
     } else if (flag == "--real-limit") {
       options.real_limit = std::stoi(value());
+    } else if (flag == "--gate-probability") {
+      options.gate_probability = std::stod(value());
+    } else if (flag == "--per-volume") {
+      options.per_volume = true;
     } else if (flag == "--no-tip-fit") {
       options.tip_fit = false;
     } else if (flag == "--json") {

@@ -94,6 +94,17 @@ struct NeedlePoseOptions {
   /// covariance below.
   bool fit_tip_in_volume = true;
   NeedleTipFitOptions tip_fit{};
+  /// When the B-scan network finds the ILM in at least gate_tissue_fraction of the virtual B-scan's
+  /// columns (tissue in the slice), the 3-D fit's footprint stays where the projection network's needle
+  /// probability reaches gate_probability, dilated by gate_margin_um (at least one A-scan / B-scan pitch).
+  /// Without tissue (a needle in air) the intensities alone decide. gate_probability 0 = never gated.
+  /// [0, 1), [0, 1] and finite >= 0.
+  double gate_probability = 0.2;
+  double gate_tissue_fraction = 0.2;
+  double gate_margin_um = 10.0;
+  /// With tissue in the slice, the 3-D fit also requires the needle's shadow (NeedleTipFitOptions::
+  /// require_shadow); a glass pipette, which casts little, then keeps the networks' tip.
+  bool shadow_in_tissue = true;
   /// Standard deviation of each axis of the networks' tip when the 3-D fit did not measure it, added to the
   /// network pixel's quantisation, um. Finite, > 0.
   double network_tip_sigma_um = 40.0;
@@ -143,6 +154,7 @@ struct PoseSummary {
   /// tip along the axis from the networks' tip (um, positive = forward), the A-scans of the needle's
   /// footprint, and the depths suppressed as fixed-pattern reflections.
   std::string tip_fit = "off";
+  bool tissue_in_slice = false;  ///< the B-scan network found the ILM in the slice (the fit was gated)
   double tip_fit_moved_um = 0.0;
   int tip_fit_footprint_ascans = 0;
   int tip_fit_suppressed_rows = 0;
@@ -202,6 +214,8 @@ class NeedlePoseEstimator {
   const VirtualBScan& virtual_bscan() const { return virtual_bscan_; }
   const SegmentationOutput& bscan_output() const { return bscan_output_; }
   const NeedlePoseOptions& options() const { return options_; }
+  /// The 3-D tip fit's maps of the last Estimate() (needle_tip_fit.h), valid when summary.tip_fit ran.
+  const NeedleTipFitScratch& tip_fit_maps() const { return tip_fit_scratch_; }
 
  private:
   bool FitProjection(const Volume& volume, const AxialProjection& projection, NeedlePose* pose);
@@ -229,6 +243,8 @@ class NeedlePoseEstimator {
   std::vector<int> pixel_labels_;
   std::vector<float> ridge_scratch_;
   NeedleTipFitScratch tip_fit_scratch_;
+  NeedleFootprintGate gate_;
+  cv::Mat gate_kernel_;
   // Between the stages: the XY line (oriented towards the tip when known) and the needle's extent
   // along it in the projection (ends in V, um).
   Line2 line_xy_;

@@ -32,6 +32,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -61,9 +62,20 @@ struct NeedleTipFitOptions {
   /// Finite, > 0.
   double bridge_gap_um = 20.0;
   /// Depth margin around the neighbour's top surface in which the footprint's growth looks for the
-  /// surface of the next A-scan (plus the lateral distance between them, i.e. up to 45 deg of slope), um.
-  /// Finite, > 0.
+  /// surface of the next A-scan, added to max_surface_slope x their lateral distance, um. Small enough
+  /// that the growth does not jump from the tip down to tissue below it. Finite, > 0.
   double track_depth_um = 60.0;
+  /// Steepest slope of the needle's top surface (depth per lateral distance; the shaft's pitch plus the
+  /// bevel), dimensionless. Finite, > 0.
+  double max_surface_slope = 1.0;
+  /// Only A-scans dark below their top surface belong to the footprint: the mean raw level from just
+  /// below the surface down to shadow_depth_um must stay under shadow_fraction x the raw level at the
+  /// surface (a metal
+  /// needle's shadow; tissue as bright as the needle goes on reflecting). Off by default; the estimator
+  /// turns it on when there is tissue in the slice. shadow_depth_um finite > 0, shadow_fraction (0, 1).
+  bool require_shadow = false;
+  double shadow_depth_um = 80.0;
+  double shadow_fraction = 0.3;
   /// The end: where the profile along the axis falls below this share of the front part's level. (0, 1).
   double end_level = 0.5;
   /// Length of the needle's front part whose level the end is judged against, um; at least three
@@ -115,14 +127,33 @@ struct [[nodiscard]] NeedleTipFit {
   bool ok() const { return code == NeedleTipFitCode::kOk; }
 };
 
-/// Scratch buffers of FitNeedleTip, reused between volumes (no allocation once large enough).
+/// Where in XY the needle may be, from the projection network (a dilated mask at the network's
+/// resolution): the footprint never grows outside it, so that tissue that touches the needle and is as
+/// bright as it (a log-scaled display saturates both) is not taken for its continuation. Empty = no gate.
+struct NeedleFootprintGate {
+  cv::Mat allowed;       ///< CV_8U, nonzero where the needle may be; (row, column) = network pixel (v, u)
+  double scale_x = 1.0;  ///< A-scans per network pixel along u
+  double scale_y = 1.0;  ///< B-scans per network pixel along v
+  /// Whether A-scan (i, j) lies in an allowed pixel (true for every A-scan when `allowed` is empty).
+  bool Allows(int i, int j) const {
+    if (allowed.empty()) return true;
+    const int u = static_cast<int>((i + 0.5) / scale_x), v = static_cast<int>((j + 0.5) / scale_y);
+    if (u < 0 || v < 0 || u >= allowed.cols || v >= allowed.rows) return false;
+    return allowed.at<std::uint8_t>(v, u) != 0;
+  }
+};
+
+/// Scratch buffers of FitNeedleTip, reused between volumes (no allocation once large enough). After a fit,
+/// the per-A-scan maps cover the box of A-scans [box_i0, box_i0 + box_ni) x [box_j0, box_j0 + box_nj),
+/// row-major (j outer): for debugging images.
 struct NeedleTipFitScratch {
+  int box_i0 = 0, box_j0 = 0, box_ni = 0, box_nj = 0;
   std::vector<double> background;  // per depth
   std::vector<std::size_t> grid;   // offsets of the background's A-scans
   std::vector<float> values;
-  std::vector<float> amplitude;  // per A-scan of the local box
-  std::vector<float> top_um;     // per A-scan of the local box, NaN where no surface
-  std::vector<int> region;       // per A-scan of the local box
+  std::vector<float> amplitude;  ///< peak per A-scan of the box, -1 where not examined
+  std::vector<float> top_um;     ///< top surface per A-scan of the box (optical, um), NaN where none
+  std::vector<int> region;       ///< 1 where the A-scan belongs to the needle's footprint
   std::vector<float> window_center_um;  // per A-scan: depth its window was centred on
   std::vector<int> stack;
   std::vector<double> profile;
@@ -132,8 +163,9 @@ struct NeedleTipFitScratch {
 /// Measures the tip around the prior `prior_tip_V_um` with the axis `prior_axis_V` (unit, towards the
 /// tip). Lost B-scans are never read (they count as no needle). Never throws for data (only for invalid
 /// options); returns a code and a message when no tip could be measured.
+/// `gate` (optional) limits the footprint in XY.
 NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip_V_um,
                           const Eigen::Vector3d& prior_axis_V, const NeedleTipFitOptions& options,
-                          NeedleTipFitScratch* scratch);
+                          NeedleTipFitScratch* scratch, const NeedleFootprintGate* gate = nullptr);
 
 }  // namespace ioct::host
