@@ -35,8 +35,9 @@ double PitchAlong(const VolumeGeometry& g, const Eigen::Vector2d& u) {
 
 // The first reflection from above in samples [k_lo, k_hi] of the A-scan at `offset`: the first local
 // maximum of the suppressed samples after they reach `half` (half the A-scan's peak), refined by a parabola
-// through it and its neighbours (the axial profile is centred on the interface); a saturated plateau
-// gives its middle. Optical depth, um; NaN when nothing reaches `half`.
+// through it and its neighbours (the axial profile is centred on the interface); a plateau (saturated, or
+// a solid that reflects throughout) gives its upper edge. Optical depth, um; NaN when nothing reaches
+// `half`.
 double TopSurfaceUm(const Volume& volume, const std::vector<double>& background, std::size_t offset, int k_lo,
                     int k_hi, float half, double dz) {
   auto value = [&](int k) {
@@ -47,9 +48,16 @@ double TopSurfaceUm(const Volume& volume, const std::vector<double>& background,
   while (k <= k_hi && value(k) < half) ++k;
   if (k > k_hi) return std::numeric_limits<double>::quiet_NaN();
   while (k < k_hi && value(k + 1) > value(k)) ++k;
-  int plateau_end = k;
-  while (plateau_end < k_hi && value(plateau_end + 1) == value(k)) ++plateau_end;
-  if (plateau_end > k) return 0.5 * (k + plateau_end) * dz;
+  // A plateau (saturated, or a solid that reflects throughout): its upper edge, where the samples cross
+  // half the plateau's level on the way up.
+  if (k < k_hi && value(k + 1) == value(k)) {
+    int first = k;
+    while (first > k_lo && value(first - 1) == value(k)) --first;
+    if (first == k_lo) return first * dz;
+    const double below = value(first - 1), level = value(k);
+    const double fraction = level > below ? std::clamp((0.5 * level - below) / (level - below), 0.0, 1.0) : 1.0;
+    return (first - 1 + fraction) * dz;
+  }
   if (k == k_lo || k == k_hi) return k * dz;
   const double a = value(k - 1), b = value(k), c = value(k + 1);
   const double curvature = a - 2.0 * b + c;
@@ -90,6 +98,7 @@ void NeedleTipFitOptions::Validate() const {
   positive(track_depth_um, "track_depth_um");
   positive(max_surface_slope, "max_surface_slope");
   positive(shadow_depth_um, "shadow_depth_um");
+  positive(max_reflection_um, "max_reflection_um");
   fraction(shadow_fraction, "shadow_fraction");
   positive(min_contrast_sigma, "min_contrast_sigma");
   positive(covariance_scale, "covariance_scale");
@@ -233,16 +242,20 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
                          : kNoSurface;
     ++fit.corridor_ascans;
     if (options.require_shadow && !std::isnan(top[c])) {
-      // A metal needle hides what lies below its top surface; tissue goes on reflecting.
-      const int s0 = std::min(K - 1, static_cast<int>(std::ceil((top[c] + std::max(3.0 * dz, 10.0)) / dz)));
-      const int s1 = std::min(K - 1, static_cast<int>(std::floor((top[c] + options.shadow_depth_um) / dz)));
-      // Raw samples against the raw level at the surface: the background suppression would also remove a
-      // flat retina's own contrast.
+      // A metal needle hides what lies below its reflection; tissue goes on reflecting. Raw samples against
+      // the raw level at the surface (the background suppression would also remove a flat retina's own
+      // contrast); the window starts where the surface's bright run (>= half its level) ends.
+      const int k_top = std::clamp(static_cast<int>(std::ceil(top[c] / dz)), 0, K - 1);
+      const double surface = Sample(volume, offset + static_cast<std::size_t>(k_top));
+      int k_end = k_top;
+      while (k_end + 1 < K && Sample(volume, offset + static_cast<std::size_t>(k_end) + 1) >= 0.5 * surface) ++k_end;
+      const int s0 = std::min(K - 1, k_end + 2);
+      const int s1 = std::min(K - 1, k_end + 2 + static_cast<int>(std::floor(options.shadow_depth_um / dz)));
       double sum = 0.0;
       for (int k = s0; k <= s1; ++k) sum += Sample(volume, offset + static_cast<std::size_t>(k));
-      const int k_top = std::clamp(static_cast<int>(std::lround(top[c] / dz)), 0, K - 1);
-      const double surface = Sample(volume, offset + static_cast<std::size_t>(k_top));
-      if (s1 >= s0 && sum / (s1 - s0 + 1) > options.shadow_fraction * surface) amplitude[c] = 0.0f;
+      if ((k_end - k_top) * dz > options.max_reflection_um ||
+          (s1 >= s0 && sum / (s1 - s0 + 1) > options.shadow_fraction * surface))
+        amplitude[c] = 0.0f;
     }
   };
   const double reference = std::max(options.reference_length_um, 3.0 * pitch_along);

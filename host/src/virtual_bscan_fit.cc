@@ -3,7 +3,6 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
-#include <opencv2/imgproc.hpp>
 
 #include "ioct/host/needle_tip_fit.h"
 
@@ -35,6 +34,34 @@ void MeanAScan(const Volume& volume, std::vector<double>* profile) {
   }
   if (count > 0) {
     for (double& v : *profile) v /= count;
+  }
+}
+
+// Binary dilation of `mask` (CV_8U) by a (2 radius_u + 1) x (2 radius_v + 1) rectangle into `out`, by two
+// running-count passes; no allocation once `temp` and `out` have the mask's size (cv::dilate allocates its
+// filter engine on every call).
+void DilateRectangle(const cv::Mat& mask, int radius_u, int radius_v, cv::Mat* temp, cv::Mat* out) {
+  temp->create(mask.size(), CV_8U);
+  out->create(mask.size(), CV_8U);
+  for (int v = 0; v < mask.rows; ++v) {
+    const std::uint8_t* in = mask.ptr<std::uint8_t>(v);
+    std::uint8_t* row = temp->ptr<std::uint8_t>(v);
+    int count = 0;  // nonzero pixels in [u - radius_u, u + radius_u]
+    for (int u = 0; u < std::min(radius_u, mask.cols); ++u) count += in[u] != 0;
+    for (int u = 0; u < mask.cols; ++u) {
+      if (u + radius_u < mask.cols) count += in[u + radius_u] != 0;
+      if (u - radius_u - 1 >= 0) count -= in[u - radius_u - 1] != 0;
+      row[u] = count > 0 ? 255 : 0;
+    }
+  }
+  for (int u = 0; u < mask.cols; ++u) {
+    int count = 0;
+    for (int v = 0; v < std::min(radius_v, mask.rows); ++v) count += temp->at<std::uint8_t>(v, u) != 0;
+    for (int v = 0; v < mask.rows; ++v) {
+      if (v + radius_v < mask.rows) count += temp->at<std::uint8_t>(v + radius_v, u) != 0;
+      if (v - radius_v - 1 >= 0) count -= temp->at<std::uint8_t>(v - radius_v - 1, u) != 0;
+      out->at<std::uint8_t>(v, u) = count > 0 ? 255 : 0;
+    }
   }
 }
 
@@ -257,15 +284,13 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
     if (options_.gate_probability > 0.0 && pose->summary.tissue_in_slice) {
       // The projection network's needle map, thresholded and dilated by the margin (in network pixels).
       const cv::Mat& map = projection_output_.probability[1];
-      cv::compare(map, options_.gate_probability, gate_.allowed, cv::CMP_GE);
+      cv::compare(map, options_.gate_probability, gate_mask_, cv::CMP_GE);
       // At least one A-scan / B-scan pitch along each axis: a coarse grid's edge A-scans are partly needle.
       const int radius_u = std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_x_um) /
                                                                   (projection_output_.scale_x * g.spacing_x_um))));
       const int radius_v = std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_y_um) /
                                                                   (projection_output_.scale_y * g.spacing_y_um))));
-      if (gate_kernel_.cols != 2 * radius_u + 1 || gate_kernel_.rows != 2 * radius_v + 1)
-        gate_kernel_ = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius_u + 1, 2 * radius_v + 1));
-      cv::dilate(gate_.allowed, gate_.allowed, gate_kernel_);
+      DilateRectangle(gate_mask_, radius_u, radius_v, &gate_temp_, &gate_.allowed);
       gate_.scale_x = projection_output_.scale_x;
       gate_.scale_y = projection_output_.scale_y;
       gate = &gate_;

@@ -40,6 +40,20 @@ NeedlePoseEstimator MakeEstimator(NeedlePoseOptions options = {}) {
 
 double AngleDifference(double a, double b) { return std::abs(std::remainder(a - b, 2.0 * std::numbers::pi)); }
 
+// The synthetic needle's front is a hemisphere and its tip the innermost point on the axis, on the
+// underside. The 3-D tip fit (needle_tip_fit.h) measures the front of the footprint at its top surface,
+// which for a round front lies up to one radius above that point: the check allows `xy_um` horizontally
+// and, in depth, from one radius above to 5 um below.
+void CheckTipOfRoundNeedle(const Eigen::Vector3d& estimate, const Eigen::Vector3d& tip, double xy_um) {
+  const double radius_um = SyntheticNeedle{}.radius_um;
+  const double horizontal = (estimate - tip).head<2>().norm(), depth = estimate.z() - tip.z();
+  CAPTURE(horizontal);
+  CAPTURE(depth);
+  CHECK(horizontal < xy_um);
+  CHECK(depth > -radius_um - 5.0);
+  CHECK(depth < 5.0);
+}
+
 TEST_CASE("RotationVNFromAngles maps the needle's x axis to the documented axis d") {
   for (double theta_z : {-2.5, -0.4, 0.0, 0.7, 3.0}) {
     for (double theta_y : {-0.5, 0.0, 0.3, 1.2}) {
@@ -73,7 +87,7 @@ TEST_CASE("NeedlePoseEstimator recovers a known needle's tip and angles in synth
     estimator.Estimate(volume, nullptr, &pose);
     INFO(PoseCodeName(pose.code), ": ", pose.message);
     REQUIRE(pose.ok());
-    CHECK((pose.p_VN_um - c.tip).norm() < 20.0);
+    CheckTipOfRoundNeedle(pose.p_VN_um, c.tip, 20.0);
     CHECK(AngleDifference(pose.theta_z_rad, c.theta_z) < 1.0 * std::numbers::pi / 180.0);
     CHECK(std::abs(pose.theta_y_rad - c.theta_y) < 1.5 * std::numbers::pi / 180.0);
     CHECK(pose.summary.projection_fit.converged);
@@ -149,7 +163,7 @@ TEST_CASE("NeedlePoseEstimator tells the tip by depth when the shaft leaves thro
   INFO(pose.message);
   REQUIRE(pose.ok());
   CHECK(pose.summary.orientation == "depth");
-  CHECK((pose.p_VN_um - Eigen::Vector3d(700.0, 600.0, 600.0)).norm() < 25.0);
+  CheckTipOfRoundNeedle(pose.p_VN_um, Eigen::Vector3d(700.0, 600.0, 600.0), 25.0);
   CHECK(std::abs(pose.theta_y_rad - 0.9) < 2.0 * std::numbers::pi / 180.0);
 }
 
@@ -171,7 +185,7 @@ TEST_CASE("NeedlePoseEstimator ignores a bright reflection that spans every A-sc
   INFO(PoseCodeName(pose.code), ": ", pose.message);
   REQUIRE(pose.ok());
   CHECK(pose.summary.bscan_components >= 2);
-  CHECK((pose.p_VN_um - tip).norm() < 20.0);
+  CheckTipOfRoundNeedle(pose.p_VN_um, tip, 20.0);
   CHECK(std::abs(pose.theta_y_rad - 0.25) < 1.5 * std::numbers::pi / 180.0);
 }
 
@@ -205,7 +219,7 @@ TEST_CASE("NeedlePoseEstimator tolerates one lost B-scan at the tip and rejects 
   estimator.Estimate(volume, nullptr, &pose);
   INFO(pose.message);
   REQUIRE(pose.ok());
-  CHECK((pose.p_VN_um - tip).norm() < 30.0);
+  CheckTipOfRoundNeedle(pose.p_VN_um, tip, 30.0);
   volume.set_bscan_present(30, false);
   estimator.Estimate(volume, nullptr, &pose);
   CHECK(pose.code == PoseCode::kTooManyLostBScans);

@@ -244,7 +244,8 @@ class NeedlePoseEstimator {
   std::vector<float> ridge_scratch_;
   NeedleTipFitScratch tip_fit_scratch_;
   NeedleFootprintGate gate_;
-  cv::Mat gate_kernel_;
+  cv::Mat gate_mask_;
+  cv::Mat gate_temp_;
   // Between the stages: the XY line (oriented towards the tip when known) and the needle's extent
   // along it in the projection (ends in V, um).
   Line2 line_xy_;

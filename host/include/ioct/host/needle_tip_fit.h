@@ -68,13 +68,14 @@ struct NeedleTipFitOptions {
   /// Steepest slope of the needle's top surface (depth per lateral distance; the shaft's pitch plus the
   /// bevel), dimensionless. Finite, > 0.
   double max_surface_slope = 1.0;
-  /// Only A-scans dark below their top surface belong to the footprint: the mean raw level from just
-  /// below the surface down to shadow_depth_um must stay under shadow_fraction x the raw level at the
-  /// surface (a metal
-  /// needle's shadow; tissue as bright as the needle goes on reflecting). Off by default; the estimator
-  /// turns it on when there is tissue in the slice. shadow_depth_um finite > 0, shadow_fraction (0, 1).
+  /// Only A-scans dark below their reflection belong to the footprint: the surface's bright run (raw
+  /// samples >= half the raw level at the surface) is at most max_reflection_um deep, and below it the mean
+  /// raw level over shadow_depth_um stays under shadow_fraction x the surface's (a metal needle's shadow;
+  /// tissue as bright as the needle goes on reflecting). Off by default; the estimator turns it on when
+  /// there is tissue in the slice. Lengths finite > 0, shadow_fraction (0, 1).
   bool require_shadow = false;
   double shadow_depth_um = 80.0;
+  double max_reflection_um = 100.0;
   double shadow_fraction = 0.3;
   /// The end: where the profile along the axis falls below this share of the front part's level. (0, 1).
   double end_level = 0.5;
