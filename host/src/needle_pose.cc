@@ -71,6 +71,8 @@ void NeedlePoseOptions::Validate() const {
     fail("gate_probability = " + std::to_string(gate_probability) + "; expected [0, 1)");
   if (!(gate_tissue_fraction >= 0.0 && gate_tissue_fraction <= 1.0))
     fail("gate_tissue_fraction = " + std::to_string(gate_tissue_fraction) + "; expected [0, 1]");
+  if (!(refit_angle_rad > 0.0 && refit_angle_rad <= std::numbers::pi / 2.0))
+    fail("refit_angle_rad = " + std::to_string(refit_angle_rad) + "; expected (0, pi/2]");
   if (!std::isfinite(gate_margin_um) || gate_margin_um < 0.0)
     fail("gate_margin_um = " + std::to_string(gate_margin_um) + "; expected a finite value >= 0 um");
   if (!std::isfinite(network_tip_sigma_um) || network_tip_sigma_um <= 0.0)

@@ -2,6 +2,7 @@
 // the networks' prior. The steps are described in needle_tip_fit.h.
 #include "ioct/host/needle_tip_fit.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -348,14 +349,28 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
       }
     }
   }
-  // The region's front A-scan.
+  // The region's front A-scan, and its principal direction.
   double t_front = -std::numeric_limits<double>::infinity();
+  double m0 = 0.0;
+  Eigen::Vector2d m1 = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d m2 = Eigen::Matrix2d::Zero();
   for (int j = j0; j <= j1; ++j) {
     for (int i = i0; i <= i1; ++i) {
-      if (!region[cell(i, j)]) continue;
+      const std::size_t c = cell(i, j);
+      if (!region[c]) continue;
       ++fit.footprint_ascans;
       t_front = std::max(t_front, along(i, j));
+      const Eigen::Vector2d p(i * g.spacing_x_um, j * g.spacing_y_um);
+      m0 += amplitude[c], m1 += amplitude[c] * p, m2 += amplitude[c] * p * p.transpose();
     }
+  }
+  if (m0 > 0.0) {
+    const Eigen::Vector2d mean = m1 / m0;
+    const Eigen::Matrix2d scatter = m2 / m0 - mean * mean.transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(scatter);
+    Eigen::Vector2d axis = eigen.eigenvectors().col(1);
+    if (axis.dot(u) < 0.0) axis = -axis;
+    if (axis.allFinite()) fit.footprint_axis_xy = axis.normalized();
   }
   // Any region A-scan within the border margin near the front: the needle may go on outside.
   const double front_zone = std::max(options.front_length_um, 3.0 * pitch_along);

@@ -1,5 +1,6 @@
 #include "ioct/host/plan_safety.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -136,6 +137,7 @@ void PlanSafetyOptions::Validate() const {
   check("free_space_clearance_um", free_space_clearance_um, 0.0, 1000.0, false);
   check("free_space_sample_step_um", free_space_sample_step_um, 0.0, 100.0, true);
   check("min_pose_quality", min_pose_quality, 0.0, 1.0, false);
+  check("max_tip_uncertainty_um", max_tip_uncertainty_um, 0.0, 1e4, false);
   check("min_layer_found_fraction", min_layer_found_fraction, 0.0, 1.0, false);
   check("layer_window_um", layer_window_um, 0.0, 1e4, true);
   check("max_plan_length_um", max_plan_length_um, 0.0, 1e5, true);
@@ -164,6 +166,8 @@ const char* RefusalCodeName(RefusalCode code) {
       return "outside-workspace";
     case RefusalCode::kTooLong:
       return "too-long";
+    case RefusalCode::kUncertainTip:
+      return "uncertain-tip";
     case RefusalCode::kPlanningFailed:
       return "planning-failed";
   }
@@ -202,6 +206,17 @@ SafetyVerdict CheckPlanSafety(const PlanningRequest& request, const PlanningResu
     verdict.refusals.push_back(
         {RefusalCode::kLowPoseQuality, "needle pose quality " + std::to_string(request.needle.quality) +
                                            " is below " + std::to_string(options.min_pose_quality)});
+  }
+  const Eigen::Matrix3d& covariance = request.needle.tip_covariance_um2;
+  if (!covariance.isZero()) {
+    // 95 % ellipsoid of a 3-D Gaussian: semi-axes sqrt(7.815 lambda).
+    const double lambda_max = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance).eigenvalues().maxCoeff();
+    const double semi_axis_um = std::sqrt(7.815 * std::max(lambda_max, 0.0));
+    if (!covariance.allFinite() || !(semi_axis_um <= options.max_tip_uncertainty_um)) {
+      verdict.refusals.push_back({RefusalCode::kUncertainTip,
+                                  "the tip's 95 % uncertainty reaches " + Um(semi_axis_um) +
+                                      "; at most " + Um(options.max_tip_uncertainty_um) + " accepted"});
+    }
   }
   static const LayerMap kNoLayers;
   const RefractionCorrection correction(request.layers ? *request.layers : kNoLayers,

@@ -297,8 +297,25 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
     }
     NeedleTipFitOptions tip_options = options_.tip_fit;
     tip_options.require_shadow = tip_options.require_shadow || (options_.shadow_in_tissue && pose->summary.tissue_in_slice);
-    const NeedleTipFit tip = FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, tip_options,
-                                          &tip_fit_scratch_, gate);
+    NeedleTipFit tip = FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, tip_options, &tip_fit_scratch_, gate);
+    // A footprint that runs at an angle to the projection's line means the corridor missed part of the
+    // needle (a projection fit pulled by a bend near the border): fit once more along the footprint.
+    const Eigen::Vector2d prior_xy = pose->direction_V.head<2>().normalized();
+    // (Not when gated: the projection network's map, not the corridor, bounds the footprint then.)
+    if (gate == nullptr && tip.footprint_ascans > 0 && tip.code != NeedleTipFitCode::kTipAtBorder &&
+        std::acos(std::clamp(tip.footprint_axis_xy.dot(prior_xy), -1.0, 1.0)) > options_.refit_angle_rad) {
+      const double horizontal = std::hypot(pose->direction_V.x(), pose->direction_V.y());
+      const Eigen::Vector3d axis(tip.footprint_axis_xy.x() * horizontal, tip.footprint_axis_xy.y() * horizontal,
+                                 pose->direction_V.z());
+      const NeedleTipFit again = FitNeedleTip(volume, tip.ok() ? tip.p_VN_um : pose->p_VN_um, axis.normalized(),
+                                              tip_options, &tip_fit_scratch_, gate);
+      if (again.ok() || again.code == NeedleTipFitCode::kTipAtBorder) {
+        const Eigen::Vector3d original = pose->p_VN_um;
+        tip = again;
+        tip.moved_along_um = (tip.p_VN_um - original).dot(pose->direction_V);
+        pose->summary.tip_fit_refitted = true;
+      }
+    }
     pose->summary.tip_fit = NeedleTipFitCodeName(tip.code);
     pose->summary.tip_fit_footprint_ascans = tip.footprint_ascans;
     pose->summary.tip_fit_suppressed_rows = tip.suppressed_rows;

@@ -2,20 +2,33 @@
 """Runs ioct-eval-pose on a few small simulated volumes and fails when the pose accuracy is far worse
 than measured (docs/vision.md). Usage: check_eval_pose.py IOCT_EVAL_POSE WORK_DIR
 
+The bounds are 2x the figures this run measured with the 3-D tip fit (issue 11, 2026-12-18, seed 1000,
+10 volumes, width scale 0.5; narrow volumes are harder than the full width): 7 of 10 poses at 0 / 20 %
+lost, median tip 20.6 / 25.0 um, metal needles 16.2 / 16.4 um, theta_z 0.56 / 0.31 deg, theta_y 5.1 /
+5.3 deg. A volume without a pose counts as a failure (the found count), not as a missing sample."""Runs ioct-eval-pose on a few small simulated volumes and fails when the pose accuracy is far worse
+than measured (docs/vision.md). Usage: check_eval_pose.py IOCT_EVAL_POSE WORK_DIR
+
 The bounds are regression guards, not the goals (~10 um tip for the closed loop): with the shipped models
 this run (seed 1000, 10 volumes, width scale 0.5) measured 7 of 10 poses, median tip 99 / 83 um,
 theta_z 0.56 / 0.31 deg, theta_y 5.1 / 5.3 deg (0 / 20 % lost, 2026-12-14; narrow volumes are harder than
 the full width), and prints its figures; the bounds sit well
-above them so that the test catches a broken stage, not the remaining accuracy gap."""
+above them so that the test catches a broken stage, not the remaining accuracy gap."""Runs ioct-eval-pose on a few small simulated volumes and fails when the pose accuracy is far worse
+than measured (docs/vision.md). Usage: check_eval_pose.py IOCT_EVAL_POSE WORK_DIR
+
+The bounds are 2x the figures this run measured with the 3-D tip fit (issue 11, 2026-12-18, seed 1000,
+10 volumes, width scale 0.5; narrow volumes are harder than the full width): 7 of 10 poses at 0 / 20 %
+lost, median tip 20.6 / 25.0 um, metal needles 16.2 / 16.4 um, theta_z 0.56 / 0.31 deg, theta_y 5.1 /
+5.3 deg. A volume without a pose counts as a failure (the found count), not as a missing sample."""
 import json
 import os
 import subprocess
 import sys
 
-MAX_MEDIAN_TIP_UM = 200.0
-MAX_MEDIAN_THETA_Z_DEG = 3.0
-MAX_MEDIAN_THETA_Y_DEG = 10.0
-MIN_OK = 5  # of 10 per run
+MAX_MEDIAN_TIP_UM = 50.0
+MAX_MEDIAN_METAL_TIP_UM = 33.0
+MAX_MEDIAN_THETA_Z_DEG = 1.2
+MAX_MEDIAN_THETA_Y_DEG = 10.6
+MIN_OK = 6  # of 10 per run (7 measured)
 
 
 def main():
@@ -38,12 +51,16 @@ def main():
         tip = sim["tip_error_um"].get("median", float("inf"))
         theta_z = sim["theta_z_error_deg"].get("median", float("inf"))
         theta_y = sim["theta_y_error_deg"].get("median", float("inf"))
+        metal = sim["found"].get("needle=metal", {}).get("tip_error_median_found_um", float("inf"))
+        metal = float("inf") if metal == "inf" else metal
         print(f"lost {lost:.2f}: ok {ok}/10, median tip {tip:.1f} um, theta_z {theta_z:.2f} deg, "
               f"theta_y {theta_y:.2f} deg, statuses {sim['statuses']}")
         if ok < MIN_OK:
             failures.append(f"lost {lost}: only {ok} of 10 poses")
         if not tip <= MAX_MEDIAN_TIP_UM:
             failures.append(f"lost {lost}: median tip error {tip} um > {MAX_MEDIAN_TIP_UM}")
+        if not metal <= MAX_MEDIAN_METAL_TIP_UM:
+            failures.append(f"lost {lost}: median metal-needle tip error {metal} um > {MAX_MEDIAN_METAL_TIP_UM}")
         if not theta_z <= MAX_MEDIAN_THETA_Z_DEG:
             failures.append(f"lost {lost}: median theta_z error {theta_z} deg > {MAX_MEDIAN_THETA_Z_DEG}")
         if not theta_y <= MAX_MEDIAN_THETA_Y_DEG:

@@ -72,6 +72,22 @@ TEST_CASE("CheckPlanSafety refuses a low-quality needle pose") {
   CHECK(verdict.refusals.size() == 1);
 }
 
+TEST_CASE("CheckPlanSafety refuses a plan from a tip whose uncertainty exceeds the limit") {
+  Scene scene;
+  // 10 um per axis: 95 % semi-axis sqrt(7.815) x 10 = 28 um, inside the default 60 um.
+  scene.request.needle.tip_covariance_um2 = 100.0 * Eigen::Matrix3d::Identity();
+  CHECK_FALSE(scene.Check().Has(RefusalCode::kUncertainTip));
+  // 30 um along one axis: 84 um.
+  scene.request.needle.tip_covariance_um2(1, 1) = 900.0;
+  const SafetyVerdict verdict = scene.Check();
+  REQUIRE(verdict.Has(RefusalCode::kUncertainTip));
+  CHECK(verdict.Summary().find("uncertain-tip") != std::string::npos);
+  CHECK(verdict.Summary().find("83.") != std::string::npos);  // the measured semi-axis, um
+  // An unknown covariance (all zero) is not checked.
+  scene.request.needle.tip_covariance_um2.setZero();
+  CHECK_FALSE(scene.Check().Has(RefusalCode::kUncertainTip));
+}
+
 TEST_CASE("CheckPlanSafety refuses when the layers near the target were mostly not found") {
   Scene scene;
   LayerProfile sparse = scene.layers.profiles()[0];

@@ -50,3 +50,37 @@ TEST_CASE("FuseRestingPoses skips failed estimates, averages the middle two of a
 
 }  // namespace
 }  // namespace ioct::host
+
+namespace ioct::host {
+namespace {
+
+TEST_CASE("FuseByCovariance weights two estimates by their covariances") {
+  // Equal covariances: the mean, with half the covariance.
+  Eigen::Vector3d fused;
+  Eigen::Matrix3d covariance;
+  const Eigen::Matrix3d unit = 100.0 * Eigen::Matrix3d::Identity();
+  REQUIRE(FuseByCovariance({0, 0, 0}, unit, {10, 20, 30}, unit, &fused, &covariance));
+  CHECK((fused - Eigen::Vector3d(5, 10, 15)).norm() < 1e-9);
+  CHECK((covariance - 50.0 * Eigen::Matrix3d::Identity()).norm() < 1e-9);
+  // A precise estimate along x only: x comes from it, y and z from the other.
+  const Eigen::Matrix3d precise_x = Eigen::Vector3d(1.0, 1e4, 1e4).asDiagonal();
+  const Eigen::Matrix3d precise_yz = Eigen::Vector3d(1e4, 1.0, 1.0).asDiagonal();
+  REQUIRE(FuseByCovariance({1, 100, 100}, precise_x, {100, 2, 3}, precise_yz, &fused, &covariance));
+  CHECK(fused.x() == doctest::Approx(1.0).epsilon(0.02));
+  CHECK(fused.y() == doctest::Approx(2.0).epsilon(0.02));
+  CHECK(fused.z() == doctest::Approx(3.0).epsilon(0.02));
+  CHECK(covariance(0, 0) < 1.0);
+}
+
+TEST_CASE("FuseByCovariance refuses a covariance that is not positive definite") {
+  Eigen::Vector3d fused(7, 7, 7);
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Identity();
+  const Eigen::Matrix3d singular = Eigen::Vector3d(1.0, 1.0, 0.0).asDiagonal();
+  CHECK_FALSE(FuseByCovariance({0, 0, 0}, singular, {1, 1, 1}, Eigen::Matrix3d::Identity(), &fused, &covariance));
+  CHECK_FALSE(FuseByCovariance({0, 0, std::nan("")}, Eigen::Matrix3d::Identity(), {1, 1, 1},
+                               Eigen::Matrix3d::Identity(), &fused, &covariance));
+  CHECK(fused == Eigen::Vector3d(7, 7, 7));
+}
+
+}  // namespace
+}  // namespace ioct::host

@@ -61,6 +61,10 @@ ClosedLoop::ClosedLoop(std::unique_ptr<ioct::host::NeedlePoseEstimator> estimato
     : estimator_(std::move(estimator)), probe_(std::move(probe)), key_(key), options_(options) {
   options_.planner.Validate();
   options_.safety.Validate();
+  if (!std::isfinite(options_.robot_motion_sigma_um) || options_.robot_motion_sigma_um < 0.0) {
+    throw std::invalid_argument("ClosedLoop: robot_motion_sigma_um = " + std::to_string(options_.robot_motion_sigma_um) +
+                                "; expected a finite value >= 0 um");
+  }
   if (options_.volumes_at_rest < 1 || options_.volumes_at_rest > 9) {
     throw std::invalid_argument("ClosedLoopOptions::volumes_at_rest = " +
                                 std::to_string(options_.volumes_at_rest) + "; expected 1..9");
@@ -224,7 +228,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     const Eigen::Isometry3d X_RG = ioct::host::OnlineRegistration_RG(theta_z, p_GN, bench->MeasuredTip_R());
     auto& request = context->request;
     request.plan_id = plan_id;
-    request.needle = {pose.p_VN_um, pose.direction_V, PoseQuality(pose)};
+    request.needle = {pose.p_VN_um, pose.direction_V, PoseQuality(pose), pose.tip_covariance_um2};
     request.p_VT = p_VT;
     request.layers = &context->layers;
     request.T_RG = Eigen::Affine3d(X_RG.matrix());
@@ -328,6 +332,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   // The registration of the last stop, anchored at the tip measured there: with the robot's measured
   // position it predicts where the tip is after the next part (the robot moves to ~5 um).
   std::optional<Eigen::Affine3d> last_stop_T_RG;
+  Eigen::Matrix3d last_stop_covariance_um2 = Eigen::Matrix3d::Identity();
   ioct::v1::Plan current = planned.plan;
   for (int stop = stop_of(current); stop > 0; stop = stop_of(current)) {
     const bool at_j = !stopped_at_j && current.segments(0).phase() == ioct::v1::PHASE_FREE_SPACE;
@@ -348,6 +353,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
       PlanningContext stop_context;
       context_for(stop_pose, p_VT, replan_id, &stop_context);
       last_stop_T_RG = stop_context.request.T_RG;
+      last_stop_covariance_um2 = stop_pose.tip_covariance_um2;
       const ioct::host::PlanningResult again =
           at_j ? ioct::host::PlanTrajectory(stop_context.request, options_.planner)
                : ioct::host::PlanCorrection(stop_context.request, options_.planner);
@@ -389,10 +395,20 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   const ioct::host::RefractionCorrection correction(verify_context.layers, options_.planner.refraction);
   if (options_.fuse_odometry && last_stop_T_RG) {
     // Two independent measurements of the same tip: the verification's estimate, and the last stop's
-    // estimate carried here by the robot's measured motion. Their mean, in geometric G.
+    // estimate carried here by the robot's measured motion (its covariance plus the robot's own error),
+    // weighted by their covariances, in geometric G (the optical covariances are used for G: they
+    // overstate the depth part below the ILM by up to the refractive index).
     const Eigen::Vector3d predicted_G = last_stop_T_RG->inverse() * bench->MeasuredTip_R();
-    const Eigen::Vector3d fused_G = 0.5 * (predicted_G + correction.GeometricFromOptical(pose.p_VN_um));
-    pose.p_VN_um = correction.OpticalFromGeometric(fused_G);
+    const Eigen::Matrix3d carried_um2 =
+        last_stop_covariance_um2 +
+        options_.robot_motion_sigma_um * options_.robot_motion_sigma_um * Eigen::Matrix3d::Identity();
+    Eigen::Vector3d fused_G;
+    Eigen::Matrix3d fused_um2;
+    if (ioct::host::FuseByCovariance(predicted_G, carried_um2, correction.GeometricFromOptical(pose.p_VN_um),
+                                     pose.tip_covariance_um2, &fused_G, &fused_um2)) {
+      pose.p_VN_um = correction.OpticalFromGeometric(fused_G);
+      pose.tip_covariance_um2 = fused_um2;
+    }
   }
   request_for(pose, p_VT, correction_id, &verify_context);
   record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();

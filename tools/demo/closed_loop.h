@@ -81,9 +81,13 @@ struct ClosedLoopOptions {
   /// Volumes whose estimates are fused (AcquireAndEstimateAtRest) where the next motion depends on the
   /// tip: at each stop and at verification; [1, 9]. The first estimate, before t_A, uses one.
   int volumes_at_rest = 3;
-  /// Staged execution: the verification's tip is the mean of its own estimate and the last stop's
-  /// estimate carried forward by the robot's measured motion (the stop's registration).
+  /// Staged execution: the verification's tip fuses its own estimate and the last stop's estimate carried
+  /// forward by the robot's measured motion (the stop's registration), weighted by their covariances
+  /// (host/pose_fusion.h FuseByCovariance).
   bool fuse_odometry = true;
+  /// Standard deviation of the robot's motion per axis, um (the paper's robot: 5 +- 2 um), added to the
+  /// carried estimate's covariance in that fusion. Finite, >= 0.
+  double robot_motion_sigma_um = 5.0;
   /// Physical tip relative to the tip the pose pipeline reports, in the needle frame N (x_N along the
   /// needle), um: p_VN += R_VN * tip_offset_N_um after every estimate (see CalibrateTipOffset).
   Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();

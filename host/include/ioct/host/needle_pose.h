@@ -105,6 +105,10 @@ struct NeedlePoseOptions {
   /// With tissue in the slice, the 3-D fit also requires the needle's shadow (NeedleTipFitOptions::
   /// require_shadow); a glass pipette, which casts little, then keeps the networks' tip.
   bool shadow_in_tissue = true;
+  /// When the 3-D fit's footprint runs at more than this angle to the prior's direction in XY, the fit
+  /// is repeated along the footprint's direction (the tip search only; theta_z stays the projection's).
+  /// (0, pi/2].
+  double refit_angle_rad = 0.035;
   /// Standard deviation of each axis of the networks' tip when the 3-D fit did not measure it, added to the
   /// network pixel's quantisation, um. Finite, > 0.
   double network_tip_sigma_um = 40.0;
@@ -155,6 +159,7 @@ struct PoseSummary {
   /// footprint, and the depths suppressed as fixed-pattern reflections.
   std::string tip_fit = "off";
   bool tissue_in_slice = false;  ///< the B-scan network found the ILM in the slice (the fit was gated)
+  bool tip_fit_refitted = false;  ///< fitted a second time along the footprint's own direction
   double tip_fit_moved_um = 0.0;
   int tip_fit_footprint_ascans = 0;
   int tip_fit_suppressed_rows = 0;

@@ -90,10 +90,10 @@ struct NeedleTipFitOptions {
   double border_pitches = 1.0;
   /// Floor of each standard deviation of the covariance: what the fit does not see (bevel roll, the
   /// needle model), um. Finite, >= 0.
-  double model_sigma_um = 4.0;
+  double model_sigma_um = 8.0;
   /// Scale applied to the covariance after the floor, calibrated on simulated volumes so that ~95 % of the
   /// true tips lie inside the 95 % ellipsoid (docs/vision.md). Finite, > 0.
-  double covariance_scale = 1.0;
+  double covariance_scale = 1.5;
   void Validate() const;
 };
 
@@ -125,6 +125,9 @@ struct [[nodiscard]] NeedleTipFit {
   int footprint_ascans = 0;        ///< A-scans in the needle's region
   int corridor_ascans = 0;         ///< A-scans examined
   int suppressed_rows = 0;         ///< depths whose background level is above the noise (fixed pattern)
+  /// Principal direction of the footprint in XY (amplitude-weighted), oriented like the prior's: when it
+  /// differs from the prior's direction, the corridor was off the needle (the caller may fit again along it).
+  Eigen::Vector2d footprint_axis_xy = Eigen::Vector2d::UnitY();
   bool ok() const { return code == NeedleTipFitCode::kOk; }
 };
 

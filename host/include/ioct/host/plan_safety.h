@@ -1,6 +1,7 @@
 #pragma once
 /// @file Safety checks of a planned trajectory before it is shown for approval (issue 7). A plan is
 /// refused, with every reason that applies, when: the needle pose or the layers are of low quality, the
+/// tip's uncertainty ellipsoid is larger than allowed, the
 /// target is not between the ILM and the RPE (tissue scenes), the target is closer to the RPE than the
 /// margin, the lateral move t_A would touch tissue, or any plan point leaves the robot workspace.
 ///
@@ -23,6 +24,9 @@ struct PlanSafetyOptions {
   double free_space_clearance_um = 20.0;   ///< t_A must stay this far above the ILM (geometric), [0, 1000]
   double free_space_sample_step_um = 5.0;  ///< sampling of t_A for the clearance check, (0, 100]
   double min_pose_quality = 0.5;           ///< needle estimate quality, [0, 1]
+  /// Largest semi-axis of the tip's 95 % uncertainty ellipsoid (from NeedleObservation::
+  /// tip_covariance_um2) that a plan may start from, um; [0, 1e4] (0 = any uncertainty refused).
+  double max_tip_uncertainty_um = 60.0;
   double min_layer_found_fraction = 0.8;   ///< of the target profile's columns near the target, [0, 1]
   double layer_window_um = 100.0;          ///< half width of that neighbourhood (lateral um), (0, 1e4]
   double max_plan_length_um = 5000.0;      ///< total path length, (0, 1e5]
@@ -34,6 +38,7 @@ struct PlanSafetyOptions {
 /// Why a plan was refused.
 enum class RefusalCode {
   kLowPoseQuality,
+  kUncertainTip,
   kLowLayerQuality,
   kTargetNotSubretinal,
   kTooCloseToRpe,

@@ -31,6 +31,8 @@ struct NeedleObservation {
   Eigen::Vector3d p_VN = Eigen::Vector3d::Zero();          ///< tip, V (optical depth), um
   Eigen::Vector3d direction_V = Eigen::Vector3d::UnitY();  ///< unit, along the shaft towards the tip, V
   double quality = 1.0;  ///< confidence of the estimate in [0, 1] (e.g. inlier fraction of the line fits)
+  /// Covariance of p_VN in V, um^2 (NeedlePose::tip_covariance_um2); all zero = unknown (not checked).
+  Eigen::Matrix3d tip_covariance_um2 = Eigen::Matrix3d::Zero();
 };
 
 /// Planner configuration. Aggregate with defaults; Validate() throws std::invalid_argument naming the
