@@ -5,19 +5,6 @@ than measured (docs/vision.md). Usage: check_eval_pose.py IOCT_EVAL_POSE WORK_DI
 The bounds are 2x the figures this run measured with the 3-D tip fit (issue 11, 2026-12-18, seed 1000,
 10 volumes, width scale 0.5; narrow volumes are harder than the full width): 7 of 10 poses at 0 / 20 %
 lost, median tip 20.6 / 25.0 um, metal needles 16.2 / 16.4 um, theta_z 0.56 / 0.31 deg, theta_y 5.1 /
-5.3 deg. A volume without a pose counts as a failure (the found count), not as a missing sample."""Runs ioct-eval-pose on a few small simulated volumes and fails when the pose accuracy is far worse
-than measured (docs/vision.md). Usage: check_eval_pose.py IOCT_EVAL_POSE WORK_DIR
-
-The bounds are regression guards, not the goals (~10 um tip for the closed loop): with the shipped models
-this run (seed 1000, 10 volumes, width scale 0.5) measured 7 of 10 poses, median tip 99 / 83 um,
-theta_z 0.56 / 0.31 deg, theta_y 5.1 / 5.3 deg (0 / 20 % lost, 2026-12-14; narrow volumes are harder than
-the full width), and prints its figures; the bounds sit well
-above them so that the test catches a broken stage, not the remaining accuracy gap."""Runs ioct-eval-pose on a few small simulated volumes and fails when the pose accuracy is far worse
-than measured (docs/vision.md). Usage: check_eval_pose.py IOCT_EVAL_POSE WORK_DIR
-
-The bounds are 2x the figures this run measured with the 3-D tip fit (issue 11, 2026-12-18, seed 1000,
-10 volumes, width scale 0.5; narrow volumes are harder than the full width): 7 of 10 poses at 0 / 20 %
-lost, median tip 20.6 / 25.0 um, metal needles 16.2 / 16.4 um, theta_z 0.56 / 0.31 deg, theta_y 5.1 /
 5.3 deg. A volume without a pose counts as a failure (the found count), not as a missing sample."""
 import json
 import os
