@@ -18,7 +18,8 @@ void BM_FitNeedleTipSynthetic(benchmark::State& state) {
   const ioct::host::testing::SyntheticNeedle needle;
   ioct::host::testing::RenderSyntheticNeedle(needle, &volume);
   const Eigen::Vector3d d(std::cos(needle.theta_y_rad) * std::sin(needle.theta_z_rad),
-                          std::cos(needle.theta_y_rad) * std::cos(needle.theta_z_rad), std::sin(needle.theta_y_rad));
+                          std::cos(needle.theta_y_rad) * std::cos(needle.theta_z_rad),
+                          std::sin(needle.theta_y_rad));
   ioct::host::NeedleTipFitScratch scratch;
   ioct::host::NeedleTipFit fit;
   for (auto _ : state) {

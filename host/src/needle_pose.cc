@@ -76,7 +76,8 @@ void NeedlePoseOptions::Validate() const {
   if (!std::isfinite(gate_margin_um) || gate_margin_um < 0.0)
     fail("gate_margin_um = " + std::to_string(gate_margin_um) + "; expected a finite value >= 0 um");
   if (!std::isfinite(network_tip_sigma_um) || network_tip_sigma_um <= 0.0)
-    fail("network_tip_sigma_um = " + std::to_string(network_tip_sigma_um) + "; expected a finite value > 0 um");
+    fail("network_tip_sigma_um = " + std::to_string(network_tip_sigma_um) +
+         "; expected a finite value > 0 um");
   refraction.Validate();
   layers.Validate();
   if (threads < 1 || threads > 64) fail("threads = " + std::to_string(threads) + "; expected 1..64");
@@ -212,7 +213,8 @@ bool NeedlePoseEstimator::FitProjection(const Volume& volume, const AxialProject
   }
   line_xy_ = fit.line;
   projection_length_um_ = t_max - t_min;
-  // Slope standard deviation of a line fitted to n points spread evenly over length L: rms / (L sqrt(n / 12)).
+  // Slope standard deviation of a line fitted to n points spread evenly over length L: rms / (L sqrt(n /
+  // 12)).
   pose->theta_z_sigma_rad =
       fit.summary.residual_rms_um /
       std::max(projection_length_um_ * std::sqrt(std::max(fit.summary.inlier_count, 1) / 12.0), 1.0);

@@ -24,7 +24,7 @@ NeedleTipFit Failed(NeedleTipFit fit, NeedleTipFitCode code, std::string message
 // Sample (i, j, k) of either sample type, without checks (callers stay in range).
 inline float Sample(const Volume& volume, std::size_t offset) {
   return volume.sample_type() == SampleType::kUint8 ? static_cast<float>(volume.u8()[offset])
-                                                     : static_cast<float>(volume.u16()[offset]);
+                                                    : static_cast<float>(volume.u16()[offset]);
 }
 
 // Distance between successive grid lines crossed along the XY unit direction `u` (um): the grid's
@@ -56,7 +56,8 @@ double TopSurfaceUm(const Volume& volume, const std::vector<double>& background,
     while (first > k_lo && value(first - 1) == value(k)) --first;
     if (first == k_lo) return first * dz;
     const double below = value(first - 1), level = value(k);
-    const double fraction = level > below ? std::clamp((0.5 * level - below) / (level - below), 0.0, 1.0) : 1.0;
+    const double fraction =
+        level > below ? std::clamp((0.5 * level - below) / (level - below), 0.0, 1.0) : 1.0;
     return (first - 1 + fraction) * dz;
   }
   if (k == k_lo || k == k_hi) return k * dz;
@@ -84,7 +85,8 @@ void NeedleTipFitOptions::Validate() const {
       fail(std::string(name) + " = " + std::to_string(value) + "; expected a finite value > 0");
   };
   auto fraction = [&](double value, const char* name) {
-    if (!(value > 0.0 && value < 1.0)) fail(std::string(name) + " = " + std::to_string(value) + "; expected (0, 1)");
+    if (!(value > 0.0 && value < 1.0))
+      fail(std::string(name) + " = " + std::to_string(value) + "; expected (0, 1)");
   };
   fraction(background_quantile, "background_quantile");
   fraction(footprint_level, "footprint_level");
@@ -132,8 +134,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   NeedleTipFit fit;
   const VolumeGeometry& g = volume.geometry();
   const Eigen::Vector2d axis_xy(prior_axis_V.x(), prior_axis_V.y());
-  if (!prior_tip_V_um.allFinite() || !prior_axis_V.allFinite() || axis_xy.norm() < 0.1 ||
-      g.ascan_count < 2 || g.bscan_count < 2 || g.samples_per_ascan < 4) {
+  if (!prior_tip_V_um.allFinite() || !prior_axis_V.allFinite() || axis_xy.norm() < 0.1 || g.ascan_count < 2 ||
+      g.bscan_count < 2 || g.samples_per_ascan < 4) {
     return Failed(fit, NeedleTipFitCode::kBadPrior,
                   "the prior tip or axis is not finite, the axis is within 84 deg of vertical, or the volume "
                   "is smaller than 2 x 2 x 4 samples");
@@ -180,7 +182,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
     depth_window(t, &a, &b);
     k_min = std::min(k_min, a), k_max = std::max(k_max, b);
   }
-  if (k_min > k_max) return Failed(fit, NeedleTipFitCode::kBadPrior, "the prior axis lies outside the volume's depth");
+  if (k_min > k_max)
+    return Failed(fit, NeedleTipFitCode::kBadPrior, "the prior axis lies outside the volume's depth");
 
   // 1. Fixed-pattern suppression: per depth the background_quantile over a grid of present A-scans, and the
   // robust noise of the suppressed samples.
@@ -198,7 +201,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   // Every depth (the footprint's growth may follow the needle outside the prior's windows).
   for (int k = 0; k < K; ++k) {
     values.clear();
-    for (const std::size_t offset : grid) values.push_back(Sample(volume, offset + static_cast<std::size_t>(k)));
+    for (const std::size_t offset : grid)
+      values.push_back(Sample(volume, offset + static_cast<std::size_t>(k)));
     auto q = values.begin() + static_cast<std::ptrdiff_t>(options.background_quantile * (values.size() - 1));
     std::nth_element(values.begin(), q, values.end());
     background[static_cast<std::size_t>(k)] = *q;
@@ -239,8 +243,9 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
     }
     const std::size_t c = cell(i, j);
     amplitude[c] = peak;
-    top[c] = peak > 0.0f ? static_cast<float>(TopSurfaceUm(volume, background, offset, k_lo, k_hi, 0.5f * peak, dz))
-                         : kNoSurface;
+    top[c] = peak > 0.0f
+                 ? static_cast<float>(TopSurfaceUm(volume, background, offset, k_lo, k_hi, 0.5f * peak, dz))
+                 : kNoSurface;
     ++fit.corridor_ascans;
     if (options.require_shadow && !std::isnan(top[c])) {
       // A metal needle hides what lies below its reflection; tissue goes on reflecting. Raw samples against
@@ -249,7 +254,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
       const int k_top = std::clamp(static_cast<int>(std::ceil(top[c] / dz)), 0, K - 1);
       const double surface = Sample(volume, offset + static_cast<std::size_t>(k_top));
       int k_end = k_top;
-      while (k_end + 1 < K && Sample(volume, offset + static_cast<std::size_t>(k_end) + 1) >= 0.5 * surface) ++k_end;
+      while (k_end + 1 < K && Sample(volume, offset + static_cast<std::size_t>(k_end) + 1) >= 0.5 * surface)
+        ++k_end;
       const int s0 = std::min(K - 1, k_end + 2);
       const int s1 = std::min(K - 1, k_end + 2 + static_cast<int>(std::floor(options.shadow_depth_um / dz)));
       double sum = 0.0;
@@ -261,8 +267,12 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   };
   const double reference = std::max(options.reference_length_um, 3.0 * pitch_along);
   const double reference_half_width = std::max(1.5 * pitch_lateral, 50.0);
-  auto along = [&](int i, int j) { return (Eigen::Vector2d(i * g.spacing_x_um, j * g.spacing_y_um) - tip_xy).dot(u); };
-  auto across = [&](int i, int j) { return (Eigen::Vector2d(i * g.spacing_x_um, j * g.spacing_y_um) - tip_xy).dot(w); };
+  auto along = [&](int i, int j) {
+    return (Eigen::Vector2d(i * g.spacing_x_um, j * g.spacing_y_um) - tip_xy).dot(u);
+  };
+  auto across = [&](int i, int j) {
+    return (Eigen::Vector2d(i * g.spacing_x_um, j * g.spacing_y_um) - tip_xy).dot(w);
+  };
   auto in_reference = [&](int i, int j) {
     const double t = along(i, j);
     return t <= 0.0 && t >= -reference && std::abs(across(i, j)) <= reference_half_width;
@@ -285,7 +295,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
     return Failed(fit, NeedleTipFitCode::kNoShaft,
                   "no A-scan within " + std::to_string(static_cast<int>(reference)) +
                       " um behind the prior tip shows a surface above the background noise (" +
-                      std::to_string(fit.noise_sigma) + " x " + std::to_string(options.min_contrast_sigma) + ")");
+                      std::to_string(fit.noise_sigma) + " x " + std::to_string(options.min_contrast_sigma) +
+                      ")");
   }
   fit.shaft_level = Median(&values);
   if (!(fit.shaft_level > contrast_floor)) {
@@ -298,7 +309,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   // window around the top surface of the A-scan it was reached from (the needle may bend or taper away
   // from the prior's straight axis), within the corridor; gaps up to bridge_gap_um (at least two A-scans /
   // B-scans: a dropout in a thin tapered tip, a lost B-scan) do not cut it.
-  const float footprint = static_cast<float>(std::max(contrast_floor, options.footprint_level * fit.shaft_level));
+  const float footprint =
+      static_cast<float>(std::max(contrast_floor, options.footprint_level * fit.shaft_level));
   std::vector<int>& region = scratch->region;
   std::vector<int>& stack = scratch->stack;
   region.assign(amplitude.size(), 0);
@@ -337,8 +349,9 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
           window_center[n] = static_cast<float>(z_parent);
           // The surface may step by the distance to the parent times the steepest surface slope, plus the
           // tracking margin.
-          const double step_um = options.max_surface_slope * std::hypot(di * g.spacing_x_um, dj * g.spacing_y_um) +
-                                 options.track_depth_um;
+          const double step_um =
+              options.max_surface_slope * std::hypot(di * g.spacing_x_um, dj * g.spacing_y_um) +
+              options.track_depth_um;
           const int k_lo = std::clamp(static_cast<int>(std::floor((z_parent - step_um) / dz)), 0, K - 1);
           const int k_hi = std::clamp(static_cast<int>(std::ceil((z_parent + step_um) / dz)), 0, K - 1);
           examine(in, jn, k_lo, k_hi);
@@ -431,7 +444,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   values.clear();
   for (int s = 0; s < steps; ++s) {
     const double t = t_start + s * step;
-    if (t >= t_front - front_zone && t <= t_front) values.push_back(static_cast<float>(profile[static_cast<std::size_t>(s)]));
+    if (t >= t_front - front_zone && t <= t_front)
+      values.push_back(static_cast<float>(profile[static_cast<std::size_t>(s)]));
   }
   fit.front_level = Median(&values);
   const double end_threshold = options.end_level * fit.front_level;
@@ -444,7 +458,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   double t_end = t_start + last * step;
   double edge_slope = 0.0;  // |dP/dt| at the crossing, sample units per um
   if (last + 1 < steps) {
-    const double p0 = profile[static_cast<std::size_t>(last)], p1 = profile[static_cast<std::size_t>(last) + 1];
+    const double p0 = profile[static_cast<std::size_t>(last)],
+                 p1 = profile[static_cast<std::size_t>(last) + 1];
     if (p0 > p1) t_end += step * (p0 - end_threshold) / (p0 - p1);
     edge_slope = std::abs(p0 - p1) / step;
   }
@@ -470,7 +485,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
     for (int i = i0; i <= i1; ++i) {
       const std::size_t c = cell(i, j);
       const double t = along(i, j) - t_end;
-      if (!region[c] || t < -front_zone || t > pitch_along || std::abs(across(i, j) - l_tip) > near_lateral) continue;
+      if (!region[c] || t < -front_zone || t > pitch_along || std::abs(across(i, j) - l_tip) > near_lateral)
+        continue;
       if (!std::isnan(top[c])) near_points.emplace_back(t, top[c], amplitude[c]);
     }
   }

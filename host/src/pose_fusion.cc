@@ -1,7 +1,6 @@
 #include "ioct/host/pose_fusion.h"
 
 #include <Eigen/Cholesky>
-
 #include <algorithm>
 
 namespace ioct::host {
@@ -34,12 +33,14 @@ int FuseRestingPoses(const std::vector<NeedlePose>& estimates, NeedlePose* fused
 bool FuseByCovariance(const Eigen::Vector3d& a, const Eigen::Matrix3d& covariance_a, const Eigen::Vector3d& b,
                       const Eigen::Matrix3d& covariance_b, Eigen::Vector3d* fused,
                       Eigen::Matrix3d* fused_covariance) {
-  if (!a.allFinite() || !b.allFinite() || !covariance_a.allFinite() || !covariance_b.allFinite()) return false;
+  if (!a.allFinite() || !b.allFinite() || !covariance_a.allFinite() || !covariance_b.allFinite())
+    return false;
   const Eigen::LLT<Eigen::Matrix3d> llt_a(covariance_a), llt_b(covariance_b);
   if (llt_a.info() != Eigen::Success || llt_b.info() != Eigen::Success ||
       !covariance_a.isApprox(covariance_a.transpose()) || !covariance_b.isApprox(covariance_b.transpose()))
     return false;
-  const Eigen::Matrix3d information = llt_a.solve(Eigen::Matrix3d::Identity()) + llt_b.solve(Eigen::Matrix3d::Identity());
+  const Eigen::Matrix3d information =
+      llt_a.solve(Eigen::Matrix3d::Identity()) + llt_b.solve(Eigen::Matrix3d::Identity());
   const Eigen::LLT<Eigen::Matrix3d> llt(information);
   if (llt.info() != Eigen::Success) return false;
   const Eigen::Matrix3d covariance = llt.solve(Eigen::Matrix3d::Identity());

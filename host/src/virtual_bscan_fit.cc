@@ -4,9 +4,8 @@
 #include <cmath>
 #include <limits>
 
-#include "ioct/host/needle_tip_fit.h"
-
 #include "ioct/host/needle_pose.h"
+#include "ioct/host/needle_tip_fit.h"
 #include "needle_pose_internal.h"
 
 namespace ioct::host {
@@ -286,18 +285,22 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
       const cv::Mat& map = projection_output_.probability[1];
       cv::compare(map, options_.gate_probability, gate_mask_, cv::CMP_GE);
       // At least one A-scan / B-scan pitch along each axis: a coarse grid's edge A-scans are partly needle.
-      const int radius_u = std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_x_um) /
-                                                                  (projection_output_.scale_x * g.spacing_x_um))));
-      const int radius_v = std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_y_um) /
-                                                                  (projection_output_.scale_y * g.spacing_y_um))));
+      const int radius_u =
+          std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_x_um) /
+                                                 (projection_output_.scale_x * g.spacing_x_um))));
+      const int radius_v =
+          std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_y_um) /
+                                                 (projection_output_.scale_y * g.spacing_y_um))));
       DilateRectangle(gate_mask_, radius_u, radius_v, &gate_temp_, &gate_.allowed);
       gate_.scale_x = projection_output_.scale_x;
       gate_.scale_y = projection_output_.scale_y;
       gate = &gate_;
     }
     NeedleTipFitOptions tip_options = options_.tip_fit;
-    tip_options.require_shadow = tip_options.require_shadow || (options_.shadow_in_tissue && pose->summary.tissue_in_slice);
-    NeedleTipFit tip = FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, tip_options, &tip_fit_scratch_, gate);
+    tip_options.require_shadow =
+        tip_options.require_shadow || (options_.shadow_in_tissue && pose->summary.tissue_in_slice);
+    NeedleTipFit tip =
+        FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, tip_options, &tip_fit_scratch_, gate);
     // A footprint that runs at an angle to the projection's line means the corridor missed part of the
     // needle (a projection fit pulled by a bend near the border): fit once more along the footprint.
     const Eigen::Vector2d prior_xy = pose->direction_V.head<2>().normalized();
@@ -305,10 +308,10 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
     if (gate == nullptr && tip.footprint_ascans > 0 && tip.code != NeedleTipFitCode::kTipAtBorder &&
         std::acos(std::clamp(tip.footprint_axis_xy.dot(prior_xy), -1.0, 1.0)) > options_.refit_angle_rad) {
       const double horizontal = std::hypot(pose->direction_V.x(), pose->direction_V.y());
-      const Eigen::Vector3d axis(tip.footprint_axis_xy.x() * horizontal, tip.footprint_axis_xy.y() * horizontal,
-                                 pose->direction_V.z());
-      const NeedleTipFit again = FitNeedleTip(volume, tip.ok() ? tip.p_VN_um : pose->p_VN_um, axis.normalized(),
-                                              tip_options, &tip_fit_scratch_, gate);
+      const Eigen::Vector3d axis(tip.footprint_axis_xy.x() * horizontal,
+                                 tip.footprint_axis_xy.y() * horizontal, pose->direction_V.z());
+      const NeedleTipFit again = FitNeedleTip(volume, tip.ok() ? tip.p_VN_um : pose->p_VN_um,
+                                              axis.normalized(), tip_options, &tip_fit_scratch_, gate);
       if (again.ok() || again.code == NeedleTipFitCode::kTipAtBorder) {
         const Eigen::Vector3d original = pose->p_VN_um;
         tip = again;

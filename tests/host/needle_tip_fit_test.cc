@@ -26,9 +26,9 @@ struct BevelledNeedle {
   double bevel_angle_rad = 0.35;
   double roll_rad = 0.0;
   bool glass = false;
-  double level = 220.0;         // peak of the top reflection, sample units
-  double noise = 6.0;           // uniform noise amplitude
-  int artefact_rows = 0;        // bright rows at the top of every A-scan (fixed-pattern reflection)
+  double level = 220.0;   // peak of the top reflection, sample units
+  double noise = 6.0;     // uniform noise amplitude
+  int artefact_rows = 0;  // bright rows at the top of every A-scan (fixed-pattern reflection)
   std::uint64_t seed = 1;
 };
 
@@ -58,8 +58,10 @@ bool RayInterval(const BevelledNeedle& n, double x, double y, double* enter, dou
   const double rest = bevel_normal.x() * (x - n.tip_um.x()) + bevel_normal.y() * (y - n.tip_um.y()) -
                       bevel_normal.z() * n.tip_um.z();
   const double bound = -rest / nz;  // z where the plane is crossed
-  if (nz > 0) z1 = std::min(z1, bound);
-  else z0 = std::max(z0, bound);
+  if (nz > 0)
+    z1 = std::min(z1, bound);
+  else
+    z0 = std::max(z0, bound);
   // Only the front 3 mm of shaft exist (the rest is outside any test volume anyway).
   if (z1 <= z0) return false;
   *enter = z0;
@@ -186,7 +188,10 @@ TEST_CASE("FitNeedleTip follows sub-pitch shifts of the tip at 47 um lateral pit
 }
 
 TEST_CASE("FitNeedleTip suppresses fixed-pattern rows that every A-scan shows") {
-  Case c{.needle = {.tip_um = {1500.0, 1500.0, 560.0}, .theta_z_rad = 2.0, .theta_y_rad = 0.1, .radius_um = 150.0,
+  Case c{.needle = {.tip_um = {1500.0, 1500.0, 560.0},
+                    .theta_z_rad = 2.0,
+                    .theta_y_rad = 0.1,
+                    .radius_um = 150.0,
                     .artefact_rows = 40},
          .geometry = CoarseGeometry()};
   // The depth window (350 um above the axis, which lies one radius above the tip) reaches the artefact
@@ -226,7 +231,8 @@ TEST_CASE("FitNeedleTip measures a glass pipette's weaker double wall") {
 TEST_CASE("FitNeedleTip reports a tip at the volume's border as tip_at_border") {
   const VolumeGeometry g = CoarseGeometry();
   Case c{.needle = {.tip_um = {(g.ascan_count - 1) * g.spacing_x_um + 20.0, 1500.0, 1200.0},
-                    .theta_z_rad = std::numbers::pi / 2.0, .radius_um = 150.0},
+                    .theta_z_rad = std::numbers::pi / 2.0,
+                    .radius_um = 150.0},
          .geometry = g};
   const NeedleTipFit fit = FitCase(c, 800.0);
   CHECK(fit.code == NeedleTipFitCode::kTipAtBorder);

@@ -76,7 +76,8 @@ TEST_CASE("FuseByCovariance refuses a covariance that is not positive definite")
   Eigen::Vector3d fused(7, 7, 7);
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Identity();
   const Eigen::Matrix3d singular = Eigen::Vector3d(1.0, 1.0, 0.0).asDiagonal();
-  CHECK_FALSE(FuseByCovariance({0, 0, 0}, singular, {1, 1, 1}, Eigen::Matrix3d::Identity(), &fused, &covariance));
+  CHECK_FALSE(
+      FuseByCovariance({0, 0, 0}, singular, {1, 1, 1}, Eigen::Matrix3d::Identity(), &fused, &covariance));
   CHECK_FALSE(FuseByCovariance({0, 0, std::nan("")}, Eigen::Matrix3d::Identity(), {1, 1, 1},
                                Eigen::Matrix3d::Identity(), &fused, &covariance));
   CHECK(fused == Eigen::Vector3d(7, 7, 7));

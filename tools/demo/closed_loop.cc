@@ -62,8 +62,9 @@ ClosedLoop::ClosedLoop(std::unique_ptr<ioct::host::NeedlePoseEstimator> estimato
   options_.planner.Validate();
   options_.safety.Validate();
   if (!std::isfinite(options_.robot_motion_sigma_um) || options_.robot_motion_sigma_um < 0.0) {
-    throw std::invalid_argument("ClosedLoop: robot_motion_sigma_um = " + std::to_string(options_.robot_motion_sigma_um) +
-                                "; expected a finite value >= 0 um");
+    throw std::invalid_argument(
+        "ClosedLoop: robot_motion_sigma_um = " + std::to_string(options_.robot_motion_sigma_um) +
+        "; expected a finite value >= 0 um");
   }
   if (options_.volumes_at_rest < 1 || options_.volumes_at_rest > 9) {
     throw std::invalid_argument("ClosedLoopOptions::volumes_at_rest = " +
@@ -399,9 +400,9 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     // weighted by their covariances, in geometric G (the optical covariances are used for G: they
     // overstate the depth part below the ILM by up to the refractive index).
     const Eigen::Vector3d predicted_G = last_stop_T_RG->inverse() * bench->MeasuredTip_R();
-    const Eigen::Matrix3d carried_um2 =
-        last_stop_covariance_um2 +
-        options_.robot_motion_sigma_um * options_.robot_motion_sigma_um * Eigen::Matrix3d::Identity();
+    const Eigen::Matrix3d carried_um2 = last_stop_covariance_um2 + options_.robot_motion_sigma_um *
+                                                                       options_.robot_motion_sigma_um *
+                                                                       Eigen::Matrix3d::Identity();
     Eigen::Vector3d fused_G;
     Eigen::Matrix3d fused_um2;
     if (ioct::host::FuseByCovariance(predicted_G, carried_um2, correction.GeometricFromOptical(pose.p_VN_um),

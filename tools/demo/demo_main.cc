@@ -38,8 +38,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A and
                     again before contact, re-acquire, and plan the rest again from the tip measured there)
   --no-stop-before-contact  stop at J only
-  --no-odometry     verify with the tip estimated after the motion only (default: its mean with the last
-                    stop's estimate carried forward by the robot's measured motion)
+  --no-odometry     verify with the tip estimated after the motion only (default: fused, by their
+                    covariances, with the last stop's estimate carried forward by the robot's motion)
+  --no-tip-fit      the networks' tip only, without the 3-D tip fit of the volume (host/needle_tip_fit.h)
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
                     classifier, host/intensity_bscan_classifier.h; default)
   --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
@@ -59,6 +60,7 @@ struct Arguments {
   bool staged = true;
   bool stop_before_contact = true;
   bool fuse_odometry = true;
+  bool tip_fit = true;
   int volumes_at_rest = 3;
   std::string bscan_model = "classical";
   int tip_calibration = 8;
@@ -128,6 +130,8 @@ Arguments Parse(int argc, char** argv) {
       arguments.volumes_at_rest = static_cast<int>(integer(1, 9));
     } else if (flag == "--no-odometry") {
       arguments.fuse_odometry = false;
+    } else if (flag == "--no-tip-fit") {
+      arguments.tip_fit = false;
     } else if (flag == "--no-stop-before-contact") {
       arguments.stop_before_contact = false;
     } else if (flag == "--single-plan") {
@@ -227,8 +231,10 @@ int main(int argc, char** argv) {
       ioct::host::SegmenterOptions projection;
       projection.model_path = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
       auto bscan_network = [&] { return ioct::demo::MakeBScanClasses(arguments.bscan_model); };
+      ioct::host::NeedlePoseOptions pose_options;
+      pose_options.fit_tip_in_volume = arguments.tip_fit;
       auto estimator = std::make_unique<ioct::host::NeedlePoseEstimator>(
-          ioct::host::MakeSegmenter(projection), bscan_network());
+          ioct::host::MakeSegmenter(projection), bscan_network(), pose_options);
       auto probe = std::make_unique<ioct::host::LayerProbe>(bscan_network());
       ioct::demo::ClosedLoopOptions options;
       options.planner.refraction = {1.0, 1.38};  // open sky: air above the ILM, tissue below

@@ -60,8 +60,10 @@ bool WritePoseDebugImages(const host::NeedlePoseEstimator& estimator, const host
   const host::NeedleTipFitScratch& maps = estimator.tip_fit_maps();
   if (pose.summary.tip_fit != "off" && maps.box_ni > 0 && maps.box_nj > 0 &&
       maps.region.size() == static_cast<std::size_t>(maps.box_ni) * maps.box_nj) {
-    const int scale_i = std::max(1, static_cast<int>(std::lround(4.0 * g.spacing_x_um / std::min(g.spacing_x_um, g.spacing_y_um))));
-    const int scale_j = std::max(1, static_cast<int>(std::lround(4.0 * g.spacing_y_um / std::min(g.spacing_x_um, g.spacing_y_um))));
+    const int scale_i = std::max(
+        1, static_cast<int>(std::lround(4.0 * g.spacing_x_um / std::min(g.spacing_x_um, g.spacing_y_um))));
+    const int scale_j = std::max(
+        1, static_cast<int>(std::lround(4.0 * g.spacing_y_um / std::min(g.spacing_x_um, g.spacing_y_um))));
     const int cell_i = std::max(1, std::min(scale_i, 2400 / std::max(maps.box_ni, 1)));
     const int cell_j = std::max(1, std::min(scale_j, 2400 / std::max(maps.box_nj, 1)));
     float low = std::numeric_limits<float>::infinity(), high = -low;

@@ -30,8 +30,11 @@ struct DebugImageOptions {
 /// Estimate() and its result `pose` on a volume of geometry `g`. Colours: grey = image, red = needle
 /// probability, green = the virtual B-scan line (projection) / the fitted axis (B-scan), blue = the
 /// estimated tip, yellow = the truth; and `prefix` + "_tip.png", a 400 x 400 um close-up of the virtual
-/// B-scan around the estimated tip at 1 um per pixel with the tips as crosses. Stages that did not run are
-/// left out. Returns false (with a message in `error`) when a file cannot be written. Never throws for data.
+/// B-scan around the estimated tip at 1 um per pixel with the tips as crosses; and `prefix` +
+/// "_footprint.png", the 3-D tip fit's A-scans (needle_tip_fit.h; grey = examined, colour = the footprint
+/// by its top surface's depth, blue shallow .. red deep) with the tips as circles. Stages that did not run
+/// are left out. Returns false (with a message in `error`) when a file cannot be written. Never throws for
+/// data.
 [[nodiscard]] bool WritePoseDebugImages(const host::NeedlePoseEstimator& estimator,
                                         const host::VolumeGeometry& g, const host::NeedlePose& pose,
                                         const std::string& prefix, const DebugImageOptions& options,

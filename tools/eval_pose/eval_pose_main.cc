@@ -22,11 +22,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <numeric>
-#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -194,10 +194,13 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
       const auto& e = records.back().error;
       const Eigen::Vector3d error_V = pose.p_VN_um - truth_optical;
       const double d2 = error_V.dot(pose.tip_covariance_um2.ldlt().solve(error_V));
-      std::fprintf(stderr, "volume %3d %-6s %-8s %-5s along %8.1f lateral %7.1f normal %7.1f  tip_fit %-12s moved %7.1f um tissue %d d2 %.2f\n", n,
-                   ioct::sim::SceneKindName(kind), truth.contact_state.c_str(),
+      std::fprintf(stderr,
+                   "volume %3d %-6s %-8s %-5s along %8.1f lateral %7.1f normal %7.1f  tip_fit %-12s moved "
+                   "%7.1f um tissue %d d2 %.2f\n",
+                   n, ioct::sim::SceneKindName(kind), truth.contact_state.c_str(),
                    ioct::sim::NeedleKindName(scene.needle.kind), e.along_um, e.lateral_um, e.normal_um,
-                   pose.summary.tip_fit.c_str(), pose.summary.tip_fit_moved_um, pose.summary.tissue_in_slice ? 1 : 0, d2);
+                   pose.summary.tip_fit.c_str(), pose.summary.tip_fit_moved_um,
+                   pose.summary.tissue_in_slice ? 1 : 0, d2);
     }
     if (!options.json && n % 20 == 0) {
       std::cerr << "volume " << n << ": tip error " << tip_um.back() << " um, " << pose.timing.total_ms
@@ -213,7 +216,8 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
             << " % lost; p95 counts a volume without a pose as an infinite error:\n";
   for (const auto& [group, entry] : groups) {
     const auto& [volumes, errors] = entry;
-    const double median_found = ioct::eval::Quantile(errors, 0.5), p95_found = ioct::eval::Quantile(errors, 0.95);
+    const double median_found = ioct::eval::Quantile(errors, 0.5),
+                 p95_found = ioct::eval::Quantile(errors, 0.95);
     const double p95_all = QuantileWithFailures(errors, volumes, 0.95);
     found[group] = {{"volumes", volumes},
                     {"found", errors.size()},
@@ -222,27 +226,29 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
                     {"tip_error_p95_found_um", Finite(p95_found)},
                     {"tip_error_p95_failures_infinite_um", Finite(p95_all)}};
     char line[200];
-    std::snprintf(line, sizeof line, "  %-14s found %3zu / %3d  median %7.1f  p95 %7.1f  p95 incl. failures %7.1f\n",
+    std::snprintf(line, sizeof line,
+                  "  %-14s found %3zu / %3d  median %7.1f  p95 %7.1f  p95 incl. failures %7.1f\n",
                   group.c_str(), errors.size(), volumes, median_found, p95_found, p95_all);
     std::cerr << line;
   }
-  return {{"lost_fraction", lost_fraction},
-          {"volumes", options.count},
-          {"statuses", statuses},
-          {"found", found},
-          {"tip_fit_codes", tip_fit_codes},
-          {"covariance_coverage_95",
-           {{"checked", covariance_checked},
-            {"inside", inside_95},
-            {"fraction", covariance_checked > 0 ? static_cast<double>(inside_95) / covariance_checked : 0.0}}},
-          {"tip_error_um", Stats(tip_um)},
-          {"tip_error_geometric_um", Stats(tip_geometric_um)},
-          {"theta_z_error_deg", Stats(theta_z_deg)},
-          {"theta_y_error_deg", Stats(theta_y_deg)},
-          {"total_ms", Stats(total_ms)},
-          {"total_ms_all_volumes", Stats(all_ms)},
-          {"projection_theta_z_error_deg", Stats(projection_theta_z_deg)},
-          {"breakdown", breakdown}};
+  return {
+      {"lost_fraction", lost_fraction},
+      {"volumes", options.count},
+      {"statuses", statuses},
+      {"found", found},
+      {"tip_fit_codes", tip_fit_codes},
+      {"covariance_coverage_95",
+       {{"checked", covariance_checked},
+        {"inside", inside_95},
+        {"fraction", covariance_checked > 0 ? static_cast<double>(inside_95) / covariance_checked : 0.0}}},
+      {"tip_error_um", Stats(tip_um)},
+      {"tip_error_geometric_um", Stats(tip_geometric_um)},
+      {"theta_z_error_deg", Stats(theta_z_deg)},
+      {"theta_y_error_deg", Stats(theta_y_deg)},
+      {"total_ms", Stats(total_ms)},
+      {"total_ms_all_volumes", Stats(all_ms)},
+      {"projection_theta_z_error_deg", Stats(projection_theta_z_deg)},
+      {"breakdown", breakdown}};
 }
 
 // The hexapod's rotations (U, V, W about X, Y, Z, degrees, applied as Rz(W) Ry(V) Rx(U)): an assumption
@@ -300,7 +306,8 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
   std::vector<std::filesystem::path> chosen;
   for (std::size_t n = 0; n < files.size(); ++n) {
     const bool validation = n % 5 == 4;
-    if (options.real_split == "all" || (options.real_split == "validation") == validation) chosen.push_back(files[n]);
+    if (options.real_split == "all" || (options.real_split == "validation") == validation)
+      chosen.push_back(files[n]);
   }
   if (options.real_limit > 0 && static_cast<int>(chosen.size()) > options.real_limit)
     chosen.resize(static_cast<std::size_t>(options.real_limit));
@@ -324,7 +331,8 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
     total_ms.push_back(pose.timing.total_ms);
     if (chosen.size() <= 50) {
       WriteDebugImages(options, *estimator, volume.geometry(), pose,
-                       "real_" + file.stem().string() + "_" + ioct::host::PoseCodeName(pose.code), std::nullopt);
+                       "real_" + file.stem().string() + "_" + ioct::host::PoseCodeName(pose.code),
+                       std::nullopt);
     }
     json row = {{"file", file.filename().string()}, {"status", ioct::host::PoseCodeName(pose.code)}};
     if (pose.ok()) {
@@ -376,8 +384,10 @@ Options Parse(int argc, char** argv) {
       std::cout
           << "usage: ioct-eval-pose [--count N] [--seed S] [--lost-fraction F] [--width-scale W]\n"
              "                      [--projection-model M] [--bscan-model M] [--engine opencv|libtorch]\n"
-             "                      [--threads T] [--real-npz-dir DIR] [--real-split all|training|validation]\n"
-             "                      [--real-limit N] [--no-tip-fit] [--gate-probability P] [--per-volume] [--json] [--json-file FILE]\n"
+             "                      [--threads T] [--real-npz-dir DIR] [--real-split "
+             "all|training|validation]\n"
+             "                      [--real-limit N] [--no-tip-fit] [--gate-probability P] [--per-volume] "
+             "[--json] [--json-file FILE]\n"
              "                      [--debug-png-dir DIR] [--debug-count N]\n"
              "See docs/vision.md (\"Evaluation tool\") for what each prints.\n";
       std::exit(0);
@@ -405,8 +415,10 @@ Options Parse(int argc, char** argv) {
       options.real_npz_dir = value();
     } else if (flag == "--real-split") {
       options.real_split = value();
-      if (options.real_split != "all" && options.real_split != "training" && options.real_split != "validation")
-        throw std::invalid_argument("--real-split: all, training or validation (got '" + options.real_split + "')");
+      if (options.real_split != "all" && options.real_split != "training" &&
+          options.real_split != "validation")
+        throw std::invalid_argument("--real-split: all, training or validation (got '" + options.real_split +
+                                    "')");
     } else if (flag == "--real-limit") {
       options.real_limit = std::stoi(value());
     } else if (flag == "--gate-probability") {

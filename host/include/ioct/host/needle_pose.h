@@ -158,7 +158,7 @@ struct PoseSummary {
   /// tip along the axis from the networks' tip (um, positive = forward), the A-scans of the needle's
   /// footprint, and the depths suppressed as fixed-pattern reflections.
   std::string tip_fit = "off";
-  bool tissue_in_slice = false;  ///< the B-scan network found the ILM in the slice (the fit was gated)
+  bool tissue_in_slice = false;   ///< the B-scan network found the ILM in the slice (the fit was gated)
   bool tip_fit_refitted = false;  ///< fitted a second time along the footprint's own direction
   double tip_fit_moved_um = 0.0;
   int tip_fit_footprint_ascans = 0;

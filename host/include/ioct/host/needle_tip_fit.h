@@ -100,10 +100,10 @@ struct NeedleTipFitOptions {
 /// Why FitNeedleTip stopped.
 enum class NeedleTipFitCode {
   kOk,
-  kNoShaft,       ///< no needle surface along the shaft behind the prior tip (the prior is not on a needle)
-  kLowContrast,   ///< the shaft's level is not above the background noise
-  kTipAtBorder,   ///< the footprint's front touches the volume's XY border: the tip may be outside
-  kBadPrior,      ///< the prior tip or axis is not finite or outside the volume
+  kNoShaft,      ///< no needle surface along the shaft behind the prior tip (the prior is not on a needle)
+  kLowContrast,  ///< the shaft's level is not above the background noise
+  kTipAtBorder,  ///< the footprint's front touches the volume's XY border: the tip may be outside
+  kBadPrior,     ///< the prior tip or axis is not finite or outside the volume
 };
 
 /// Stable text: "ok", "no_shaft", "low_contrast", "tip_at_border", "bad_prior".
@@ -118,13 +118,13 @@ struct [[nodiscard]] NeedleTipFit {
   Eigen::Matrix3d covariance_um2 = Eigen::Matrix3d::Identity();
   /// Standard deviations in the needle frame (along, lateral, normal), um, before the rotation into V.
   Eigen::Vector3d sigma_needle_um = Eigen::Vector3d::Zero();
-  double shaft_level = 0.0;        ///< median peak along the reference shaft, sample units above background
-  double front_level = 0.0;        ///< level of the front part the end is judged against
-  double noise_sigma = 0.0;        ///< robust standard deviation of the suppressed background, sample units
-  double moved_along_um = 0.0;     ///< tip - prior tip along d_V, um (positive = further forward)
-  int footprint_ascans = 0;        ///< A-scans in the needle's region
-  int corridor_ascans = 0;         ///< A-scans examined
-  int suppressed_rows = 0;         ///< depths whose background level is above the noise (fixed pattern)
+  double shaft_level = 0.0;     ///< median peak along the reference shaft, sample units above background
+  double front_level = 0.0;     ///< level of the front part the end is judged against
+  double noise_sigma = 0.0;     ///< robust standard deviation of the suppressed background, sample units
+  double moved_along_um = 0.0;  ///< tip - prior tip along d_V, um (positive = further forward)
+  int footprint_ascans = 0;     ///< A-scans in the needle's region
+  int corridor_ascans = 0;      ///< A-scans examined
+  int suppressed_rows = 0;      ///< depths whose background level is above the noise (fixed pattern)
   /// Principal direction of the footprint in XY (amplitude-weighted), oriented like the prior's: when it
   /// differs from the prior's direction, the corridor was off the needle (the caller may fit again along it).
   Eigen::Vector2d footprint_axis_xy = Eigen::Vector2d::UnitY();
@@ -155,9 +155,9 @@ struct NeedleTipFitScratch {
   std::vector<double> background;  // per depth
   std::vector<std::size_t> grid;   // offsets of the background's A-scans
   std::vector<float> values;
-  std::vector<float> amplitude;  ///< peak per A-scan of the box, -1 where not examined
-  std::vector<float> top_um;     ///< top surface per A-scan of the box (optical, um), NaN where none
-  std::vector<int> region;       ///< 1 where the A-scan belongs to the needle's footprint
+  std::vector<float> amplitude;         ///< peak per A-scan of the box, -1 where not examined
+  std::vector<float> top_um;            ///< top surface per A-scan of the box (optical, um), NaN where none
+  std::vector<int> region;              ///< 1 where the A-scan belongs to the needle's footprint
   std::vector<float> window_center_um;  // per A-scan: depth its window was centred on
   std::vector<int> stack;
   std::vector<double> profile;
