@@ -40,7 +40,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --no-stop-before-contact  stop at J only
   --no-odometry     verify with the tip estimated after the motion only (default: fused, by their
                     covariances, with the last stop's estimate carried forward by the robot's motion)
-  --no-tip-fit      the networks' tip only, without the 3-D tip fit of the volume (host/needle_tip_fit.h)
+  --no-tip-fit      the networks' tip only, without the 3-D tip fit of the volume (host/needle_tip_fit.h);
+                    its fallback covariance (40 um per axis) exceeds the planner's uncertainty limit, so
+                    every plan is refused (uncertain-tip): for comparing poses, not for navigating
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
                     classifier, host/intensity_bscan_classifier.h; default)
   --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
