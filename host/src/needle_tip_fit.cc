@@ -198,19 +198,34 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
     for (int i = 0; i < g.ascan_count; i += step_i) grid.push_back(g.ascan_offset(i, j));
   }
   if (grid.empty()) return Failed(fit, NeedleTipFitCode::kBadPrior, "every B-scan of the volume is lost");
-  // Every depth (the footprint's growth may follow the needle outside the prior's windows).
-  for (int k = 0; k < K; ++k) {
-    values.clear();
-    for (const std::size_t offset : grid)
-      values.push_back(Sample(volume, offset + static_cast<std::size_t>(k)));
-    auto q = values.begin() + static_cast<std::ptrdiff_t>(options.background_quantile * (values.size() - 1));
-    std::nth_element(values.begin(), q, values.end());
+  // Rows are computed when first needed (the windows actually examined; the footprint's growth may
+  // follow the needle outside the prior's windows): [ready_lo, ready_hi] is the computed interval.
+  int ready_lo = 0, ready_hi = -1;
+  std::vector<float>& row = scratch->row;  // compute_row's own scratch: it runs inside examine()
+  auto compute_row = [&](int k) {
+    row.clear();
+    for (const std::size_t offset : grid) row.push_back(Sample(volume, offset + static_cast<std::size_t>(k)));
+    auto q = row.begin() + static_cast<std::ptrdiff_t>(options.background_quantile * (row.size() - 1));
+    std::nth_element(row.begin(), q, row.end());
     background[static_cast<std::size_t>(k)] = *q;
-  }
-  values.clear();
+  };
+  auto ensure_rows = [&](int a, int b) {
+    if (ready_hi < ready_lo) {
+      for (int k = a; k <= b; ++k) compute_row(k);
+      ready_lo = a, ready_hi = b;
+      return;
+    }
+    for (int k = a; k < ready_lo; ++k) compute_row(k);
+    for (int k = ready_hi + 1; k <= b; ++k) compute_row(k);
+    ready_lo = std::min(ready_lo, a), ready_hi = std::max(ready_hi, b);
+  };
+  // The noise of the suppressed samples over the prior's windows along the corridor (every k_stride-th
+  // row: at most 64 rows computed here, outside the ready interval).
   const int k_stride = std::max(1, (k_max - k_min + 1) / 64);
-  for (const std::size_t offset : grid) {
-    for (int k = k_min; k <= k_max; k += k_stride)
+  values.clear();
+  for (int k = k_min; k <= k_max; k += k_stride) {
+    compute_row(k);
+    for (const std::size_t offset : grid)
       values.push_back(Sample(volume, offset + static_cast<std::size_t>(k)) -
                        static_cast<float>(background[static_cast<std::size_t>(k)]));
   }
@@ -218,8 +233,6 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   for (float& v : values) v = std::abs(v - static_cast<float>(center));
   // A floor of half a quantisation step: thresholded data (mostly exact zeros) has a MAD of 0.
   fit.noise_sigma = std::max(1.4826 * Median(&values), 0.5);
-  for (int k = k_min; k <= k_max; ++k)
-    fit.suppressed_rows += background[static_cast<std::size_t>(k)] - center > 3.0 * fit.noise_sigma ? 1 : 0;
 
   // 2. Peak and top surface of an A-scan in the depth samples [k_lo, k_hi].
   std::vector<float>& amplitude = scratch->amplitude;
@@ -227,6 +240,7 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   amplitude.assign(static_cast<std::size_t>(ni) * nj, -1.0f);  // -1: not examined (or lost)
   top.assign(amplitude.size(), kNoSurface);
   auto examine = [&](int i, int j, int k_lo, int k_hi) {
+    ensure_rows(k_lo, k_hi);
     const std::size_t offset = g.ascan_offset(i, j);
     // The peak of a reflection at least two samples deep: each sample's level is the smaller of itself and
     // its brighter depth neighbour, so that isolated single-sample noise (salt) is not a surface.
@@ -525,6 +539,9 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   const Eigen::Vector2d xy = tip_xy + t_end * u + l_tip * w;
   fit.p_VN_um = {xy.x(), xy.y(), z0};
   fit.moved_along_um = (fit.p_VN_um - prior_tip_V_um).dot(prior_axis_V);
+
+  for (int k = ready_lo; k <= ready_hi; ++k)
+    fit.suppressed_rows += background[static_cast<std::size_t>(k)] - center > 3.0 * fit.noise_sigma ? 1 : 0;
 
   // 5. Covariance in (u, w, z), then in V.
   const double sigma_edge = edge_slope > 0.0 ? fit.noise_sigma / edge_slope : pitch_along;

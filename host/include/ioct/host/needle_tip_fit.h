@@ -155,6 +155,7 @@ struct NeedleTipFitScratch {
   std::vector<double> background;  // per depth
   std::vector<std::size_t> grid;   // offsets of the background's A-scans
   std::vector<float> values;
+  std::vector<float> row;
   std::vector<float> amplitude;         ///< peak per A-scan of the box, -1 where not examined
   std::vector<float> top_um;            ///< top surface per A-scan of the box (optical, um), NaN where none
   std::vector<int> region;              ///< 1 where the A-scan belongs to the needle's footprint
