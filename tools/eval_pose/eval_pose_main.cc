@@ -57,6 +57,7 @@ struct Options {
   std::string real_split = "all";  // all | training | validation (files in name order, every 5th validates)
   int real_limit = 0;              // > 0: at most this many files of the split (quick runs)
   bool tip_fit = true;             // false: the networks' tip only (the pipeline before issue 11)
+  std::vector<std::pair<std::string, double>> tip_fit_settings;  // --tip-fit NAME=VALUE
   double gate_probability = -1.0;  // >= 0: overrides NeedlePoseOptions::gate_probability (0 = no gate)
   bool per_volume = false;         // one line per simulated volume on stderr (its error and the tip fit)
   bool json = false;
@@ -114,6 +115,30 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& op
   pose.threads = options.threads;
   pose.fit_tip_in_volume = options.tip_fit;
   if (options.gate_probability >= 0.0) pose.gate_probability = options.gate_probability;
+  ioct::host::NeedleTipFitOptions& fit = pose.tip_fit;
+  const std::map<std::string, double*> fields = {{"background_quantile", &fit.background_quantile},
+                                                 {"corridor_half_width_um", &fit.corridor_half_width_um},
+                                                 {"reference_length_um", &fit.reference_length_um},
+                                                 {"depth_above_um", &fit.depth_above_um},
+                                                 {"depth_below_um", &fit.depth_below_um},
+                                                 {"footprint_level", &fit.footprint_level},
+                                                 {"bridge_gap_um", &fit.bridge_gap_um},
+                                                 {"track_depth_um", &fit.track_depth_um},
+                                                 {"max_surface_slope", &fit.max_surface_slope},
+                                                 {"end_level", &fit.end_level},
+                                                 {"front_length_um", &fit.front_length_um},
+                                                 {"model_sigma_um", &fit.model_sigma_um},
+                                                 {"covariance_scale", &fit.covariance_scale}};
+  for (const auto& [name, value] : options.tip_fit_settings) {
+    const auto field = fields.find(name);
+    if (field == fields.end()) {
+      std::string names;
+      for (const auto& entry : fields) names += " " + entry.first;
+      throw std::invalid_argument("--tip-fit " + name +
+                                  ": not a NeedleTipFitOptions field; accepted:" + names);
+    }
+    *field->second = value;
+  }
   return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(projection),
                                                            ioct::host::MakeSegmenter(bscan), pose);
 }
@@ -386,7 +411,8 @@ Options Parse(int argc, char** argv) {
              "                      [--projection-model M] [--bscan-model M] [--engine opencv|libtorch]\n"
              "                      [--threads T] [--real-npz-dir DIR] [--real-split "
              "all|training|validation]\n"
-             "                      [--real-limit N] [--no-tip-fit] [--gate-probability P] [--per-volume] "
+             "                      [--real-limit N] [--no-tip-fit] [--gate-probability P] [--tip-fit "
+             "NAME=VALUE]... [--per-volume] "
              "[--json] [--json-file FILE]\n"
              "                      [--debug-png-dir DIR] [--debug-count N]\n"
              "See docs/vision.md (\"Evaluation tool\") for what each prints.\n";
@@ -423,6 +449,20 @@ Options Parse(int argc, char** argv) {
       options.real_limit = std::stoi(value());
     } else if (flag == "--gate-probability") {
       options.gate_probability = std::stod(value());
+    } else if (flag == "--tip-fit") {
+      const std::string setting = value();
+      const std::size_t equals = setting.find('=');
+      std::size_t used = 0;
+      double number = std::numeric_limits<double>::quiet_NaN();
+      try {
+        number = std::stod(setting.substr(equals + 1), &used);
+      } catch (const std::exception&) {
+      }
+      if (equals == std::string::npos || used == 0 || used != setting.size() - equals - 1 ||
+          !std::isfinite(number))
+        throw std::invalid_argument(
+            "--tip-fit: expected NAME=NUMBER (a field of host/needle_tip_fit.h), got '" + setting + "'");
+      options.tip_fit_settings.emplace_back(setting.substr(0, equals), number);
     } else if (flag == "--per-volume") {
       options.per_volume = true;
     } else if (flag == "--no-tip-fit") {
