@@ -3,32 +3,37 @@
 /// docs/vision.md). The networks give the prior (the projection's line, the virtual B-scan's axis and
 /// tip); this stage measures the tip in the full-resolution volume around that prior:
 ///  1. Fixed-pattern suppression: a per-depth background level, the `background_quantile` of the samples at
-///     that depth over a grid of A-scans, is subtracted from every sample. Reflections that most A-scans
-///     show at one depth (the Laves volumes' artefact rows, a flat fluid surface) vanish; a needle, which
-///     covers a small share of the A-scans at any depth, keeps its level.
-///  2. Needle surface per A-scan: in every A-scan of a corridor around the prior axis, the peak of the
-///     suppressed samples in a depth window around the axis, and the top surface = where the samples first
-///     reach half that peak from above (linear interpolation between samples: sub-sample depth).
+///     that depth over a grid of A-scans (computed for the depths the fit examines), is subtracted from
+///     every sample. Reflections that most A-scans show at one depth (the Laves volumes' artefact rows, a
+///     flat fluid surface) vanish; a needle, which covers a small share of the A-scans at any depth, keeps
+///     its level.
+///  2. Needle surface per A-scan: the peak of the suppressed samples in a depth window (of reflections at
+///     least two samples deep: single-sample salt is no surface), and the top surface = the first local
+///     maximum after the samples reach half that peak, refined by a parabola (a plateau: its upper edge).
 ///  3. Footprint: the A-scans whose peak reaches `footprint_level` x the shaft's level (median peak along
-///     the shaft behind the prior tip), grown as one region from the shaft (gaps up to `bridge_gap_um`
-///     bridged); each new A-scan is examined in a depth window around the top surface of the A-scan it was
-///     reached from, so that a needle that bends or tapers away from the prior's straight axis is followed
-///     and bright structures that do not touch the needle (tissue, a second reflection) are not.
+///     the shaft behind the prior tip, in the prior's depth window), grown as one region from the shaft
+///     (gaps up to `bridge_gap_um` bridged); each new A-scan is examined in a depth window around the top
+///     surface of the A-scan it was reached from, so that a needle that bends or tapers away from the
+///     prior's straight axis is followed and bright structures that do not touch the needle are not.
+///     Optionally limited to an XY gate (NeedleFootprintGate) and to A-scans dark below their reflection
+///     (`require_shadow`): the estimator turns both on where the slice shows tissue.
 ///  4. The tip along the axis: the amplitude map (peaks inside the region, 0 outside) is sampled along lines
-///     parallel to the axis; the tip is the last position where the profile reaches half the level of the
+///     parallel to the axis; the tip is the last position where the profile reaches `end_level` of the
 ///     needle's own front part (the last `front_length` of the footprint, i.e. the bevel's level, not the
-///     shaft's), interpolated between the samples: sub-pitch. Its lateral position is where that front
-///     profile peaks, its depth the top surface there, extrapolated to the end along the surface's own slope.
-///  5. Covariance in the needle frame (along, lateral, normal) from the fit: the grid's quantisation along
-///     each direction, the noise over the edge's slope along the axis, the top surface's residual in depth,
-///     and a floor (`model_sigma_um`), rotated into V.
+///     shaft's), interpolated between the samples: sub-pitch. Its lateral position is the amplitude-weighted
+///     centre of the lines just behind it; its depth the top surface of the front A-scans, an IRLS line
+///     extrapolated to the end along the surface's own slope.
+///  5. Covariance in (along the axis in XY, lateral, depth) from the fit: the grid's quantisation along
+///     each direction, the noise over the edge's slope along the axis, the depth line's robust residual and
+///     the slope's coupling of depth to the end, plus a floor (`model_sigma_um`), times
+///     `covariance_scale`, rotated into V.
 /// Every length that matters for sampling is derived from the volume's spacing (the step along the axis,
 /// the lateral sampling, the front length's minimum of three pitches), so that the same code works at 2.5 um
 /// and at 47 um lateral pitch.
 ///
-/// Frames and units: V = volume frame (volume.h), um, z = optical depth. Needle frame (for the covariance):
-/// along = d_V (towards the tip), lateral = horizontal unit perpendicular to d_V, normal = along x lateral
-/// (downwards for a horizontal needle).
+/// Frames and units: V = volume frame (volume.h), um, z = optical depth. The fit's own frame: along = the
+/// prior axis' horizontal direction u (towards the tip), lateral = w (horizontal, perpendicular to u),
+/// depth = z.
 
 #include <Eigen/Core>
 #include <cstddef>
@@ -116,7 +121,7 @@ struct [[nodiscard]] NeedleTipFit {
   Eigen::Vector3d p_VN_um = Eigen::Vector3d::Zero();  ///< the tip, optical depth
   /// Covariance of p_VN_um in V, um^2 (symmetric positive definite when ok).
   Eigen::Matrix3d covariance_um2 = Eigen::Matrix3d::Identity();
-  /// Standard deviations in the needle frame (along, lateral, normal), um, before the rotation into V.
+  /// Standard deviations in the fit's frame (along in XY, lateral, depth), um, before the rotation into V.
   Eigen::Vector3d sigma_needle_um = Eigen::Vector3d::Zero();
   double shaft_level = 0.0;     ///< median peak along the reference shaft, sample units above background
   double front_level = 0.0;     ///< level of the front part the end is judged against
