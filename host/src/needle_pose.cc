@@ -212,12 +212,11 @@ bool NeedlePoseEstimator::FitProjection(const Volume& volume, const AxialProject
     }
   }
   line_xy_ = fit.line;
-  projection_length_um_ = t_max - t_min;
   // Slope standard deviation of a line fitted to n points spread evenly over length L: rms / (L sqrt(n /
   // 12)).
   pose->theta_z_sigma_rad =
       fit.summary.residual_rms_um /
-      std::max(projection_length_um_ * std::sqrt(std::max(fit.summary.inlier_count, 1) / 12.0), 1.0);
+      std::max((t_max - t_min) * std::sqrt(std::max(fit.summary.inlier_count, 1) / 12.0), 1.0);
   extent_low_xy_ = line_xy_.point_um + t_min * line_xy_.direction;
   extent_high_xy_ = line_xy_.point_um + t_max * line_xy_.direction;
   // An end within the margin plus one A-scan / B-scan pitch (the grid's own quantisation) is at the edge.

@@ -74,7 +74,46 @@ double Median(std::vector<float>* values) {
   return *middle;
 }
 
+// Binary dilation of `mask` (CV_8U) by a (2 radius_u + 1) x (2 radius_v + 1) rectangle into `out`, by two
+// running-count passes; no allocation once `temp` and `out` have the mask's size.
+void DilateRectangle(const cv::Mat& mask, int radius_u, int radius_v, cv::Mat* temp, cv::Mat* out) {
+  temp->create(mask.size(), CV_8U);
+  out->create(mask.size(), CV_8U);
+  for (int v = 0; v < mask.rows; ++v) {
+    const std::uint8_t* in = mask.ptr<std::uint8_t>(v);
+    std::uint8_t* row = temp->ptr<std::uint8_t>(v);
+    int count = 0;  // nonzero pixels in [u - radius_u, u + radius_u]
+    for (int u = 0; u < std::min(radius_u, mask.cols); ++u) count += in[u] != 0;
+    for (int u = 0; u < mask.cols; ++u) {
+      if (u + radius_u < mask.cols) count += in[u + radius_u] != 0;
+      if (u - radius_u - 1 >= 0) count -= in[u - radius_u - 1] != 0;
+      row[u] = count > 0 ? 255 : 0;
+    }
+  }
+  for (int u = 0; u < mask.cols; ++u) {
+    int count = 0;
+    for (int v = 0; v < std::min(radius_v, mask.rows); ++v) count += temp->at<std::uint8_t>(v, u) != 0;
+    for (int v = 0; v < mask.rows; ++v) {
+      if (v + radius_v < mask.rows) count += temp->at<std::uint8_t>(v + radius_v, u) != 0;
+      if (v - radius_v - 1 >= 0) count -= temp->at<std::uint8_t>(v - radius_v - 1, u) != 0;
+      out->at<std::uint8_t>(v, u) = count > 0 ? 255 : 0;
+    }
+  }
+}
+
 }  // namespace
+
+void NeedleFootprintGate::Build(const cv::Mat& probability_map, double map_scale_x, double map_scale_y,
+                                const VolumeGeometry& g, double probability, double margin_um) {
+  cv::compare(probability_map, probability, mask_, cv::CMP_GE);
+  const int radius_u = std::max(
+      1, static_cast<int>(std::ceil(std::max(margin_um, g.spacing_x_um) / (map_scale_x * g.spacing_x_um))));
+  const int radius_v = std::max(
+      1, static_cast<int>(std::ceil(std::max(margin_um, g.spacing_y_um) / (map_scale_y * g.spacing_y_um))));
+  DilateRectangle(mask_, radius_u, radius_v, &temp_, &allowed);
+  scale_x = map_scale_x;
+  scale_y = map_scale_y;
+}
 
 void NeedleTipFitOptions::Validate() const {
   auto fail = [](const std::string& what) {

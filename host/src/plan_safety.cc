@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "ioct/host/needle_tip_fit.h"
+
 namespace ioct::host {
 
 namespace {
@@ -209,10 +211,10 @@ SafetyVerdict CheckPlanSafety(const PlanningRequest& request, const PlanningResu
   }
   const Eigen::Matrix3d& covariance = request.needle.tip_covariance_um2;
   if (!covariance.isZero()) {
-    // 95 % ellipsoid of a 3-D Gaussian: semi-axes sqrt(7.815 lambda).
+    // The 95 % ellipsoid's largest semi-axis.
     const double lambda_max =
         Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance).eigenvalues().maxCoeff();
-    const double semi_axis_um = std::sqrt(7.815 * std::max(lambda_max, 0.0));
+    const double semi_axis_um = std::sqrt(kChiSquare95ThreeDof * std::max(lambda_max, 0.0));
     if (!covariance.allFinite() || !(semi_axis_um <= options.max_tip_uncertainty_um)) {
       verdict.refusals.push_back(
           {RefusalCode::kUncertainTip, "the tip's 95 % uncertainty reaches " + Um(semi_axis_um) +

@@ -36,34 +36,6 @@ void MeanAScan(const Volume& volume, std::vector<double>* profile) {
   }
 }
 
-// Binary dilation of `mask` (CV_8U) by a (2 radius_u + 1) x (2 radius_v + 1) rectangle into `out`, by two
-// running-count passes; no allocation once `temp` and `out` have the mask's size (cv::dilate allocates its
-// filter engine on every call).
-void DilateRectangle(const cv::Mat& mask, int radius_u, int radius_v, cv::Mat* temp, cv::Mat* out) {
-  temp->create(mask.size(), CV_8U);
-  out->create(mask.size(), CV_8U);
-  for (int v = 0; v < mask.rows; ++v) {
-    const std::uint8_t* in = mask.ptr<std::uint8_t>(v);
-    std::uint8_t* row = temp->ptr<std::uint8_t>(v);
-    int count = 0;  // nonzero pixels in [u - radius_u, u + radius_u]
-    for (int u = 0; u < std::min(radius_u, mask.cols); ++u) count += in[u] != 0;
-    for (int u = 0; u < mask.cols; ++u) {
-      if (u + radius_u < mask.cols) count += in[u + radius_u] != 0;
-      if (u - radius_u - 1 >= 0) count -= in[u - radius_u - 1] != 0;
-      row[u] = count > 0 ? 255 : 0;
-    }
-  }
-  for (int u = 0; u < mask.cols; ++u) {
-    int count = 0;
-    for (int v = 0; v < std::min(radius_v, mask.rows); ++v) count += temp->at<std::uint8_t>(v, u) != 0;
-    for (int v = 0; v < mask.rows; ++v) {
-      if (v + radius_v < mask.rows) count += temp->at<std::uint8_t>(v + radius_v, u) != 0;
-      if (v - radius_v - 1 >= 0) count -= temp->at<std::uint8_t>(v - radius_v - 1, u) != 0;
-      out->at<std::uint8_t>(v, u) = count > 0 ? 255 : 0;
-    }
-  }
-}
-
 }  // namespace
 
 using pose_internal::Clock;
@@ -274,66 +246,10 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
     for (const float ilm : boundaries_.ilm_px) ilm_columns += std::isfinite(ilm) ? 1 : 0;
   }
   pose->summary.tissue_in_slice = ilm_columns >= options_.gate_tissue_fraction * columns;
-  // Stage 5b: the tip measured in 3-D from the raw intensities around the networks' tip. With tissue in
-  // the slice, the footprint stays inside the projection network's needle map: in a log-scaled display the
-  // retina is as bright as the needle, and intensity alone would follow it.
-  pose->summary.tip_fit = "off";
-  if (options_.fit_tip_in_volume) {
-    const NeedleFootprintGate* gate = nullptr;
-    if (options_.gate_probability > 0.0 && pose->summary.tissue_in_slice) {
-      // The projection network's needle map, thresholded and dilated by the margin (in network pixels).
-      const cv::Mat& map = projection_output_.probability[1];
-      cv::compare(map, options_.gate_probability, gate_mask_, cv::CMP_GE);
-      // At least one A-scan / B-scan pitch along each axis: a coarse grid's edge A-scans are partly needle.
-      const int radius_u =
-          std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_x_um) /
-                                                 (projection_output_.scale_x * g.spacing_x_um))));
-      const int radius_v =
-          std::max(1, static_cast<int>(std::ceil(std::max(options_.gate_margin_um, g.spacing_y_um) /
-                                                 (projection_output_.scale_y * g.spacing_y_um))));
-      DilateRectangle(gate_mask_, radius_u, radius_v, &gate_temp_, &gate_.allowed);
-      gate_.scale_x = projection_output_.scale_x;
-      gate_.scale_y = projection_output_.scale_y;
-      gate = &gate_;
-    }
-    NeedleTipFitOptions tip_options = options_.tip_fit;
-    tip_options.require_shadow =
-        tip_options.require_shadow || (options_.shadow_in_tissue && pose->summary.tissue_in_slice);
-    NeedleTipFit tip =
-        FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, tip_options, &tip_fit_scratch_, gate);
-    // A footprint that runs at an angle to the projection's line means the corridor missed part of the
-    // needle (a projection fit pulled by a bend near the border): fit once more along the footprint.
-    const Eigen::Vector2d prior_xy = pose->direction_V.head<2>().normalized();
-    // (Not when gated: the projection network's map, not the corridor, bounds the footprint then.)
-    if (gate == nullptr && tip.footprint_ascans > 0 && tip.code != NeedleTipFitCode::kTipAtBorder &&
-        std::acos(std::clamp(tip.footprint_axis_xy.dot(prior_xy), -1.0, 1.0)) > options_.refit_angle_rad) {
-      const double horizontal = std::hypot(pose->direction_V.x(), pose->direction_V.y());
-      const Eigen::Vector3d axis(tip.footprint_axis_xy.x() * horizontal,
-                                 tip.footprint_axis_xy.y() * horizontal, pose->direction_V.z());
-      const NeedleTipFit again = FitNeedleTip(volume, tip.ok() ? tip.p_VN_um : pose->p_VN_um,
-                                              axis.normalized(), tip_options, &tip_fit_scratch_, gate);
-      if (again.ok() || again.code == NeedleTipFitCode::kTipAtBorder) {
-        const Eigen::Vector3d original = pose->p_VN_um;
-        tip = again;
-        tip.moved_along_um = (tip.p_VN_um - original).dot(pose->direction_V);
-        pose->summary.tip_fit_refitted = true;
-      }
-    }
-    pose->summary.tip_fit = NeedleTipFitCodeName(tip.code);
-    pose->summary.tip_fit_footprint_ascans = tip.footprint_ascans;
-    pose->summary.tip_fit_suppressed_rows = tip.suppressed_rows;
-    if (tip.code == NeedleTipFitCode::kTipAtBorder) {
-      finish();
-      Fail(pose, PoseCode::kTipHidden, "3-D tip fit: " + tip.message);
-      return false;
-    }
-    if (tip.ok()) {
-      pose->summary.tip_fit_moved_um = tip.moved_along_um;
-      pose->p_VN_um = tip.p_VN_um;
-      pose->tip_covariance_um2 = tip.covariance_um2;
-      tip_xy = tip.p_VN_um.head<2>();
-      tip_sz = {virtual_bscan_.AlongLineUm({tip_xy.x(), tip_xy.y(), 0.0}), tip.p_VN_um.z()};
-    }
+  // Stage 5b: the tip measured in 3-D from the raw intensities around the networks' tip.
+  if (!MeasureTipInVolume(volume, pose, &tip_xy, &tip_sz)) {
+    finish();
+    return false;
   }
   pose->tip_voxel = g.VoxelFromPoint(pose->p_VN_um);
   pose->summary.bscan_ok = true;
@@ -391,6 +307,60 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
              std::to_string(pose->summary.tip_bscan_span_um) + " um apart; at most " +
              std::to_string(options_.max_tip_bscan_span * g.spacing_y_um) + " um accepted");
     return false;
+  }
+  return true;
+}
+
+// Stage 5b (needle_tip_fit.h) on the networks' tip in `pose`. With tissue in the slice, the footprint stays
+// inside the projection network's needle map and needs the needle's shadow: in a log-scaled display the
+// retina is as bright as the needle, and intensity alone would follow it. Updates the tip, its covariance
+// and (s, z) in the virtual B-scan; false (with the pose failed as tip_hidden) when the footprint reaches
+// the volume's border.
+bool NeedlePoseEstimator::MeasureTipInVolume(const Volume& volume, NeedlePose* pose, Eigen::Vector2d* tip_xy,
+                                             Eigen::Vector2d* tip_sz) {
+  pose->summary.tip_fit = "off";
+  if (!options_.fit_tip_in_volume) return true;
+  const NeedleFootprintGate* gate = nullptr;
+  if (options_.gate_probability > 0.0 && pose->summary.tissue_in_slice) {
+    gate_.Build(projection_output_.probability[1], projection_output_.scale_x, projection_output_.scale_y,
+                volume.geometry(), options_.gate_probability, options_.gate_margin_um);
+    gate = &gate_;
+  }
+  NeedleTipFitOptions tip_options = options_.tip_fit;
+  tip_options.require_shadow =
+      tip_options.require_shadow || (options_.shadow_in_tissue && pose->summary.tissue_in_slice);
+  NeedleTipFit tip =
+      FitNeedleTip(volume, pose->p_VN_um, pose->direction_V, tip_options, &tip_fit_scratch_, gate);
+  // A footprint that runs at an angle to the projection's line means the corridor missed part of the
+  // needle (a projection fit pulled by a bend near the border): fit once more along the footprint.
+  // (Not when gated: the projection network's map, not the corridor, bounds the footprint then.)
+  const Eigen::Vector2d prior_xy = pose->direction_V.head<2>().normalized();
+  if (gate == nullptr && tip.footprint_ascans > 0 && tip.code != NeedleTipFitCode::kTipAtBorder &&
+      std::acos(std::clamp(tip.footprint_axis_xy.dot(prior_xy), -1.0, 1.0)) > options_.refit_angle_rad) {
+    const double horizontal = std::hypot(pose->direction_V.x(), pose->direction_V.y());
+    const Eigen::Vector3d axis(tip.footprint_axis_xy.x() * horizontal, tip.footprint_axis_xy.y() * horizontal,
+                               pose->direction_V.z());
+    const NeedleTipFit again = FitNeedleTip(volume, tip.ok() ? tip.p_VN_um : pose->p_VN_um, axis.normalized(),
+                                            tip_options, &tip_fit_scratch_, gate);
+    if (again.ok() || again.code == NeedleTipFitCode::kTipAtBorder) {
+      tip = again;
+      tip.moved_along_um = (tip.p_VN_um - pose->p_VN_um).dot(pose->direction_V);
+      pose->summary.tip_fit_refitted = true;
+    }
+  }
+  pose->summary.tip_fit = NeedleTipFitCodeName(tip.code);
+  pose->summary.tip_fit_footprint_ascans = tip.footprint_ascans;
+  pose->summary.tip_fit_suppressed_rows = tip.suppressed_rows;
+  if (tip.code == NeedleTipFitCode::kTipAtBorder) {
+    pose_internal::Fail(pose, PoseCode::kTipHidden, "3-D tip fit: " + tip.message);
+    return false;
+  }
+  if (tip.ok()) {
+    pose->summary.tip_fit_moved_um = tip.moved_along_um;
+    pose->p_VN_um = tip.p_VN_um;
+    pose->tip_covariance_um2 = tip.covariance_um2;
+    *tip_xy = tip.p_VN_um.head<2>();
+    *tip_sz = {virtual_bscan_.AlongLineUm({tip_xy->x(), tip_xy->y(), 0.0}), tip.p_VN_um.z()};
   }
   return true;
 }

@@ -268,7 +268,7 @@ TEST_CASE("FitNeedleTip's 95 % ellipsoid holds most true tips over random poses 
     CHECK((S - S.transpose()).norm() < 1e-9);
     CHECK(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(S).eigenvalues().minCoeff() > 0.0);
     const Eigen::Vector3d e = fit.p_VN_um - c.needle.tip_um;
-    inside += e.dot(S.ldlt().solve(e)) <= 7.815 ? 1 : 0;
+    inside += e.dot(S.ldlt().solve(e)) <= kChiSquare95ThreeDof ? 1 : 0;
     ++total;
   }
   INFO(inside << " of " << total << " inside the 95 % ellipsoid");

@@ -81,17 +81,14 @@ void WriteDebugImages(const Options& options, const ioct::host::NeedlePoseEstima
 }
 
 // The q-quantile of the errors with every volume that gave no pose counted as an infinite error.
+// The failures sort last: the quantile's position among all volumes either falls among the errors (their
+// quantile at the same position) or reaches a failure (infinite).
 double QuantileWithFailures(const std::vector<double>& errors, int volumes, double q) {
-  std::vector<double> all = errors;
-  all.resize(static_cast<std::size_t>(std::max(volumes, static_cast<int>(errors.size()))),
-             std::numeric_limits<double>::infinity());
-  std::sort(all.begin(), all.end());
-  if (all.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const double position = q * static_cast<double>(all.size() - 1);
-  const std::size_t low = static_cast<std::size_t>(std::floor(position));
-  const std::size_t high = std::min(low + 1, all.size() - 1);
-  if (std::isinf(all[high])) return std::isinf(all[low]) || position > low ? all[high] : all[low];
-  return all[low] + (position - low) * (all[high] - all[low]);
+  const std::size_t n = errors.size(), all = std::max(static_cast<std::size_t>(std::max(volumes, 0)), n);
+  if (all == 0) return std::numeric_limits<double>::quiet_NaN();
+  const double position = q * static_cast<double>(all - 1);
+  if (n == 0 || position > static_cast<double>(n - 1)) return std::numeric_limits<double>::infinity();
+  return ioct::eval::Quantile(errors, n > 1 ? position / static_cast<double>(n - 1) : 0.0);
 }
 
 // JSON has no infinity: an infinite quantile is written as the string "inf".
@@ -192,14 +189,14 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
     tip_um.push_back((pose.p_VN_um - truth_optical).norm());
     for (const std::string& group : {std::string("all"), scene_group, needle_group})
       groups[group].second.push_back(tip_um.back());
-    {
-      // Chi-square with 3 degrees of freedom: 95 % at 7.815.
-      const Eigen::Vector3d e = pose.p_VN_um - truth_optical;
-      const Eigen::LDLT<Eigen::Matrix3d> ldlt(pose.tip_covariance_um2);
-      if (ldlt.info() == Eigen::Success) {
-        ++covariance_checked;
-        inside_95 += e.dot(ldlt.solve(e)) <= 7.815 ? 1 : 0;
-      }
+    // The true tip against the reported 95 % ellipsoid (squared Mahalanobis distance).
+    const Eigen::Vector3d error_V = pose.p_VN_um - truth_optical;
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(pose.tip_covariance_um2);
+    const double d2 = ldlt.info() == Eigen::Success ? error_V.dot(ldlt.solve(error_V))
+                                                    : std::numeric_limits<double>::quiet_NaN();
+    if (std::isfinite(d2)) {
+      ++covariance_checked;
+      inside_95 += d2 <= ioct::host::kChiSquare95ThreeDof ? 1 : 0;
     }
     tip_geometric_um.push_back((pose.p_VN_geometric_um - truth.p_VN_um).norm());
     theta_z_deg.push_back(
@@ -217,8 +214,6 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
          .theta_y_error_deg = (pose.theta_y_rad - truth.theta_y_optical_rad) * 180.0 / std::numbers::pi});
     if (options.per_volume) {
       const auto& e = records.back().error;
-      const Eigen::Vector3d error_V = pose.p_VN_um - truth_optical;
-      const double d2 = error_V.dot(pose.tip_covariance_um2.ldlt().solve(error_V));
       std::fprintf(stderr,
                    "volume %3d %-6s %-8s %-5s along %8.1f lateral %7.1f normal %7.1f  tip_fit %-12s moved "
                    "%7.1f um tissue %d d2 %.2f\n",
@@ -383,13 +378,13 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
               {"volumes", chosen.size()},
               {"statuses", statuses},
               {"tip_fit_codes", tip_fit_codes},
-              {"tips_found", samples.size()},
-              {"found_rate", chosen.empty() ? 0.0 : static_cast<double>(samples.size()) / chosen.size()},
+              {"tips_found", statuses["ok"]},
+              {"found_rate", chosen.empty() ? 0.0 : static_cast<double>(statuses["ok"]) / chosen.size()},
               {"total_ms", Stats(total_ms)},
               {"robot_consistency", RobotConsistency(samples)},
               {"files", per_file}};
   const json& rc = out["robot_consistency"];
-  std::cerr << "real (" << options.real_split << "): " << samples.size() << " of " << chosen.size()
+  std::cerr << "real (" << options.real_split << "): " << statuses["ok"] << " of " << chosen.size()
             << " tips found; robot-consistency RMS "
             << (rc.contains("rms_um") ? rc["rms_um"].dump() : std::string("-")) << " um, leave-one-out RMS "
             << (rc.contains("leave_one_out_rms_um") ? rc["leave_one_out_rms_um"].dump() : std::string("-"))

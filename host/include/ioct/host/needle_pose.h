@@ -225,6 +225,8 @@ class NeedlePoseEstimator {
  private:
   bool FitProjection(const Volume& volume, const AxialProjection& projection, NeedlePose* pose);
   bool FitVirtualBScan(const Volume& volume, NeedlePose* pose);
+  bool MeasureTipInVolume(const Volume& volume, NeedlePose* pose, Eigen::Vector2d* tip_xy,
+                          Eigen::Vector2d* tip_sz);
 
   std::unique_ptr<Segmenter> projection_network_;
   std::unique_ptr<Segmenter> bscan_network_;
@@ -249,15 +251,12 @@ class NeedlePoseEstimator {
   std::vector<float> ridge_scratch_;
   NeedleTipFitScratch tip_fit_scratch_;
   NeedleFootprintGate gate_;
-  cv::Mat gate_mask_;
-  cv::Mat gate_temp_;
   // Between the stages: the XY line (oriented towards the tip when known) and the needle's extent
   // along it in the projection (ends in V, um).
   Line2 line_xy_;
   Eigen::Vector2d extent_low_xy_ = Eigen::Vector2d::Zero();
   Eigen::Vector2d extent_high_xy_ = Eigen::Vector2d::Zero();
   bool orientation_known_ = true;
-  double projection_length_um_ = 0.0;  // the needle's extent along the projection's line
 };
 
 }  // namespace ioct::host

@@ -45,6 +45,11 @@
 
 namespace ioct::host {
 
+/// The 95 % quantile of the chi-square distribution with 3 degrees of freedom: a 3-D Gaussian error e with
+/// covariance S lies inside its 95 % ellipsoid when e^T S^-1 e <= this; the ellipsoid's semi-axes are
+/// sqrt(this x eigenvalue).
+inline constexpr double kChiSquare95ThreeDof = 7.815;
+
 /// Options of FitNeedleTip. Aggregate with defaults; Validate() throws std::invalid_argument naming the
 /// field and the accepted range.
 struct NeedleTipFitOptions {
@@ -143,6 +148,13 @@ struct NeedleFootprintGate {
   cv::Mat allowed;       ///< CV_8U, nonzero where the needle may be; (row, column) = network pixel (v, u)
   double scale_x = 1.0;  ///< A-scans per network pixel along u
   double scale_y = 1.0;  ///< B-scans per network pixel along v
+  /// Builds `allowed` from a needle probability map (CV_32F, network resolution; scale_x / scale_y A-scans
+  /// / B-scans per pixel) of a volume of geometry `g`: pixels at or above `probability`, dilated by a
+  /// rectangle of `margin_um` but at least one A-scan / B-scan pitch along each axis (a coarse grid's edge
+  /// A-scans are partly needle). No allocation once the map's size repeats (cv::dilate would allocate its
+  /// filter engine on every call).
+  void Build(const cv::Mat& probability_map, double map_scale_x, double map_scale_y, const VolumeGeometry& g,
+             double probability, double margin_um);
   /// Whether A-scan (i, j) lies in an allowed pixel (true for every A-scan when `allowed` is empty).
   bool Allows(int i, int j) const {
     if (allowed.empty()) return true;
@@ -150,6 +162,9 @@ struct NeedleFootprintGate {
     if (u < 0 || v < 0 || u >= allowed.cols || v >= allowed.rows) return false;
     return allowed.at<std::uint8_t>(v, u) != 0;
   }
+
+ private:
+  cv::Mat mask_, temp_;  // Build's scratch
 };
 
 /// Scratch buffers of FitNeedleTip, reused between volumes (no allocation once large enough). After a fit,
