@@ -20,6 +20,7 @@
 
 #include "ioct/host/heidelberg_vol_reader.h"
 #include "ioct/host/layer_boundaries.h"
+#include "ioct/host/layer_surfaces.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/segmenter.h"
 #include "ioct/host/volume_io.h"
@@ -36,6 +37,7 @@ constexpr const char* kUsage =
     "                     [--threads N] [--warmup N] [--spacing-x-um X] [--spacing-y-um Y]\n"
     "                     [--spacing-z-um Z]\n"
     "  ioct-host layers --volume FILE [--bscan J] --json [--bscan-model FILE] [--engine ...]\n"
+    "                   [--network-weight W]   (0 = the image's edges only)\n"
     "Reads .nrrd/.nhdr, .npz (needle volumes; spacing flags override the dataset's 3 mm / 64 and\n"
     "3 mm / 512 um) and .vol (Heidelberg). Models default to " IOCT_HOST_MODELS_DIR
     "/{projection,bscan}.onnx.\n";
@@ -81,7 +83,7 @@ Arguments Parse(int argc, char** argv) {
   }
   static const std::vector<std::string> kKeys = {
       "volume",  "bscan",  "projection-model", "bscan-model",  "engine",      "device",
-      "threads", "warmup", "spacing-x-um",     "spacing-y-um", "spacing-z-um"};
+      "threads", "warmup", "spacing-x-um",     "spacing-y-um", "spacing-z-um", "network-weight"};
   for (int n = 2; n < argc; ++n) {
     const std::string flag = argv[n];
     if (flag == "--json") {
@@ -338,11 +340,21 @@ int Layers(const Arguments& arguments) {
   const ioct::host::SegmentStatus status = network->Segment(image, &segmentation);
   const double network_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  ioct::host::LayerBoundaries boundaries;
-  if (!status.ok || !ioct::host::ExtractLayerBoundaries(segmentation, g.ascan_count, g.samples_per_ascan, {},
-                                                        &boundaries)) {
+  if (!status.ok) {
     out["status"] = "segmentation_failed";
-    out["message"] = status.ok ? "the B-scan network returned fewer than 4 class maps" : status.message;
+    out["message"] = status.message;
+    Print(out, arguments.json);
+    return 1;
+  }
+  // The surfaces: the network's maps are evidence beside the image's own edges (layer_surfaces.h).
+  ioct::host::LayerSurfaceOptions surface_options;
+  surface_options.network_weight = arguments.Number("network-weight", surface_options.network_weight, 0.0, 10.0);
+  ioct::host::LayerBoundaries boundaries;
+  ioct::host::LayerSurfaceSummary summary;
+  if (!ioct::host::FindLayerSurfaces(image, {g.spacing_z_um, g.spacing_x_um}, surface_options, &segmentation,
+                                     nullptr, &boundaries, &summary)) {
+    out["status"] = "layers_not_found";
+    out["message"] = summary.message;
     Print(out, arguments.json);
     return 1;
   }
@@ -351,7 +363,23 @@ int Layers(const Arguments& arguments) {
   out["ilm_px"] = PixelsOrNull(boundaries.ilm_px);
   out["rpe_px"] = PixelsOrNull(boundaries.rpe_outer_px);
   out["rpe_inner_px"] = PixelsOrNull(boundaries.rpe_inner_px);
-  out["timing_ms"] = {{"bscan_network", network_ms}};
+  out["ilm_confidence"] = boundaries.ilm_confidence;
+  out["rpe_confidence"] = boundaries.rpe_confidence;
+  std::vector<bool> interpolated(boundaries.column_count());
+  for (std::size_t c = 0; c < interpolated.size(); ++c) {
+    interpolated[c] = boundaries.ilm_interpolated[c] != 0 || boundaries.rpe_interpolated[c] != 0;
+  }
+  out["interpolated"] = interpolated;
+  out["ilm_interpolated"] = std::vector<bool>(boundaries.ilm_interpolated.begin(), boundaries.ilm_interpolated.end());
+  out["rpe_interpolated"] = std::vector<bool>(boundaries.rpe_interpolated.begin(), boundaries.rpe_interpolated.end());
+  out["summary"] = {{"linear_input", summary.linear_input},
+                    {"gradient_noise", summary.gradient_noise},
+                    {"valid_columns", summary.valid_columns},
+                    {"ilm_seen_columns", summary.ilm_confident},
+                    {"ilm_interpolated_columns", summary.ilm_interpolated},
+                    {"rpe_seen_columns", summary.rpe_confident},
+                    {"rpe_interpolated_columns", summary.rpe_interpolated}};
+  out["timing_ms"] = {{"bscan_network", network_ms}, {"surfaces", summary.elapsed_ms}};
   out["network"] = network->description();
   if (info.format == ioct::host::VolumeFormat::kHeidelbergVol) {
     const ioct::host::HeidelbergBScan& device = info.heidelberg.bscans[static_cast<std::size_t>(j)];

@@ -1,5 +1,6 @@
 #include "ioct/host/layer_boundaries.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -18,14 +19,21 @@ void LayerBoundaryOptions::Validate() const {
   }
 }
 
+void LayerBoundaries::Reset(std::size_t columns) {
+  constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
+  ilm_px.assign(columns, kNan);
+  rpe_inner_px.assign(columns, kNan);
+  rpe_outer_px.assign(columns, kNan);
+  ilm_confidence.assign(columns, 0.0f);
+  rpe_confidence.assign(columns, 0.0f);
+  ilm_interpolated.assign(columns, 0);
+  rpe_interpolated.assign(columns, 0);
+}
+
 bool ExtractLayerBoundaries(const SegmentationOutput& output, int input_columns, int input_rows,
                             const LayerBoundaryOptions& options, LayerBoundaries* out) {
   options.Validate();
-  constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
-  const std::size_t columns = static_cast<std::size_t>(std::max(input_columns, 0));
-  out->ilm_px.assign(columns, kNan);
-  out->rpe_inner_px.assign(columns, kNan);
-  out->rpe_outer_px.assign(columns, kNan);
+  out->Reset(static_cast<std::size_t>(std::max(input_columns, 0)));
   if (output.probability.size() < 4 || input_rows < 1) return false;
   const cv::Mat& ilm = output.probability[kBScanClassIlm];
   const cv::Mat& rpe = output.probability[kBScanClassRpe];
@@ -61,8 +69,12 @@ bool ExtractLayerBoundaries(const SegmentationOutput& output, int input_columns,
         run = 0;
       }
     }
-    if (ilm_row >= 0) out->ilm_px[static_cast<std::size_t>(c)] = top_edge(ilm_row);
+    if (ilm_row >= 0) {
+      out->ilm_px[static_cast<std::size_t>(c)] = top_edge(ilm_row);
+      out->ilm_confidence[static_cast<std::size_t>(c)] = 1.0f;
+    }
     if (rpe_first >= 0) {
+      out->rpe_confidence[static_cast<std::size_t>(c)] = 1.0f;
       out->rpe_inner_px[static_cast<std::size_t>(c)] = top_edge(rpe_first);
       out->rpe_outer_px[static_cast<std::size_t>(c)] = top_edge(rpe_last + 1);
     }

@@ -1,0 +1,533 @@
+#include "ioct/host/layer_surfaces.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <stdexcept>
+
+namespace ioct::host {
+
+namespace {
+
+constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
+constexpr float kMinusInfinity = -std::numeric_limits<float>::infinity();
+
+// Quantile q in [0, 1] of `values` (reordered).
+float Quantile(std::vector<float>* values, double q) {
+  if (values->empty()) return 0.0f;
+  const auto at = static_cast<std::ptrdiff_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(values->size() - 1));
+  std::nth_element(values->begin(), values->begin() + at, values->end());
+  return (*values)[static_cast<std::size_t>(at)];
+}
+
+// Every `stride`-th finite pixel of `image`, at most ~200k.
+void SampleFinite(const cv::Mat& image, std::vector<float>* out) {
+  out->clear();
+  const std::size_t total = image.total();
+  const std::size_t stride = std::max<std::size_t>(1, total / 200000);
+  const auto* data = image.ptr<float>(0);
+  for (std::size_t n = 0; n < total; n += stride) {
+    if (std::isfinite(data[n])) out->push_back(data[n]);
+  }
+}
+
+// Mean of the clamped, normalised image over rows [r0, r1) of column c from the column-wise prefix sums
+// (prefix has rows + 1 rows); 0 for an empty range.
+float WindowMean(const cv::Mat& prefix, int c, int r0, int r1) {
+  const int rows = prefix.rows - 1;
+  r0 = std::clamp(r0, 0, rows);
+  r1 = std::clamp(r1, 0, rows);
+  if (r1 <= r0) return 0.0f;
+  return (prefix.at<float>(r1, c) - prefix.at<float>(r0, c)) / static_cast<float>(r1 - r0);
+}
+
+// The network's probability map `klass` at the input's size, or an empty Mat.
+cv::Mat NetworkMap(const SegmentationOutput* network, int klass, cv::Size size) {
+  if (network == nullptr || network->probability.size() < 4) return {};
+  const cv::Mat& map = network->probability[static_cast<std::size_t>(klass)];
+  if (map.empty() || map.type() != CV_32F) return {};
+  cv::Mat resized;
+  cv::resize(map, resized, size, 0.0, 0.0, cv::INTER_LINEAR);
+  return resized;
+}
+
+// Best path through `benefit` (rows x columns): row r_c in [low[c], high[c]] per column, |r_c - r_{c-1}|
+// <= max_step, maximising sum of column_weight * benefit - step_cost * |step|. A dynamic programme over
+// the columns (the shortest path of the column graph).
+void BestPath(const cv::Mat& benefit, const std::vector<int>& low, const std::vector<int>& high, int max_step,
+              float column_weight, float step_cost, LayerSurfaceWorkspace* w, std::vector<int>* path) {
+  const int rows = benefit.rows;
+  const int columns = benefit.cols;
+  w->accumulated.create(rows, columns, CV_32F);
+  w->backtrack.create(rows, columns, CV_32S);
+  w->accumulated.setTo(kMinusInfinity);
+  for (int r = low[0]; r <= high[0]; ++r) {
+    w->accumulated.at<float>(r, 0) = column_weight * benefit.at<float>(r, 0);
+  }
+  for (int c = 1; c < columns; ++c) {
+    for (int r = low[static_cast<std::size_t>(c)]; r <= high[static_cast<std::size_t>(c)]; ++r) {
+      float best = kMinusInfinity;
+      int from = -1;
+      const int p0 = std::max(r - max_step, low[static_cast<std::size_t>(c - 1)]);
+      const int p1 = std::min(r + max_step, high[static_cast<std::size_t>(c - 1)]);
+      for (int p = p0; p <= p1; ++p) {
+        const float value = w->accumulated.at<float>(p, c - 1) - step_cost * static_cast<float>(std::abs(r - p));
+        if (value > best) {
+          best = value;
+          from = p;
+        }
+      }
+      if (from < 0) {  // ranges that do not overlap within the slope: join the nearest row
+        from = std::clamp(r, low[static_cast<std::size_t>(c - 1)], high[static_cast<std::size_t>(c - 1)]);
+        best = w->accumulated.at<float>(from, c - 1) - step_cost * static_cast<float>(std::abs(r - from));
+      }
+      w->accumulated.at<float>(r, c) = best + column_weight * benefit.at<float>(r, c);
+      w->backtrack.at<int>(r, c) = from;
+    }
+  }
+  path->assign(static_cast<std::size_t>(columns), 0);
+  int r_end = low.back();
+  for (int r = low.back(); r <= high.back(); ++r) {
+    if (w->accumulated.at<float>(r, columns - 1) > w->accumulated.at<float>(r_end, columns - 1)) r_end = r;
+  }
+  (*path)[static_cast<std::size_t>(columns - 1)] = r_end;
+  for (int c = columns - 1; c > 0; --c) {
+    (*path)[static_cast<std::size_t>(c - 1)] = w->backtrack.at<int>((*path)[static_cast<std::size_t>(c)], c);
+  }
+}
+
+// Row of the extremum of sign * gradient near row r of column c, to a fraction of a row (parabola through
+// the three samples around the larger neighbour pair).
+float SubRowPeak(const cv::Mat& gradient, int r, int c, float sign) {
+  const int rows = gradient.rows;
+  // The path's row may sit beside the extremum: step to the larger neighbour first.
+  for (int step = 0; step < 2; ++step) {
+    const float here = sign * gradient.at<float>(r, c);
+    const float up = r > 0 ? sign * gradient.at<float>(r - 1, c) : -1e30f;
+    const float down = r + 1 < rows ? sign * gradient.at<float>(r + 1, c) : -1e30f;
+    if (up > here && up >= down) {
+      --r;
+    } else if (down > here) {
+      ++r;
+    } else {
+      break;
+    }
+  }
+  if (r <= 0 || r + 1 >= rows) return static_cast<float>(r);
+  const float a = sign * gradient.at<float>(r - 1, c);
+  const float b = sign * gradient.at<float>(r, c);
+  const float d = sign * gradient.at<float>(r + 1, c);
+  const float curvature = a - 2.0f * b + d;
+  if (!(curvature < 0.0f)) return static_cast<float>(r);
+  return static_cast<float>(r) + std::clamp(0.5f * (a - d) / curvature, -0.5f, 0.5f);
+}
+
+// Where column c of `smoothed` crosses the level edge_level of the way from the dark to the bright side
+// of the edge near row `peak` (a fraction of a row; sign +1 for a rise with depth, -1 for a fall), searched
+// within +-span rows. Falls back to `peak` where the column has no clear two levels.
+float LevelCrossing(const cv::Mat& smoothed, float peak, int c, float sign, int span, float edge_level) {
+  const int rows = smoothed.rows;
+  const int centre = std::clamp(static_cast<int>(std::lround(peak)), 0, rows - 1);
+  const int top = std::max(centre - span, 0);
+  const int bottom = std::min(centre + span, rows - 1);
+  float dark = std::numeric_limits<float>::infinity(), bright = -dark;
+  // For a rise the dark side is above, for a fall below.
+  for (int r = top; r <= bottom; ++r) {
+    const float v = smoothed.at<float>(r, c);
+    const bool dark_side = sign > 0.0f ? r <= centre : r >= centre;
+    if (dark_side) dark = std::min(dark, v);
+    if (!dark_side || r == centre) bright = std::max(bright, v);
+  }
+  if (!(bright > dark)) return peak;
+  const float level = dark + edge_level * (bright - dark);
+  // Walk from the dark side's extreme row towards the bright side to the first crossing.
+  if (sign > 0.0f) {
+    for (int r = top; r < bottom; ++r) {
+      const float a = smoothed.at<float>(r, c), b = smoothed.at<float>(r + 1, c);
+      if (a < level && b >= level && r + 1 >= centre - 1) return static_cast<float>(r) + (level - a) / (b - a);
+    }
+  } else {
+    for (int r = bottom; r > top; --r) {
+      const float a = smoothed.at<float>(r, c), b = smoothed.at<float>(r - 1, c);
+      if (a < level && b >= level && r - 1 <= centre + 1) return static_cast<float>(r) - (level - a) / (b - a);
+    }
+  }
+  return peak;
+}
+
+// Lateral box mean of `values` over +-half columns.
+std::vector<float> BoxMean(const std::vector<float>& values, int half) {
+  std::vector<float> out(values.size(), 0.0f);
+  const int n = static_cast<int>(values.size());
+  for (int c = 0; c < n; ++c) {
+    double sum = 0.0;
+    int count = 0;
+    for (int d = std::max(0, c - half); d <= std::min(n - 1, c + half); ++d) {
+      sum += values[static_cast<std::size_t>(d)];
+      ++count;
+    }
+    out[static_cast<std::size_t>(c)] = static_cast<float>(sum / std::max(count, 1));
+  }
+  return out;
+}
+
+// Keeps the confident columns of `path` (rows, upper edges at row - 0.5 + offset), bridges gaps of at most
+// `max_gap_columns` between confident columns, and writes NaN elsewhere. Returns the counts.
+struct GapResult {
+  int confident = 0;
+  int interpolated = 0;
+};
+GapResult KeepOrBridge(const std::vector<float>& rows_px, const std::vector<float>& confidence,
+                       const LayerSurfaceOptions& options, int max_gap_columns, std::vector<float>* out_px,
+                       std::vector<float>* out_confidence, std::vector<std::uint8_t>* out_interpolated) {
+  GapResult result;
+  const int n = static_cast<int>(rows_px.size());
+  auto seen = [&](int c) { return confidence[static_cast<std::size_t>(c)] >= options.min_confidence; };
+  for (int c = 0; c < n;) {
+    if (seen(c)) {
+      (*out_px)[static_cast<std::size_t>(c)] = rows_px[static_cast<std::size_t>(c)];
+      (*out_confidence)[static_cast<std::size_t>(c)] = confidence[static_cast<std::size_t>(c)];
+      ++result.confident;
+      ++c;
+      continue;
+    }
+    int end = c;
+    while (end < n && !seen(end)) ++end;  // [c, end) not seen
+    const int gap = end - c;
+    if (c > 0 && end < n && gap <= max_gap_columns) {
+      const float a = rows_px[static_cast<std::size_t>(c - 1)];
+      const float b = rows_px[static_cast<std::size_t>(end)];
+      const float ends = std::min(confidence[static_cast<std::size_t>(c - 1)], confidence[static_cast<std::size_t>(end)]);
+      const float fall = 1.0f - 0.5f * static_cast<float>(gap) / static_cast<float>(std::max(max_gap_columns, 1));
+      for (int d = c; d < end; ++d) {
+        const float t = static_cast<float>(d - c + 1) / static_cast<float>(gap + 1);
+        (*out_px)[static_cast<std::size_t>(d)] = a + t * (b - a);
+        (*out_confidence)[static_cast<std::size_t>(d)] = options.interpolated_confidence * ends * fall;
+        (*out_interpolated)[static_cast<std::size_t>(d)] = 1;
+        ++result.interpolated;
+      }
+    }
+    c = end;
+  }
+  return result;
+}
+
+}  // namespace
+
+void LayerSurfaceOptions::Validate() const {
+  auto check = [](const char* name, double value, double low, double high, bool low_open) {
+    const bool ok = std::isfinite(value) && (low_open ? value > low : value >= low) && value <= high;
+    if (!ok) {
+      std::ostringstream out;
+      out << "LayerSurfaceOptions::Validate: " << name << " = " << value << "; expected "
+          << (low_open ? "(" : "[") << low << ", " << high << "]";
+      throw std::invalid_argument(out.str());
+    }
+  };
+  check("lateral_smoothing_um", lateral_smoothing_um, 0.0, 200.0, false);
+  check("axial_smoothing_um", axial_smoothing_um, 0.0, 50.0, false);
+  check("edge_half_width_um", edge_half_width_um, 0.0, 50.0, true);
+  check("max_slope", max_slope, 0.0, 20.0, true);
+  check("smoothness", smoothness, 0.0, 10.0, false);
+  check("max_retina_um", max_retina_um, 0.0, 5000.0, true);
+  check("min_retina_um", min_retina_um, 0.0, max_retina_um, true);
+  check("max_rpe_um", max_rpe_um, 0.0, 200.0, true);
+  check("min_rpe_um", min_rpe_um, 0.0, max_rpe_um, true);
+  if (!(min_retina_um < max_retina_um) || !(min_rpe_um < max_rpe_um)) {
+    throw std::invalid_argument("LayerSurfaceOptions::Validate: min_retina_um < max_retina_um and min_rpe_um < "
+                                "max_rpe_um are required");
+  }
+  check("vitreous_window_um", vitreous_window_um, 0.0, 1000.0, true);
+  check("tissue_window_um", tissue_window_um, 0.0, 1000.0, true);
+  check("rpe_window_um", rpe_window_um, 0.0, 500.0, true);
+  check("tissue_above_um", tissue_above_um, 0.0, 1000.0, true);
+  check("depth_weight", depth_weight, 0.0, 10.0, false);
+  check("typical_retina_um", typical_retina_um, 0.0, 5000.0, true);
+  check("edge_level", edge_level, 0.0, 0.999, true);
+  check("network_weight", network_weight, 0.0, 10.0, false);
+  check("confidence_low_sigma", confidence_low_sigma, 0.0, 1e3, false);
+  check("confidence_high_sigma", confidence_high_sigma, confidence_low_sigma, 1e3, true);
+  check("confidence_window_um", confidence_window_um, 0.0, 500.0, false);
+  check("min_confidence", min_confidence, 0.0, 1.0, true);
+  check("max_gap_um", max_gap_um, 0.0, 1e4, false);
+  check("interpolated_confidence", interpolated_confidence, 0.0, 1.0, true);
+}
+
+bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const LayerSurfaceOptions& options,
+                       const SegmentationOutput* network, const std::vector<std::uint8_t>* column_valid,
+                       LayerBoundaries* out, LayerSurfaceSummary* summary, LayerSurfaceWorkspace* workspace) {
+  options.Validate();
+  if (!(std::isfinite(spacing.row_pitch_um) && spacing.row_pitch_um > 0.0 && spacing.row_pitch_um <= 100.0) ||
+      !(std::isfinite(spacing.column_pitch_um) && spacing.column_pitch_um > 0.0 &&
+        spacing.column_pitch_um <= 1000.0)) {
+    std::ostringstream text;
+    text << "FindLayerSurfaces: spacing " << spacing.row_pitch_um << " x " << spacing.column_pitch_um
+         << " um (row x column); expected (0, 100] x (0, 1000]";
+    throw std::invalid_argument(text.str());
+  }
+  const auto start = std::chrono::steady_clock::now();
+  LayerSurfaceSummary local;
+  LayerSurfaceSummary& s = summary != nullptr ? *summary : local;
+  s = {};
+  LayerSurfaceWorkspace local_workspace;
+  LayerSurfaceWorkspace& w = workspace != nullptr ? *workspace : local_workspace;
+  const int rows = image.rows;
+  const int columns = image.cols;
+  out->Reset(static_cast<std::size_t>(std::max(columns, 0)));
+  auto finish = [&](bool ok, const std::string& why) {
+    s.message = why;
+    s.elapsed_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    return ok;
+  };
+  if (image.empty() || image.type() != CV_32F || rows < 8) {
+    return finish(false, "FindLayerSurfaces: need a CV_32F image with at least 8 rows");
+  }
+  if (column_valid != nullptr && column_valid->size() != static_cast<std::size_t>(columns)) {
+    return finish(false, "FindLayerSurfaces: column_valid has " + std::to_string(column_valid->size()) +
+                             " entries for " + std::to_string(columns) + " columns");
+  }
+  const cv::Mat input = image.isContinuous() ? image : image.clone();
+
+  // 1. Intensities to a display scale: background ~0, the brightest layers ~1.
+  SampleFinite(input, &w.row_values);
+  if (w.row_values.empty()) return finish(false, "FindLayerSurfaces: no finite pixel");
+  std::vector<float> sample = w.row_values;
+  const float q90 = Quantile(&sample, 0.90);
+  const float q999 = Quantile(&sample, 0.999);
+  s.linear_input = options.scale == IntensityScale::kLinear ||
+                   (options.scale == IntensityScale::kAuto && q999 > 0.0f && q999 > 20.0f * std::max(q90, 0.0f));
+  w.normalised.create(rows, columns, CV_32F);
+  std::vector<std::uint8_t> valid(static_cast<std::size_t>(columns), 1);
+  {
+    const float top = std::max(q999, 1e-30f);
+    for (int r = 0; r < rows; ++r) {
+      const float* in = input.ptr<float>(r);
+      float* o = w.normalised.ptr<float>(r);
+      for (int c = 0; c < columns; ++c) {
+        const float v = in[c];
+        if (!std::isfinite(v)) {
+          o[c] = kNan;
+        } else {
+          o[c] = s.linear_input ? std::pow(std::max(v, 0.0f) / top, 0.25f) : v;
+        }
+      }
+    }
+    SampleFinite(w.normalised, &sample);
+    const float background = Quantile(&sample, 0.25);
+    const float bright = Quantile(&sample, 0.99);
+    const float scale = bright > background ? 1.0f / (bright - background) : 1.0f;
+    for (int c = 0; c < columns; ++c) {
+      int finite = 0;
+      for (int r = 0; r < rows; ++r) finite += std::isfinite(w.normalised.at<float>(r, c)) ? 1 : 0;
+      const bool data = finite * 2 >= rows && (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0);
+      valid[static_cast<std::size_t>(c)] = data ? 1 : 0;
+      s.valid_columns += data ? 1 : 0;
+    }
+    for (int r = 0; r < rows; ++r) {
+      float* o = w.normalised.ptr<float>(r);
+      for (int c = 0; c < columns; ++c) {
+        o[c] = (std::isfinite(o[c]) && valid[static_cast<std::size_t>(c)] != 0) ? (o[c] - background) * scale : 0.0f;
+      }
+    }
+  }
+  if (s.valid_columns == 0) return finish(false, "FindLayerSurfaces: no column with image data");
+
+  // 2. Smoothing (speckle) and the axial gradient, in units of its own robust noise.
+  const double sigma_x = options.lateral_smoothing_um / spacing.column_pitch_um;
+  const double sigma_z = options.axial_smoothing_um / spacing.row_pitch_um;
+  const int kx = sigma_x >= 0.3 ? 2 * static_cast<int>(std::ceil(3.0 * sigma_x)) + 1 : 1;
+  const int kz = sigma_z >= 0.3 ? 2 * static_cast<int>(std::ceil(3.0 * sigma_z)) + 1 : 1;
+  cv::GaussianBlur(w.normalised, w.smoothed, cv::Size(kx, kz), std::max(sigma_x, 0.01), std::max(sigma_z, 0.01),
+                   cv::BORDER_REPLICATE);
+  const int h = std::max(1, static_cast<int>(std::lround(options.edge_half_width_um / spacing.row_pitch_um)));
+  w.gradient.create(rows, columns, CV_32F);
+  for (int r = 0; r < rows; ++r) {
+    const float* below = w.smoothed.ptr<float>(std::min(r + h, rows - 1));
+    const float* above = w.smoothed.ptr<float>(std::max(r - h, 0));
+    float* g = w.gradient.ptr<float>(r);
+    for (int c = 0; c < columns; ++c) g[c] = below[c] - above[c];
+  }
+  SampleFinite(w.gradient, &sample);
+  const float median = Quantile(&sample, 0.5);
+  for (float& v : sample) v = std::abs(v - median);
+  const float noise = std::max(1.4826f * Quantile(&sample, 0.5), 1e-6f);
+  s.gradient_noise = noise;
+  // Column-wise prefix sums of the smoothed image clamped to [0, 1], for the window means.
+  w.prefix.create(rows + 1, columns, CV_32F);
+  w.prefix.row(0).setTo(0.0f);
+  for (int r = 0; r < rows; ++r) {
+    const float* in = w.smoothed.ptr<float>(r);
+    const float* previous = w.prefix.ptr<float>(r);
+    float* o = w.prefix.ptr<float>(r + 1);
+    for (int c = 0; c < columns; ++c) o[c] = previous[c] + std::clamp(in[c], 0.0f, 1.0f);
+  }
+  // ... and of the tissue above the vitreous's level (what lies above an ILM candidate must not be tissue).
+  constexpr float kTissueLevel = 0.2f;
+  w.tissue_prefix.create(rows + 1, columns, CV_32F);
+  w.tissue_prefix.row(0).setTo(0.0f);
+  for (int r = 0; r < rows; ++r) {
+    const float* in = w.smoothed.ptr<float>(r);
+    const float* previous = w.tissue_prefix.ptr<float>(r);
+    float* o = w.tissue_prefix.ptr<float>(r + 1);
+    for (int c = 0; c < columns; ++c) o[c] = previous[c] + std::clamp(in[c] - kTissueLevel, 0.0f, 1.0f);
+  }
+  // Tissue above row r - gap, in um of full-brightness tissue, in units of options.tissue_above_um (<= 2).
+  const int gap = std::max(2, h + 1);
+  auto tissue_above = [&](int r, int c) {
+    const int top = std::clamp(r - gap, 0, rows);
+    const float um = w.tissue_prefix.at<float>(top, c) * static_cast<float>(spacing.row_pitch_um);
+    return std::min(um / static_cast<float>(options.tissue_above_um), 2.0f);
+  };
+  // Edge strength in [0, 1): 1 - exp(-2 z / high), z = gradient / noise.
+  const float saturation = static_cast<float>(2.0 / options.confidence_high_sigma);
+  auto strength = [&](float z) { return z > 0.0f ? 1.0f - std::exp(-saturation * z) : 0.0f; };
+  const cv::Mat needle_map = NetworkMap(network, kBScanClassNeedle, input.size());
+  const cv::Mat ilm_map = NetworkMap(network, kBScanClassIlm, input.size());
+  const cv::Mat rpe_map = NetworkMap(network, kBScanClassRpe, input.size());
+  const float network_weight = static_cast<float>(options.network_weight);
+  auto network_edge = [&](const cv::Mat& map, int r, int c, float sign) {
+    if (map.empty() || network_weight == 0.0f) return 0.0f;
+    const float edge = map.at<float>(std::min(r + h, rows - 1), c) - map.at<float>(std::max(r - h, 0), c);
+    return network_weight * std::max(sign * edge, 0.0f);
+  };
+  auto um_rows = [&](double um) { return std::max(1, static_cast<int>(std::lround(um / spacing.row_pitch_um))); };
+  const int vitreous_rows = um_rows(options.vitreous_window_um);
+  const int tissue_rows = um_rows(options.tissue_window_um);
+  const int rpe_rows = um_rows(options.rpe_window_um);
+  const int max_step =
+      std::max(1, static_cast<int>(std::ceil(options.max_slope * spacing.column_pitch_um / spacing.row_pitch_um)));
+  const float column_weight = static_cast<float>(spacing.column_pitch_um / 10.0);
+  const float step_cost = static_cast<float>(options.smoothness * spacing.row_pitch_um / 10.0);
+  const int confidence_half = static_cast<int>(std::lround(options.confidence_window_um / spacing.column_pitch_um));
+  const int max_gap_columns = static_cast<int>(std::floor(options.max_gap_um / spacing.column_pitch_um));
+  auto confidence_of = [&](float z) {
+    return static_cast<float>(std::clamp((z - options.confidence_low_sigma) /
+                                             (options.confidence_high_sigma - options.confidence_low_sigma),
+                                         0.0, 1.0));
+  };
+  w.benefit.create(rows, columns, CV_32F);
+  std::vector<int> low(static_cast<std::size_t>(columns), 0);
+  std::vector<int> high(static_cast<std::size_t>(columns), rows - 1);
+
+  // 3. ILM: a rise with dark vitreous above and tissue below, not on the needle.
+  for (int r = 0; r < rows; ++r) {
+    const float* g = w.gradient.ptr<float>(r);
+    float* b = w.benefit.ptr<float>(r);
+    for (int c = 0; c < columns; ++c) {
+      if (valid[static_cast<std::size_t>(c)] == 0 ||
+          (!needle_map.empty() && needle_map.at<float>(r, c) >= 0.5f)) {
+        b[c] = 0.0f;
+        continue;
+      }
+      const float context = WindowMean(w.prefix, c, r + 1, r + 1 + tissue_rows) -
+                            WindowMean(w.prefix, c, r - vitreous_rows, r - 1);
+      b[c] = strength(g[c] / noise) + context - tissue_above(r, c) + network_edge(ilm_map, r, c, 1.0f);
+    }
+  }
+  std::vector<int> ilm_path;
+  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w, &ilm_path);
+  std::vector<float> ilm_z(static_cast<std::size_t>(columns), 0.0f);
+  std::vector<float> ilm_contrast(static_cast<std::size_t>(columns), 0.0f);
+  for (int c = 0; c < columns; ++c) {
+    const int r = ilm_path[static_cast<std::size_t>(c)];
+    ilm_z[static_cast<std::size_t>(c)] = w.gradient.at<float>(r, c) / noise;
+    ilm_contrast[static_cast<std::size_t>(c)] =
+        WindowMean(w.prefix, c, r + 1, r + 1 + tissue_rows) - WindowMean(w.prefix, c, r - vitreous_rows, r - 1);
+  }
+
+  // 4. BM: a fall under the bright RPE band, within the retina's thickness of the ILM path.
+  const int min_retina_rows = um_rows(options.min_retina_um);
+  const int max_retina_rows = um_rows(options.max_retina_um);
+  for (int c = 0; c < columns; ++c) {
+    const int r = ilm_path[static_cast<std::size_t>(c)];
+    low[static_cast<std::size_t>(c)] = std::min(r + min_retina_rows, rows - 1);
+    high[static_cast<std::size_t>(c)] = std::min(r + max_retina_rows, rows - 1);
+  }
+  // The BM is the retina's deepest such edge: a bonus for depth below the ILM up to a typical thickness.
+  const float depth_weight = static_cast<float>(options.depth_weight);
+  const float typical_rows = static_cast<float>(options.typical_retina_um / spacing.row_pitch_um);
+  for (int r = 0; r < rows; ++r) {
+    const float* g = w.gradient.ptr<float>(r);
+    float* b = w.benefit.ptr<float>(r);
+    for (int c = 0; c < columns; ++c) {
+      const float depth =
+          std::clamp(static_cast<float>(r - ilm_path[static_cast<std::size_t>(c)]) / typical_rows, 0.0f, 1.0f);
+      b[c] = valid[static_cast<std::size_t>(c)] == 0
+                 ? 0.0f
+                 : strength(-g[c] / noise) + WindowMean(w.prefix, c, r - rpe_rows, r) + depth_weight * depth +
+                       network_edge(rpe_map, r, c, -1.0f);
+    }
+  }
+  std::vector<int> bm_path;
+  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w, &bm_path);
+
+  // 5. RPE inner edge: a rise within the RPE's thickness above the BM.
+  const int min_rpe_rows = um_rows(options.min_rpe_um);
+  const int max_rpe_rows = um_rows(options.max_rpe_um);
+  for (int c = 0; c < columns; ++c) {
+    const int r = bm_path[static_cast<std::size_t>(c)];
+    low[static_cast<std::size_t>(c)] = std::max(r - max_rpe_rows, 0);
+    high[static_cast<std::size_t>(c)] = std::max(r - min_rpe_rows, 0);
+  }
+  for (int r = 0; r < rows; ++r) {
+    const float* g = w.gradient.ptr<float>(r);
+    float* b = w.benefit.ptr<float>(r);
+    for (int c = 0; c < columns; ++c) {
+      b[c] = valid[static_cast<std::size_t>(c)] == 0 ? 0.0f
+                                                       : strength(g[c] / noise) + network_edge(rpe_map, r, c, 1.0f);
+    }
+  }
+  std::vector<int> inner_path;
+  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w, &inner_path);
+
+  // 6. Confidence per column, then keep, bridge or drop.
+  std::vector<float> bm_z(static_cast<std::size_t>(columns), 0.0f);
+  std::vector<float> bm_band(static_cast<std::size_t>(columns), 0.0f);
+  for (int c = 0; c < columns; ++c) {
+    const int r = bm_path[static_cast<std::size_t>(c)];
+    bm_z[static_cast<std::size_t>(c)] = -w.gradient.at<float>(r, c) / noise;
+    bm_band[static_cast<std::size_t>(c)] = WindowMean(w.prefix, c, r - rpe_rows, r);
+  }
+  const std::vector<float> ilm_z_mean = BoxMean(ilm_z, confidence_half);
+  const std::vector<float> ilm_contrast_mean = BoxMean(ilm_contrast, confidence_half);
+  const std::vector<float> bm_z_mean = BoxMean(bm_z, confidence_half);
+  const std::vector<float> bm_band_mean = BoxMean(bm_band, confidence_half);
+  std::vector<float> ilm_confidence(static_cast<std::size_t>(columns), 0.0f);
+  std::vector<float> rpe_confidence(static_cast<std::size_t>(columns), 0.0f);
+  std::vector<float> ilm_px(static_cast<std::size_t>(columns)), bm_px(ilm_px), inner_px(ilm_px);
+  const int span = 2 * h + 1;
+  for (std::size_t c = 0; c < static_cast<std::size_t>(columns); ++c) {
+    // Tissue below and dark vitreous above make an ILM; a bright band above makes a BM.
+    const float ilm_context = std::clamp(ilm_contrast_mean[c] / 0.15f, 0.0f, 1.0f);
+    const float bm_context = std::clamp(bm_band_mean[c] / 0.3f, 0.0f, 1.0f);
+    ilm_confidence[c] = valid[c] != 0 ? confidence_of(ilm_z_mean[c]) * ilm_context : 0.0f;
+    rpe_confidence[c] = valid[c] != 0 ? confidence_of(bm_z_mean[c]) * bm_context : 0.0f;
+    // Edge positions: the gradient's extremum, to a fraction of a row, lies on the boundary (a step whose
+    // first bright row is r0 peaks at r0 - 0.5, the band's upper edge).
+    // Then the crossing of edge_level between the two sides (log display moves the steepest point of a
+    // blurred edge towards its dark side).
+    const int ci = static_cast<int>(c);
+    const float level = static_cast<float>(options.edge_level);
+    ilm_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, ilm_path[c], ci, 1.0f), ci, 1.0f, span, level);
+    bm_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, bm_path[c], ci, -1.0f), ci, -1.0f, span, level);
+    inner_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, inner_path[c], ci, 1.0f), ci, 1.0f, span, level);
+  }
+  const GapResult ilm = KeepOrBridge(ilm_px, ilm_confidence, options, max_gap_columns, &out->ilm_px,
+                                     &out->ilm_confidence, &out->ilm_interpolated);
+  const GapResult rpe = KeepOrBridge(bm_px, rpe_confidence, options, max_gap_columns, &out->rpe_outer_px,
+                                     &out->rpe_confidence, &out->rpe_interpolated);
+  std::vector<float> unused_confidence(static_cast<std::size_t>(columns), 0.0f);
+  std::vector<std::uint8_t> unused_flag(static_cast<std::size_t>(columns), 0);
+  (void)KeepOrBridge(inner_px, rpe_confidence, options, max_gap_columns, &out->rpe_inner_px, &unused_confidence,
+                     &unused_flag);
+  s.ilm_confident = ilm.confident;
+  s.ilm_interpolated = ilm.interpolated;
+  s.rpe_confident = rpe.confident;
+  s.rpe_interpolated = rpe.interpolated;
+  return finish(true, "");
+}
+
+}  // namespace ioct::host
