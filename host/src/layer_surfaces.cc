@@ -23,11 +23,11 @@ float Quantile(std::vector<float>* values, double q) {
   return (*values)[static_cast<std::size_t>(at)];
 }
 
-// Every `stride`-th finite pixel of `image`, at most ~200k.
+// Every `stride`-th finite pixel of `image`, at most ~30k (plenty for the quantiles used).
 void SampleFinite(const cv::Mat& image, std::vector<float>* out) {
   out->clear();
   const std::size_t total = image.total();
-  const std::size_t stride = std::max<std::size_t>(1, total / 200000);
+  const std::size_t stride = std::max<std::size_t>(1, total / 30000);
   const auto* data = image.ptr<float>(0);
   for (std::size_t n = 0; n < total; n += stride) {
     if (std::isfinite(data[n])) out->push_back(data[n]);
@@ -298,7 +298,7 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   const float q90 = Quantile(&sample, 0.90);
   const float q999 = Quantile(&sample, 0.999);
   s.linear_input = options.scale == IntensityScale::kLinear ||
-                   (options.scale == IntensityScale::kAuto && q999 > 0.0f && q999 > 20.0f * std::max(q90, 0.0f));
+                   (options.scale == IntensityScale::kAuto && q999 > 0.0f && q999 > 10.0f * std::max(q90, 0.0f));
   w.normalised.create(rows, columns, CV_32F);
   std::vector<std::uint8_t> valid(static_cast<std::size_t>(columns), 1);
   {
@@ -319,10 +319,14 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     const float background = Quantile(&sample, 0.25);
     const float bright = Quantile(&sample, 0.99);
     const float scale = bright > background ? 1.0f / (bright - background) : 1.0f;
+    std::vector<int> finite(static_cast<std::size_t>(columns), 0);
+    for (int r = 0; r < rows; ++r) {
+      const float* o = w.normalised.ptr<float>(r);
+      for (int c = 0; c < columns; ++c) finite[static_cast<std::size_t>(c)] += std::isfinite(o[c]) ? 1 : 0;
+    }
     for (int c = 0; c < columns; ++c) {
-      int finite = 0;
-      for (int r = 0; r < rows; ++r) finite += std::isfinite(w.normalised.at<float>(r, c)) ? 1 : 0;
-      const bool data = finite * 2 >= rows && (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0);
+      const bool data = finite[static_cast<std::size_t>(c)] * 2 >= rows &&
+                        (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0);
       valid[static_cast<std::size_t>(c)] = data ? 1 : 0;
       s.valid_columns += data ? 1 : 0;
     }
@@ -374,16 +378,12 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     float* o = w.tissue_prefix.ptr<float>(r + 1);
     for (int c = 0; c < columns; ++c) o[c] = previous[c] + std::clamp(in[c] - kTissueLevel, 0.0f, 1.0f);
   }
-  // Tissue above row r - gap, in um of full-brightness tissue, in units of options.tissue_above_um (<= 2).
+  // The ILM's penalty counts the tissue above row r - gap (in um of full-brightness tissue, in units of
+  // options.tissue_above_um, at most 2).
   const int gap = std::max(2, h + 1);
-  auto tissue_above = [&](int r, int c) {
-    const int top = std::clamp(r - gap, 0, rows);
-    const float um = w.tissue_prefix.at<float>(top, c) * static_cast<float>(spacing.row_pitch_um);
-    return std::min(um / static_cast<float>(options.tissue_above_um), 2.0f);
-  };
-  // Edge strength in [0, 1): 1 - exp(-2 z / high), z = gradient / noise.
-  const float saturation = static_cast<float>(2.0 / options.confidence_high_sigma);
-  auto strength = [&](float z) { return z > 0.0f ? 1.0f - std::exp(-saturation * z) : 0.0f; };
+  // Edge strength in [0, 1): z / (z + high / 2), z = gradient / noise (2/3 at the confidence's high end).
+  const float half = static_cast<float>(0.5 * options.confidence_high_sigma);
+  auto strength = [&](float z) { return z > 0.0f ? z / (z + half) : 0.0f; };
   const cv::Mat needle_map = NetworkMap(network, kBScanClassNeedle, input.size());
   const cv::Mat ilm_map = NetworkMap(network, kBScanClassIlm, input.size());
   const cv::Mat rpe_map = NetworkMap(network, kBScanClassRpe, input.size());
@@ -413,18 +413,30 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   std::vector<int> high(static_cast<std::size_t>(columns), rows - 1);
 
   // 3. ILM: a rise with dark vitreous above and tissue below, not on the needle.
+  const float row_pitch = static_cast<float>(spacing.row_pitch_um);
+  const float tissue_above_unit = static_cast<float>(options.tissue_above_um);
   for (int r = 0; r < rows; ++r) {
     const float* g = w.gradient.ptr<float>(r);
     float* b = w.benefit.ptr<float>(r);
+    // Window means as differences of prefix rows: below [r + 1, r + 1 + tissue), above [r - vitreous, r - 1).
+    const int b0 = std::min(r + 1, rows), b1 = std::min(r + 1 + tissue_rows, rows);
+    const int a0 = std::max(r - vitreous_rows, 0), a1 = std::max(r - 1, 0);
+    const float* below0 = w.prefix.ptr<float>(b0);
+    const float* below1 = w.prefix.ptr<float>(b1);
+    const float* above0 = w.prefix.ptr<float>(a0);
+    const float* above1 = w.prefix.ptr<float>(a1);
+    const float* tissue = w.tissue_prefix.ptr<float>(std::clamp(r - gap, 0, rows));
+    const float below_n = b1 > b0 ? 1.0f / static_cast<float>(b1 - b0) : 0.0f;
+    const float above_n = a1 > a0 ? 1.0f / static_cast<float>(a1 - a0) : 0.0f;
+    const float* needle = needle_map.empty() ? nullptr : needle_map.ptr<float>(r);
     for (int c = 0; c < columns; ++c) {
-      if (valid[static_cast<std::size_t>(c)] == 0 ||
-          (!needle_map.empty() && needle_map.at<float>(r, c) >= 0.5f)) {
+      if (valid[static_cast<std::size_t>(c)] == 0 || (needle != nullptr && needle[c] >= 0.5f)) {
         b[c] = 0.0f;
         continue;
       }
-      const float context = WindowMean(w.prefix, c, r + 1, r + 1 + tissue_rows) -
-                            WindowMean(w.prefix, c, r - vitreous_rows, r - 1);
-      b[c] = strength(g[c] / noise) + context - tissue_above(r, c) + network_edge(ilm_map, r, c, 1.0f);
+      const float context = (below1[c] - below0[c]) * below_n - (above1[c] - above0[c]) * above_n;
+      const float above = std::min(tissue[c] * row_pitch / tissue_above_unit, 2.0f);
+      b[c] = strength(g[c] / noise) + context - above + network_edge(ilm_map, r, c, 1.0f);
     }
   }
   std::vector<int> ilm_path;
@@ -449,16 +461,15 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   // The BM is the retina's deepest such edge: a bonus for depth below the ILM up to a typical thickness.
   const float depth_weight = static_cast<float>(options.depth_weight);
   const float typical_rows = static_cast<float>(options.typical_retina_um / spacing.row_pitch_um);
-  for (int r = 0; r < rows; ++r) {
-    const float* g = w.gradient.ptr<float>(r);
-    float* b = w.benefit.ptr<float>(r);
-    for (int c = 0; c < columns; ++c) {
-      const float depth =
-          std::clamp(static_cast<float>(r - ilm_path[static_cast<std::size_t>(c)]) / typical_rows, 0.0f, 1.0f);
-      b[c] = valid[static_cast<std::size_t>(c)] == 0
-                 ? 0.0f
-                 : strength(-g[c] / noise) + WindowMean(w.prefix, c, r - rpe_rows, r) + depth_weight * depth +
-                       network_edge(rpe_map, r, c, -1.0f);
+  // (Only the rows each column's path may visit are filled.)
+  for (int c = 0; c < columns; ++c) {
+    const auto cc = static_cast<std::size_t>(c);
+    for (int r = low[cc]; r <= high[cc]; ++r) {
+      const float depth = std::clamp(static_cast<float>(r - ilm_path[cc]) / typical_rows, 0.0f, 1.0f);
+      w.benefit.at<float>(r, c) =
+          valid[cc] == 0 ? 0.0f
+                         : strength(-w.gradient.at<float>(r, c) / noise) + WindowMean(w.prefix, c, r - rpe_rows, r) +
+                               depth_weight * depth + network_edge(rpe_map, r, c, -1.0f);
     }
   }
   std::vector<int> bm_path;
@@ -472,12 +483,14 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     low[static_cast<std::size_t>(c)] = std::max(r - max_rpe_rows, 0);
     high[static_cast<std::size_t>(c)] = std::max(r - min_rpe_rows, 0);
   }
-  for (int r = 0; r < rows; ++r) {
-    const float* g = w.gradient.ptr<float>(r);
-    float* b = w.benefit.ptr<float>(r);
-    for (int c = 0; c < columns; ++c) {
-      b[c] = valid[static_cast<std::size_t>(c)] == 0 ? 0.0f
-                                                       : strength(g[c] / noise) + network_edge(rpe_map, r, c, 1.0f);
+  for (int c = 0; c < columns; ++c) {
+    const auto cc = static_cast<std::size_t>(c);
+    for (int r = low[cc]; r <= high[cc]; ++r) {
+      // The rise nearest the BM: the ellipsoid zone's stronger rise lies a little higher.
+      const float near = 1.0f - static_cast<float>(bm_path[cc] - r) / static_cast<float>(max_rpe_rows);
+      w.benefit.at<float>(r, c) = valid[cc] == 0 ? 0.0f
+                                                 : strength(w.gradient.at<float>(r, c) / noise) +
+                                                       depth_weight * near + network_edge(rpe_map, r, c, 1.0f);
     }
   }
   std::vector<int> inner_path;

@@ -9,7 +9,8 @@
 ///   ILM:       a dark-to-bright edge with dark vitreous above it and tissue below it, topmost;
 ///   BM:        a bright-to-dark edge under the bright RPE band, within [min, max] retina thickness of
 ///              the ILM, the deeper the better up to a typical thickness;
-///   RPE inner: a dark-to-bright edge within [min, max] RPE thickness above the BM.
+///   RPE inner: a dark-to-bright edge within [min, max] RPE thickness above the BM, the nearer the BM the
+///              better (the ellipsoid zone's rise lies just above).
 /// Each path moves at most `max_slope` (optical um per lateral um) per column and pays for every um it
 /// moves, so it follows steep but not jumpy boundaries. Every column gets a confidence from its edge
 /// strength (in units of the image's gradient noise); a column below `min_confidence` is bridged by
@@ -35,7 +36,7 @@ namespace ioct::host {
 
 /// How the input's intensities relate to the reflectivity.
 enum class IntensityScale {
-  kAuto,    ///< linear when the brightest 0.1 % exceeds the 90th percentile 20-fold, else log
+  kAuto,    ///< linear when the 99.9th percentile exceeds the 90th tenfold (a heavy tail), else log
   kLinear,  ///< raw reflectivity (e.g. a Heidelberg .vol's floats): compressed as v^0.25 first
   kLog,     ///< log-compressed display values (the simulator, most B-scan exports)
 };
@@ -73,7 +74,8 @@ struct LayerSurfaceOptions {
   double tissue_above_um = 20.0;
   /// Bonus, in full edges, for a BM candidate's depth below the ILM, growing to depth_weight at
   /// typical_retina_um: the BM is the retina's deepest bright-to-dark edge (a thick bright nerve fibre
-  /// layer's lower edge lies higher); [0, 10] and (0, 5000].
+  /// layer's lower edge lies higher); [0, 10] and (0, 5000]. The RPE's inner edge gets the same bonus for
+  /// nearness to the BM.
   double depth_weight = 0.6;
   double typical_retina_um = 300.0;
   /// Weight of the network's band edges against the image's own; [0, 10] (0 = image only).
