@@ -25,6 +25,25 @@ void LayerProfile::Validate() const {
                                 std::to_string(ilm_depth_um.size()) + " columns, rpe_depth_um " +
                                 std::to_string(rpe_depth_um.size()) + "; expected the same count");
   }
+  auto check_size = [&](const char* name, std::size_t size) {
+    if (size != 0 && size != ilm_depth_um.size()) {
+      throw std::invalid_argument(std::string("LayerProfile::Validate: ") + name + " has " + std::to_string(size) +
+                                  " entries for " + std::to_string(ilm_depth_um.size()) +
+                                  " columns; expected none or one per column");
+    }
+  };
+  check_size("ilm_confidence", ilm_confidence.size());
+  check_size("rpe_confidence", rpe_confidence.size());
+  check_size("ilm_interpolated", ilm_interpolated.size());
+  check_size("rpe_interpolated", rpe_interpolated.size());
+  for (const auto* confidences : {&ilm_confidence, &rpe_confidence}) {
+    for (const float value : *confidences) {
+      if (!(value >= 0.0f && value <= 1.0f)) {
+        throw std::invalid_argument("LayerProfile::Validate: a confidence is " + std::to_string(value) +
+                                    "; expected [0, 1]");
+      }
+    }
+  }
 }
 
 double LayerProfile::ColumnOf(const Eigen::Vector2d& p_V_um) const {
@@ -50,7 +69,7 @@ std::optional<LayerDepths> LayerProfile::DepthsAtColumn(double column) const {
   return LayerDepths{ilm, rpe};
 }
 
-double LayerProfile::FoundFraction(double column, double half_width_columns) const {
+double LayerProfile::FoundFraction(double column, double half_width_columns, double min_confidence) const {
   const auto count = static_cast<long>(column_count());
   const long first = std::max(0L, static_cast<long>(std::ceil(column - half_width_columns)));
   const long last = std::min(count - 1, static_cast<long>(std::floor(column + half_width_columns)));
@@ -58,7 +77,10 @@ double LayerProfile::FoundFraction(double column, double half_width_columns) con
   long found = 0;
   for (long c = first; c <= last; ++c) {
     const auto index = static_cast<std::size_t>(c);
-    if (std::isfinite(ilm_depth_um[index]) && std::isfinite(rpe_depth_um[index])) ++found;
+    if (std::isfinite(ilm_depth_um[index]) && std::isfinite(rpe_depth_um[index]) &&
+        IlmConfidence(index) >= min_confidence && RpeConfidence(index) >= min_confidence) {
+      ++found;
+    }
   }
   return static_cast<double>(found) / static_cast<double>(last - first + 1);
 }

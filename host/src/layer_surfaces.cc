@@ -397,6 +397,9 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   const int vitreous_rows = um_rows(options.vitreous_window_um);
   const int tissue_rows = um_rows(options.tissue_window_um);
   const int rpe_rows = um_rows(options.rpe_window_um);
+  // The tissue below an ILM is looked for past the first 10 um: a thin specular line (a needle's top
+  // surface, with its shadow below) is no tissue.
+  const int skip_rows = std::max(2, um_rows(10.0));
   const int max_step =
       std::max(1, static_cast<int>(std::ceil(options.max_slope * spacing.column_pitch_um / spacing.row_pitch_um)));
   const float column_weight = static_cast<float>(spacing.column_pitch_um / 10.0);
@@ -418,8 +421,9 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   for (int r = 0; r < rows; ++r) {
     const float* g = w.gradient.ptr<float>(r);
     float* b = w.benefit.ptr<float>(r);
-    // Window means as differences of prefix rows: below [r + 1, r + 1 + tissue), above [r - vitreous, r - 1).
-    const int b0 = std::min(r + 1, rows), b1 = std::min(r + 1 + tissue_rows, rows);
+    // Window means as differences of prefix rows: below [r + skip, r + skip + tissue), above [r - vitreous,
+    // r - 1).
+    const int b0 = std::min(r + skip_rows, rows), b1 = std::min(r + skip_rows + tissue_rows, rows);
     const int a0 = std::max(r - vitreous_rows, 0), a1 = std::max(r - 1, 0);
     const float* below0 = w.prefix.ptr<float>(b0);
     const float* below1 = w.prefix.ptr<float>(b1);
@@ -447,7 +451,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     const int r = ilm_path[static_cast<std::size_t>(c)];
     ilm_z[static_cast<std::size_t>(c)] = w.gradient.at<float>(r, c) / noise;
     ilm_contrast[static_cast<std::size_t>(c)] =
-        WindowMean(w.prefix, c, r + 1, r + 1 + tissue_rows) - WindowMean(w.prefix, c, r - vitreous_rows, r - 1);
+        WindowMean(w.prefix, c, r + skip_rows, r + skip_rows + tissue_rows) -
+        WindowMean(w.prefix, c, r - vitreous_rows, r - 1);
   }
 
   // 4. BM: a fall under the bright RPE band, within the retina's thickness of the ILM path.

@@ -47,12 +47,14 @@ void CheckLayers(const PlanningRequest& request, const PlanningResult& planned,
     return;
   }
   const double column = profile->ColumnOf(target_lateral);
-  const double found = profile->FoundFraction(column, options.layer_window_um / profile->column_spacing_um);
+  const double found = profile->FoundFraction(column, options.layer_window_um / profile->column_spacing_um,
+                                              options.min_layer_confidence);
   if (found < options.min_layer_found_fraction) {
     verdict->refusals.push_back({RefusalCode::kLowLayerQuality,
-                                 "ILM and RPE found in " + std::to_string(found) + " of the columns within " +
-                                     Um(options.layer_window_um) + " of the target; need >= " +
-                                     std::to_string(options.min_layer_found_fraction)});
+                                 "ILM and RPE found with confidence >= " +
+                                     std::to_string(options.min_layer_confidence) + " in " + std::to_string(found) +
+                                     " of the columns within " + Um(options.layer_window_um) +
+                                     " of the target; need >= " + std::to_string(options.min_layer_found_fraction)});
   }
   const auto depths = layers.DepthsAt(target_lateral);
   if (!depths) {
@@ -141,6 +143,7 @@ void PlanSafetyOptions::Validate() const {
   check("min_pose_quality", min_pose_quality, 0.0, 1.0, false);
   check("max_tip_uncertainty_um", max_tip_uncertainty_um, 0.0, 1e4, false);
   check("min_layer_found_fraction", min_layer_found_fraction, 0.0, 1.0, false);
+  check("min_layer_confidence", min_layer_confidence, 0.0, 1.0, false);
   check("layer_window_um", layer_window_um, 0.0, 1e4, true);
   check("max_plan_length_um", max_plan_length_um, 0.0, 1e5, true);
   if (!workspace_min_R_um.allFinite() || !workspace_max_R_um.allFinite() ||

@@ -414,6 +414,8 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   request_for(pose, p_VT, correction_id, &verify_context);
   record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
   record.error_after_correction_um = record.error_um;
+  record.verify_tip_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - bench->TrueTip_V()).norm();
+  record.target_error_um = (planned.p_GT - target_true_V_um).norm();
   if (record.estimated_error_um <= options_.correction_threshold_um) {
     handle(WorkflowEvent::kWithinTolerance, 0,
            "estimated error " + std::to_string(record.estimated_error_um) + " um");

@@ -52,6 +52,10 @@ struct TrialRecord {
   double error_um = -1.0;  ///< true tip-to-target error after the plan, geometric
   double error_after_correction_um = -1.0;
   double estimated_error_um = -1.0;  ///< what the host measured before deciding on the correction
+  /// Scoring only (the simulator's truth, never used in the loop): at verification, the estimated tip's
+  /// distance from the true tip, and the planned target's from the true target, geometric um.
+  double verify_tip_error_um = -1.0;
+  double target_error_um = -1.0;
   bool corrected = false;
   bool replanned = false;  ///< staged execution: t_B was planned again at J (false: the first plan's t_B)
   bool replanned_before_contact = false;  ///< staged: the insertion was planned again before contact

@@ -202,6 +202,8 @@ nlohmann::json ToJson(const TrialRecord& r) {
           {"error_um", number_or_null(r.error_um)},
           {"error_after_correction_um", number_or_null(r.error_after_correction_um)},
           {"estimated_error_um", number_or_null(r.estimated_error_um)},
+          {"verify_tip_error_um", number_or_null(r.verify_tip_error_um)},
+          {"target_error_um", number_or_null(r.target_error_um)},
           {"corrected", r.corrected},
           {"replanned", r.replanned},
           {"replanned_before_contact", r.replanned_before_contact},

@@ -9,6 +9,7 @@
 /// direction_V (x, y only). Depths are optical z in V, NaN where the layer was not found.
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <optional>
 #include <vector>
 
@@ -27,9 +28,18 @@ struct LayerProfile {
   double column_spacing_um = 1.0;                          ///< lateral distance between columns (> 0)
   std::vector<double> ilm_depth_um;  ///< per column, optical z in V; NaN where not found
   std::vector<double> rpe_depth_um;  ///< per column, optical z in V; NaN where not found
+  /// Per column, in [0, 1], how much the layer there was seen (layer_surfaces.h); empty = all 1 (a
+  /// profile from a source without confidences). Lower where bridged across a shadow.
+  std::vector<float> ilm_confidence;
+  std::vector<float> rpe_confidence;
+  /// Per column, 1 where the depth was interpolated (across a shadow, or from neighbouring slices); empty
+  /// = none.
+  std::vector<std::uint8_t> ilm_interpolated;
+  std::vector<std::uint8_t> rpe_interpolated;
 
   /// Throws std::invalid_argument naming the field: non-finite origin, direction not unit (|1 - norm| >
-  /// 1e-6), spacing not finite and > 0, or ILM and RPE arrays of different sizes.
+  /// 1e-6), spacing not finite and > 0, ILM and RPE arrays of different sizes, or a non-empty confidence or
+  /// interpolated array of another size (or a confidence outside [0, 1]).
   void Validate() const;
 
   std::size_t column_count() const { return ilm_depth_um.size(); }
@@ -49,9 +59,14 @@ struct LayerProfile {
   /// nullopt outside [0, column_count - 1] or where either neighbour lacks a layer.
   std::optional<LayerDepths> DepthsAtColumn(double column) const;
 
-  /// Fraction of columns within `half_width_columns` of `column` where both layers were found, in [0, 1]
-  /// (0 when the window is empty). A measure of layer quality near a point of interest.
-  double FoundFraction(double column, double half_width_columns) const;
+  /// Fraction of columns within `half_width_columns` of `column` where both layers were found with a
+  /// confidence of at least `min_confidence` each, in [0, 1] (0 when the window is empty). A measure of
+  /// layer quality near a point of interest: interpolated samples count when still confident enough.
+  double FoundFraction(double column, double half_width_columns, double min_confidence = 0.0) const;
+
+  /// Confidence of layer depth sample `c` (1 when the profile has none); precondition c < column_count.
+  float IlmConfidence(std::size_t c) const { return ilm_confidence.empty() ? 1.0f : ilm_confidence[c]; }
+  float RpeConfidence(std::size_t c) const { return rpe_confidence.empty() ? 1.0f : rpe_confidence[c]; }
 };
 
 /// Drops the ILM and RPE samples of `profile` that are the needle's own reflection: columns within

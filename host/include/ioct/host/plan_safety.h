@@ -27,7 +27,10 @@ struct PlanSafetyOptions {
   /// Largest semi-axis of the tip's 95 % uncertainty ellipsoid (from NeedleObservation::
   /// tip_covariance_um2) that a plan may start from, um; [0, 1e4] (0 = any uncertainty refused).
   double max_tip_uncertainty_um = 60.0;
-  double min_layer_found_fraction = 0.8;  ///< of the target profile's columns near the target, [0, 1]
+  /// Of the target profile's columns near the target, the share that must have ILM and RPE with at least
+  /// min_layer_confidence each (seen, or interpolated across a short shadow), [0, 1].
+  double min_layer_found_fraction = 0.8;
+  double min_layer_confidence = 0.2;      ///< [0, 1] (layer_surfaces.h: interpolated samples carry <= 0.6)
   double layer_window_um = 100.0;         ///< half width of that neighbourhood (lateral um), (0, 1e4]
   double max_plan_length_um = 5000.0;     ///< total path length, (0, 1e5]
   Eigen::Vector3d workspace_min_R_um = Eigen::Vector3d::Constant(-10000.0);  ///< per axis < max
