@@ -180,6 +180,7 @@ json PoseJson(const NeedlePose& pose) {
                     {"tip_bscan_span_um", s.tip_bscan_span_um},
                     {"orientation", s.orientation},
                     {"tip_fit", s.tip_fit},
+                    {"tip_inserted", s.tip_inserted},
                     {"tip_fit_moved_um", s.tip_fit_moved_um},
                     {"tip_fit_footprint_ascans", s.tip_fit_footprint_ascans},
                     {"tip_fit_suppressed_rows", s.tip_fit_suppressed_rows},

@@ -78,6 +78,10 @@ void NeedlePoseOptions::Validate() const {
   if (!std::isfinite(network_tip_sigma_um) || network_tip_sigma_um <= 0.0)
     fail("network_tip_sigma_um = " + std::to_string(network_tip_sigma_um) +
          "; expected a finite value > 0 um");
+  if (!std::isfinite(inserted_tip_sigma_um) || inserted_tip_sigma_um < 0.0)
+    fail("inserted_tip_sigma_um = " + std::to_string(inserted_tip_sigma_um) + "; expected a finite value >= 0 um");
+  if (!std::isfinite(inserted_depth_um) || inserted_depth_um < 0.0)
+    fail("inserted_depth_um = " + std::to_string(inserted_depth_um) + "; expected a finite value >= 0 um");
   refraction.Validate();
   layers.Validate();
   if (threads < 1 || threads > 64) fail("threads = " + std::to_string(threads) + "; expected 1..64");

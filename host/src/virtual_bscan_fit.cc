@@ -282,6 +282,12 @@ bool NeedlePoseEstimator::FitVirtualBScan(const Volume& volume, NeedlePose* pose
       break;
     }
   }
+  // Inside the retina the fit's covariance is too small (needle_pose.h): add the inserted tip's error.
+  if (pose->ilm_found_at_tip && pose->p_VN_um.z() - pose->ilm_depth_at_tip_um > options_.inserted_depth_um) {
+    pose->tip_covariance_um2 +=
+        options_.inserted_tip_sigma_um * options_.inserted_tip_sigma_um * Eigen::Matrix3d::Identity();
+    pose->summary.tip_inserted = true;
+  }
   pose->p_VN_geometric_um = pose->p_VN_um;
   pose->p_VN_geometric_um.z() = GeometricDepthFromOptical(
       pose->p_VN_um.z(),

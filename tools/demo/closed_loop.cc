@@ -1,13 +1,16 @@
 #include "closed_loop.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
 
+#include "ioct/host/needle_tip_fit.h"
 #include "ioct/host/operator_script.h"
 #include "ioct/host/pose_fusion.h"
 #include "ioct/host/registration.h"
@@ -412,13 +415,24 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     }
   }
   request_for(pose, p_VT, correction_id, &verify_context);
-  record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
+  const Eigen::Vector3d estimated_error_G = correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT;
+  record.estimated_error_um = estimated_error_G.norm();
+  // A corrective step only for an error the measurement can tell from its own noise: outside the tip's
+  // 95 % ellipsoid (its covariance, optical, stands for G as in the fusion above).
+  const Eigen::LDLT<Eigen::Matrix3d> tip_ldlt(pose.tip_covariance_um2);
+  const double error_d2 = tip_ldlt.info() == Eigen::Success ? estimated_error_G.dot(tip_ldlt.solve(estimated_error_G))
+                                                            : std::numeric_limits<double>::infinity();
+  const bool significant = !options_.require_significant_error || error_d2 > ioct::host::kChiSquare95ThreeDof;
   record.error_after_correction_um = record.error_um;
   record.verify_tip_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - bench->TrueTip_V()).norm();
   record.target_error_um = (planned.p_GT - target_true_V_um).norm();
-  if (record.estimated_error_um <= options_.correction_threshold_um) {
+  record.verify_tip_sigma_um =
+      std::sqrt(std::max(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(pose.tip_covariance_um2).eigenvalues().maxCoeff(), 0.0));
+  if (record.estimated_error_um <= options_.correction_threshold_um || !significant) {
     handle(WorkflowEvent::kWithinTolerance, 0,
-           "estimated error " + std::to_string(record.estimated_error_um) + " um");
+           "estimated error " + std::to_string(record.estimated_error_um) + " um" +
+               (significant ? "" : ", inside the tip's 95 % uncertainty (squared Mahalanobis distance " +
+                                       std::to_string(error_d2) + ")"));
   } else {
     handle(WorkflowEvent::kCorrectionNeeded, correction_id,
            "estimated error " + std::to_string(record.estimated_error_um) + " um");

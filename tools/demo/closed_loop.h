@@ -56,6 +56,9 @@ struct TrialRecord {
   /// distance from the true tip, and the planned target's from the true target, geometric um.
   double verify_tip_error_um = -1.0;
   double target_error_um = -1.0;
+  /// Largest standard deviation (sqrt of the covariance's largest eigenvalue) of the tip at verification,
+  /// after any fusion, um: what the host believed about its own measurement.
+  double verify_tip_sigma_um = -1.0;
   bool corrected = false;
   bool replanned = false;  ///< staged execution: t_B was planned again at J (false: the first plan's t_B)
   bool replanned_before_contact = false;  ///< staged: the insertion was planned again before contact
@@ -72,6 +75,9 @@ struct ClosedLoopOptions {
   ioct::host::PlannerOptions planner;
   ioct::host::PlanSafetyOptions safety;
   double correction_threshold_um = 5.0;  ///< correct when the estimated error is above this
+  /// Correct only when the estimated error lies outside the tip's 95 % uncertainty ellipsoid (an error the
+  /// measurement cannot tell from its own noise is not corrected: a step on noise makes the tip worse).
+  bool require_significant_error = true;
   int max_corrections = 1;
   int pose_retries = 2;  ///< extra volumes when the pose fails
   /// Staged execution: stop after the free-space part t_A, re-acquire at J (the needle above the

@@ -204,6 +204,7 @@ nlohmann::json ToJson(const TrialRecord& r) {
           {"estimated_error_um", number_or_null(r.estimated_error_um)},
           {"verify_tip_error_um", number_or_null(r.verify_tip_error_um)},
           {"target_error_um", number_or_null(r.target_error_um)},
+          {"verify_tip_sigma_um", number_or_null(r.verify_tip_sigma_um)},
           {"corrected", r.corrected},
           {"replanned", r.replanned},
           {"replanned_before_contact", r.replanned_before_contact},

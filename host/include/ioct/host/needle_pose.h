@@ -112,6 +112,12 @@ struct NeedlePoseOptions {
   /// Standard deviation of each axis of the networks' tip when the 3-D fit did not measure it, added to the
   /// network pixel's quantisation, um. Finite, > 0.
   double network_tip_sigma_um = 40.0;
+  /// Standard deviation per axis added to the tip's covariance when the tip lies more than
+  /// inserted_depth_um below the ILM above it (inside the retina the bevel's reflection merges with the
+  /// layers: the simulator's inserted tips err by a median 35.6 um, about 23 um per axis, where the fit's
+  /// own covariance says ~10), um; finite, >= 0.
+  double inserted_tip_sigma_um = 25.0;
+  double inserted_depth_um = 20.0;  ///< finite, >= 0
   RefractionOptions refraction{};
   LayerBoundaryOptions layers{};
   int threads = 2;  ///< for the projection; 1..64
@@ -159,6 +165,7 @@ struct PoseSummary {
   /// footprint, and the depths suppressed as fixed-pattern reflections.
   std::string tip_fit = "off";
   bool tissue_in_slice = false;   ///< the B-scan network found the ILM in the slice (the fit was gated)
+  bool tip_inserted = false;  ///< the tip lies below the ILM above it: inserted_tip_sigma_um was added
   bool tip_fit_refitted = false;  ///< fitted a second time along the footprint's own direction
   double tip_fit_moved_um = 0.0;
   int tip_fit_footprint_ascans = 0;
