@@ -254,6 +254,7 @@ void LayerSurfaceOptions::Validate() const {
   check("min_confidence", min_confidence, 0.0, 1.0, true);
   check("max_gap_um", max_gap_um, 0.0, 1e4, false);
   check("interpolated_confidence", interpolated_confidence, 0.0, 1.0, true);
+  check("working_column_pitch_um", working_column_pitch_um, 0.0, 100.0, false);
 }
 
 bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const LayerSurfaceOptions& options,
@@ -288,6 +289,71 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   if (column_valid != nullptr && column_valid->size() != static_cast<std::size_t>(columns)) {
     return finish(false, "FindLayerSurfaces: column_valid has " + std::to_string(column_valid->size()) +
                              " entries for " + std::to_string(columns) + " columns");
+  }
+  // Fine lateral pitch: search on columns averaged to about working_column_pitch_um (the lateral smoothing
+  // is wider anyway), then read every input column from the two nearest averaged ones.
+  const int group = options.working_column_pitch_um > 0.0
+                        ? static_cast<int>(std::floor(options.working_column_pitch_um / spacing.column_pitch_um))
+                        : 1;
+  if (group > 1 && columns >= 2 * group) {
+    const int reduced_columns = (columns + group - 1) / group;
+    cv::Mat reduced(rows, reduced_columns, CV_32F);
+    std::vector<std::uint8_t> reduced_valid(static_cast<std::size_t>(reduced_columns), 1);
+    for (int u = 0; u < reduced_columns; ++u) {
+      const int c0 = u * group, c1 = std::min(c0 + group, columns);
+      int valid_count = 0;
+      for (int c = c0; c < c1; ++c) valid_count += (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0) ? 1 : 0;
+      reduced_valid[static_cast<std::size_t>(u)] = valid_count * 2 > c1 - c0 ? 1 : 0;
+    }
+    for (int r = 0; r < rows; ++r) {
+      const float* in = image.ptr<float>(r);
+      float* o = reduced.ptr<float>(r);
+      for (int u = 0; u < reduced_columns; ++u) {
+        const int c0 = u * group, c1 = std::min(c0 + group, columns);
+        float sum = 0.0f;
+        int n = 0;
+        for (int c = c0; c < c1; ++c) {
+          if (std::isfinite(in[c]) && (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0)) {
+            sum += in[c];
+            ++n;
+          }
+        }
+        o[u] = n > 0 ? sum / static_cast<float>(n) : kNan;
+      }
+    }
+    LayerSurfaceOptions at_working_pitch = options;
+    at_working_pitch.working_column_pitch_um = 0.0;
+    LayerBoundaries coarse;
+    const bool ok = FindLayerSurfaces(reduced, {spacing.row_pitch_um, spacing.column_pitch_um * group},
+                                      at_working_pitch, network, &reduced_valid, &coarse, &s, &w);
+    if (!ok) return finish(false, s.message);
+    s.valid_columns = s.ilm_confident = s.rpe_confident = s.ilm_interpolated = s.rpe_interpolated = 0;
+    const float centre = 0.5f * static_cast<float>(group - 1);
+    for (int c = 0; c < columns; ++c) {
+      const auto cc = static_cast<std::size_t>(c);
+      if (column_valid != nullptr && (*column_valid)[cc] == 0) continue;
+      ++s.valid_columns;
+      const float t = std::clamp((static_cast<float>(c) - centre) / static_cast<float>(group), 0.0f,
+                                 static_cast<float>(reduced_columns - 1));
+      const auto u0 = static_cast<std::size_t>(std::floor(t));
+      const std::size_t u1 = std::min(u0 + 1, static_cast<std::size_t>(reduced_columns - 1));
+      const float f = t - static_cast<float>(u0);
+      const std::size_t nearest = f < 0.5f ? u0 : u1;
+      auto read = [&](const std::vector<float>& from, std::vector<float>* to) {
+        (*to)[cc] = std::isfinite(from[u0]) && std::isfinite(from[u1]) ? from[u0] + f * (from[u1] - from[u0])
+                                                                         : from[nearest];
+      };
+      read(coarse.ilm_px, &out->ilm_px);
+      read(coarse.rpe_inner_px, &out->rpe_inner_px);
+      read(coarse.rpe_outer_px, &out->rpe_outer_px);
+      out->ilm_confidence[cc] = std::isfinite(out->ilm_px[cc]) ? coarse.ilm_confidence[nearest] : 0.0f;
+      out->rpe_confidence[cc] = std::isfinite(out->rpe_outer_px[cc]) ? coarse.rpe_confidence[nearest] : 0.0f;
+      out->ilm_interpolated[cc] = coarse.ilm_interpolated[nearest];
+      out->rpe_interpolated[cc] = coarse.rpe_interpolated[nearest];
+      if (std::isfinite(out->ilm_px[cc])) (out->ilm_interpolated[cc] ? s.ilm_interpolated : s.ilm_confident)++;
+      if (std::isfinite(out->rpe_outer_px[cc])) (out->rpe_interpolated[cc] ? s.rpe_interpolated : s.rpe_confident)++;
+    }
+    return finish(true, "");
   }
   const cv::Mat input = image.isContinuous() ? image : image.clone();
 
@@ -504,11 +570,23 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   // 6. Confidence per column, then keep, bridge or drop.
   std::vector<float> bm_z(static_cast<std::size_t>(columns), 0.0f);
   std::vector<float> bm_band(static_cast<std::size_t>(columns), 0.0f);
+  // Below a BM lies the choroid; below a metal needle's top surface (bright, then a fall, like the RPE)
+  // only the noise floor: the signal over 100 um below, against its median over the columns. (As a term
+  // of the path's benefit this made the path jump at vessel shadows on the real scans.)
+  std::vector<float> bm_below(static_cast<std::size_t>(columns), 0.0f);
+  const int below_rows = um_rows(100.0);
   for (int c = 0; c < columns; ++c) {
     const int r = bm_path[static_cast<std::size_t>(c)];
     bm_z[static_cast<std::size_t>(c)] = -w.gradient.at<float>(r, c) / noise;
     bm_band[static_cast<std::size_t>(c)] = WindowMean(w.prefix, c, r - rpe_rows, r);
+    bm_below[static_cast<std::size_t>(c)] = WindowMean(w.prefix, c, r + skip_rows, r + skip_rows + below_rows);
   }
+  sample.clear();
+  for (int c = 0; c < columns; ++c) {
+    if (valid[static_cast<std::size_t>(c)] != 0) sample.push_back(bm_below[static_cast<std::size_t>(c)]);
+  }
+  const float typical_below = std::max(Quantile(&sample, 0.5), 1e-3f);
+  const std::vector<float> bm_below_mean = BoxMean(bm_below, confidence_half);
   const std::vector<float> ilm_z_mean = BoxMean(ilm_z, confidence_half);
   const std::vector<float> ilm_contrast_mean = BoxMean(ilm_contrast, confidence_half);
   const std::vector<float> bm_z_mean = BoxMean(bm_z, confidence_half);
@@ -520,7 +598,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   for (std::size_t c = 0; c < static_cast<std::size_t>(columns); ++c) {
     // Tissue below and dark vitreous above make an ILM; a bright band above makes a BM.
     const float ilm_context = std::clamp(ilm_contrast_mean[c] / 0.15f, 0.0f, 1.0f);
-    const float bm_context = std::clamp(bm_band_mean[c] / 0.3f, 0.0f, 1.0f);
+    const float bm_context = std::clamp(bm_band_mean[c] / 0.3f, 0.0f, 1.0f) *
+                             std::clamp((bm_below_mean[c] / typical_below - 0.25f) / 0.25f, 0.0f, 1.0f);
     ilm_confidence[c] = valid[c] != 0 ? confidence_of(ilm_z_mean[c]) * ilm_context : 0.0f;
     rpe_confidence[c] = valid[c] != 0 ? confidence_of(bm_z_mean[c]) * bm_context : 0.0f;
     // Edge positions: the gradient's extremum, to a fraction of a row, lies on the boundary (a step whose

@@ -9,7 +9,8 @@
 // either side) are scored against the renderer's truth maps, the columns under a metal needle apart.
 // Ground truth is read here only, never by the finder. --linear feeds the .vol's raw reflectivity instead
 // of its display scaling (the finder must recognise it). Overlays: DIR/<name>.png with the finder's ILM
-// (red), RPE inner (yellow), BM (green), interpolated samples (magenta) and the reference (blue dots).
+// (red), RPE inner (yellow), BM (green), interpolated samples (magenta) and the reference (blue dots), cut
+// to 150 rows above and below the reference lines.
 
 #include <algorithm>
 #include <cmath>
@@ -100,7 +101,19 @@ void Overlay(const std::string& path, const cv::Mat& image01, const ioct::host::
     put(c, found.rpe_inner_px[cc], found.rpe_interpolated[cc] ? magenta : cv::Vec3b{0, 255, 255});
     put(c, found.rpe_outer_px[cc], found.rpe_interpolated[cc] ? magenta : cv::Vec3b{0, 255, 0});
   }
-  cv::imwrite(path, rgb);
+  // Only the rows around the references (a simulated volume is mostly vitreous).
+  float top = static_cast<float>(rgb.rows), bottom = 0.0f;
+  for (const auto* reference : references) {
+    for (const float row : *reference) {
+      if (std::isfinite(row)) {
+        top = std::min(top, row);
+        bottom = std::max(bottom, row);
+      }
+    }
+  }
+  const int first = std::clamp(static_cast<int>(top) - 150, 0, rgb.rows - 1);
+  const int last = std::clamp(static_cast<int>(bottom) + 150, first + 1, rgb.rows);
+  cv::imwrite(path, bottom > top ? rgb.rowRange(first, last) : rgb);
 }
 
 std::unique_ptr<ioct::host::Segmenter> Network(const Options& options) {

@@ -13,7 +13,10 @@
 ///              better (the ellipsoid zone's rise lies just above).
 /// Each path moves at most `max_slope` (optical um per lateral um) per column and pays for every um it
 /// moves, so it follows steep but not jumpy boundaries. Every column gets a confidence from its edge
-/// strength (in units of the image's gradient noise); a column below `min_confidence` is bridged by
+/// strength (in units of the image's gradient noise) and context (tissue below the ILM; a bright band above
+/// the BM and signal below it: under a metal needle's top surface, which looks like an RPE, there is only
+/// the noise floor; below a quarter of the columns' median signal the BM's confidence is 0, from half of
+/// it on 1); a column below `min_confidence` is bridged by
 /// linear interpolation from the confident columns beside it when the gap is at most `max_gap_um`
 /// (a vessel's or the needle's shadow), marked interpolated with a lower confidence, and is missing
 /// (NaN) otherwise. Lengths are in um and converted with the spacing, so the same options serve a
@@ -90,6 +93,10 @@ struct LayerSurfaceOptions {
   /// An interpolated sample's confidence: this times the weaker end's, falling linearly to half of that
   /// at a gap of max_gap_um; (0, 1].
   float interpolated_confidence = 0.6f;
+  /// Columns finer than this are averaged in groups to about this pitch for the search, and each input
+  /// column is read back from the two nearest groups (the lateral smoothing is wider anyway: 2x faster on
+  /// the simulator's 2.5 um columns), um; 0 = never; [0, 100].
+  double working_column_pitch_um = 5.0;
   void Validate() const;
 };
 
