@@ -361,10 +361,15 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   SampleFinite(input, &w.row_values);
   if (w.row_values.empty()) return finish(false, "FindLayerSurfaces: no finite pixel");
   std::vector<float> sample = w.row_values;
+  const float q50 = Quantile(&sample, 0.50);
   const float q90 = Quantile(&sample, 0.90);
+  const float q99 = Quantile(&sample, 0.99);
   const float q999 = Quantile(&sample, 0.999);
+  // Linear reflectivity spans decades: its tail is heavy at both the 99th and the 99.9th percentile. A log
+  // display is heavy at the 99.9th at most (a saturated needle over a dark background).
+  const bool heavy_tail = q999 > 10.0f * std::max(q90, 0.0f) && q99 > 100.0f * std::max(q50, 0.0f);
   s.linear_input = options.scale == IntensityScale::kLinear ||
-                   (options.scale == IntensityScale::kAuto && q999 > 0.0f && q999 > 10.0f * std::max(q90, 0.0f));
+                   (options.scale == IntensityScale::kAuto && q999 > 0.0f && heavy_tail);
   w.normalised.create(rows, columns, CV_32F);
   std::vector<std::uint8_t> valid(static_cast<std::size_t>(columns), 1);
   {
@@ -450,7 +455,6 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   // Edge strength in [0, 1): z / (z + high / 2), z = gradient / noise (2/3 at the confidence's high end).
   const float half = static_cast<float>(0.5 * options.confidence_high_sigma);
   auto strength = [&](float z) { return z > 0.0f ? z / (z + half) : 0.0f; };
-  const cv::Mat needle_map = NetworkMap(network, kBScanClassNeedle, input.size());
   const cv::Mat ilm_map = NetworkMap(network, kBScanClassIlm, input.size());
   const cv::Mat rpe_map = NetworkMap(network, kBScanClassRpe, input.size());
   const float network_weight = static_cast<float>(options.network_weight);
@@ -481,7 +485,9 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   std::vector<int> low(static_cast<std::size_t>(columns), 0);
   std::vector<int> high(static_cast<std::size_t>(columns), rows - 1);
 
-  // 3. ILM: a rise with dark vitreous above and tissue below, not on the needle.
+  // 3. ILM: a rise with dark vitreous above and tissue below. (The network's needle class is not used as a
+  // veto: the classical classifier marks retina as needle around an inserted needle, which hid the ILM in
+  // the whole slice; a needle's top surface fails the tissue-below test by itself.)
   const float row_pitch = static_cast<float>(spacing.row_pitch_um);
   const float tissue_above_unit = static_cast<float>(options.tissue_above_um);
   for (int r = 0; r < rows; ++r) {
@@ -498,9 +504,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     const float* tissue = w.tissue_prefix.ptr<float>(std::clamp(r - gap, 0, rows));
     const float below_n = b1 > b0 ? 1.0f / static_cast<float>(b1 - b0) : 0.0f;
     const float above_n = a1 > a0 ? 1.0f / static_cast<float>(a1 - a0) : 0.0f;
-    const float* needle = needle_map.empty() ? nullptr : needle_map.ptr<float>(r);
     for (int c = 0; c < columns; ++c) {
-      if (valid[static_cast<std::size_t>(c)] == 0 || (needle != nullptr && needle[c] >= 0.5f)) {
+      if (valid[static_cast<std::size_t>(c)] == 0) {
         b[c] = 0.0f;
         continue;
       }
@@ -571,7 +576,7 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   std::vector<float> bm_z(static_cast<std::size_t>(columns), 0.0f);
   std::vector<float> bm_band(static_cast<std::size_t>(columns), 0.0f);
   // Below a BM lies the choroid; below a metal needle's top surface (bright, then a fall, like the RPE)
-  // only the noise floor: the signal over 100 um below, against its median over the columns. (As a term
+  // only the noise floor: the signal over 100 um below, against its 90th percentile over the columns. (As a term
   // of the path's benefit this made the path jump at vessel shadows on the real scans.)
   std::vector<float> bm_below(static_cast<std::size_t>(columns), 0.0f);
   const int below_rows = um_rows(100.0);
@@ -585,7 +590,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   for (int c = 0; c < columns; ++c) {
     if (valid[static_cast<std::size_t>(c)] != 0) sample.push_back(bm_below[static_cast<std::size_t>(c)]);
   }
-  const float typical_below = std::max(Quantile(&sample, 0.5), 1e-3f);
+  // (The 90th percentile: in a slice along an inserted needle most columns can lie in its shadow.)
+  const float typical_below = std::max(Quantile(&sample, 0.9), 1e-3f);
   const std::vector<float> bm_below_mean = BoxMean(bm_below, confidence_half);
   const std::vector<float> ilm_z_mean = BoxMean(ilm_z, confidence_half);
   const std::vector<float> ilm_contrast_mean = BoxMean(ilm_contrast, confidence_half);

@@ -10,7 +10,6 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "ioct/host/needle_tip_fit.h"
 #include "ioct/host/operator_script.h"
 #include "ioct/host/pose_fusion.h"
 #include "ioct/host/registration.h"
@@ -220,6 +219,13 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
       (void)ioct::host::DropLayerSamplesOnNeedle(pose.p_VN_um, pose.direction_V,
                                                  estimator_->options().needle_layer_exclusion_um, &profile);
       context->layers.Add(profile);
+      const auto& seen = probe_->summary();
+      record.log.push_back("layers through the target: ILM seen in " + std::to_string(seen.ilm_confident) +
+                           ", RPE in " + std::to_string(seen.rpe_confident) + " of " +
+                           std::to_string(profile.column_count()) + " columns, " +
+                           std::to_string(probe_->columns_from_neighbours()) + " filled from the neighbouring slices");
+    } else {
+      record.log.push_back("layers through the target: " + probed.message);
     }
     if (pose.layers.column_count() > 0) context->layers.Add(pose.layers);
   };
@@ -415,24 +421,16 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     }
   }
   request_for(pose, p_VT, correction_id, &verify_context);
-  const Eigen::Vector3d estimated_error_G = correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT;
-  record.estimated_error_um = estimated_error_G.norm();
-  // A corrective step only for an error the measurement can tell from its own noise: outside the tip's
-  // 95 % ellipsoid (its covariance, optical, stands for G as in the fusion above).
-  const Eigen::LDLT<Eigen::Matrix3d> tip_ldlt(pose.tip_covariance_um2);
-  const double error_d2 = tip_ldlt.info() == Eigen::Success ? estimated_error_G.dot(tip_ldlt.solve(estimated_error_G))
-                                                            : std::numeric_limits<double>::infinity();
-  const bool significant = !options_.require_significant_error || error_d2 > ioct::host::kChiSquare95ThreeDof;
+  record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
+
   record.error_after_correction_um = record.error_um;
   record.verify_tip_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - bench->TrueTip_V()).norm();
   record.target_error_um = (planned.p_GT - target_true_V_um).norm();
   record.verify_tip_sigma_um =
       std::sqrt(std::max(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(pose.tip_covariance_um2).eigenvalues().maxCoeff(), 0.0));
-  if (record.estimated_error_um <= options_.correction_threshold_um || !significant) {
+  if (record.estimated_error_um <= options_.correction_threshold_um) {
     handle(WorkflowEvent::kWithinTolerance, 0,
-           "estimated error " + std::to_string(record.estimated_error_um) + " um" +
-               (significant ? "" : ", inside the tip's 95 % uncertainty (squared Mahalanobis distance " +
-                                       std::to_string(error_d2) + ")"));
+           "estimated error " + std::to_string(record.estimated_error_um) + " um");
   } else {
     handle(WorkflowEvent::kCorrectionNeeded, correction_id,
            "estimated error " + std::to_string(record.estimated_error_um) + " um");

@@ -75,9 +75,6 @@ struct ClosedLoopOptions {
   ioct::host::PlannerOptions planner;
   ioct::host::PlanSafetyOptions safety;
   double correction_threshold_um = 5.0;  ///< correct when the estimated error is above this
-  /// Correct only when the estimated error lies outside the tip's 95 % uncertainty ellipsoid (an error the
-  /// measurement cannot tell from its own noise is not corrected: a step on noise makes the tip worse).
-  bool require_significant_error = true;
   int max_corrections = 1;
   int pose_retries = 2;  ///< extra volumes when the pose fails
   /// Staged execution: stop after the free-space part t_A, re-acquire at J (the needle above the

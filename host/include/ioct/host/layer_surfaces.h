@@ -15,7 +15,7 @@
 /// moves, so it follows steep but not jumpy boundaries. Every column gets a confidence from its edge
 /// strength (in units of the image's gradient noise) and context (tissue below the ILM; a bright band above
 /// the BM and signal below it: under a metal needle's top surface, which looks like an RPE, there is only
-/// the noise floor; below a quarter of the columns' median signal the BM's confidence is 0, from half of
+/// the noise floor; below a quarter of the columns' 90th-percentile signal the BM's confidence is 0, from half of
 /// it on 1); a column below `min_confidence` is bridged by
 /// linear interpolation from the confident columns beside it when the gap is at most `max_gap_um`
 /// (a vessel's or the needle's shadow), marked interpolated with a lower confidence, and is missing
@@ -39,7 +39,8 @@ namespace ioct::host {
 
 /// How the input's intensities relate to the reflectivity.
 enum class IntensityScale {
-  kAuto,    ///< linear when the 99.9th percentile exceeds the 90th tenfold (a heavy tail), else log
+  kAuto,    ///< linear when the 99.9th percentile exceeds the 90th tenfold and the 99th the median
+            ///< a hundredfold (decades of range), else log
   kLinear,  ///< raw reflectivity (e.g. a Heidelberg .vol's floats): compressed as v^0.25 first
   kLog,     ///< log-compressed display values (the simulator, most B-scan exports)
 };
@@ -123,8 +124,8 @@ struct LayerSurfaceWorkspace {
 /// Finds ILM, RPE inner and BM in `image` (CV_32F, rows = depth; NaN or infinite pixels are invalid;
 /// any non-negative range). `column_valid` (may be null, else one entry per column, 0 = no data) marks
 /// columns without data (outside the volume). `network` (may be null or have fewer than 4 maps, then
-/// unused) is the B-scan network's output for this image (segmenter.h classes; its needle class is
-/// kept out of the ILM evidence). `out` is reused, `workspace` may be null. Returns false, with `out` all
+/// unused) is the B-scan network's output for this image (segmenter.h classes): its ILM and RPE band
+/// edges are added to the image's own. `out` is reused, `workspace` may be null. Returns false, with `out` all
 /// missing and the summary's message set, when the image is empty or has no valid column; never throws
 /// except for invalid options or spacing (std::invalid_argument). Thread-compatible.
 [[nodiscard]] bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing,
