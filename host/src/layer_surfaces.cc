@@ -181,7 +181,8 @@ struct GapResult {
   int interpolated = 0;
 };
 GapResult KeepOrBridge(const std::vector<float>& rows_px, const std::vector<float>& confidence,
-                       const LayerSurfaceOptions& options, int max_gap_columns, std::vector<float>* out_px,
+                       const LayerSurfaceOptions& options, int max_gap_columns, float max_bridge_rows_per_column,
+                       std::vector<float>* out_px,
                        std::vector<float>* out_confidence, std::vector<std::uint8_t>* out_interpolated) {
   GapResult result;
   const int n = static_cast<int>(rows_px.size());
@@ -197,9 +198,12 @@ GapResult KeepOrBridge(const std::vector<float>& rows_px, const std::vector<floa
     int end = c;
     while (end < n && !seen(end)) ++end;  // [c, end) not seen
     const int gap = end - c;
-    if (c > 0 && end < n && gap <= max_gap_columns) {
-      const float a = rows_px[static_cast<std::size_t>(c - 1)];
-      const float b = rows_px[static_cast<std::size_t>(end)];
+    const float a = c > 0 ? rows_px[static_cast<std::size_t>(c - 1)] : 0.0f;
+    const float b = end < n ? rows_px[static_cast<std::size_t>(end)] : 0.0f;
+    // A bridge joins the two sides of one surface: ends at very different depths are two different things
+    // (the needle's top surface on one side, the retina on the other).
+    const bool same_surface = std::abs(b - a) <= max_bridge_rows_per_column * static_cast<float>(gap + 1) + 2.0f;
+    if (c > 0 && end < n && gap <= max_gap_columns && same_surface) {
       const float ends = std::min(confidence[static_cast<std::size_t>(c - 1)], confidence[static_cast<std::size_t>(end)]);
       const float fall = 1.0f - 0.5f * static_cast<float>(gap) / static_cast<float>(std::max(max_gap_columns, 1));
       for (int d = c; d < end; ++d) {
@@ -253,6 +257,7 @@ void LayerSurfaceOptions::Validate() const {
   check("confidence_window_um", confidence_window_um, 0.0, 500.0, false);
   check("min_confidence", min_confidence, 0.0, 1.0, true);
   check("max_gap_um", max_gap_um, 0.0, 1e4, false);
+  check("max_bridge_slope", max_bridge_slope, 0.0, 20.0, false);
   check("interpolated_confidence", interpolated_confidence, 0.0, 1.0, true);
   check("working_column_pitch_um", working_column_pitch_um, 0.0, 100.0, false);
 }
@@ -476,6 +481,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   const float step_cost = static_cast<float>(options.smoothness * spacing.row_pitch_um / 10.0);
   const int confidence_half = static_cast<int>(std::lround(options.confidence_window_um / spacing.column_pitch_um));
   const int max_gap_columns = static_cast<int>(std::floor(options.max_gap_um / spacing.column_pitch_um));
+  const auto max_bridge_rows_per_column =
+      static_cast<float>(options.max_bridge_slope * spacing.column_pitch_um / spacing.row_pitch_um);
   auto confidence_of = [&](float z) {
     return static_cast<float>(std::clamp((z - options.confidence_low_sigma) /
                                              (options.confidence_high_sigma - options.confidence_low_sigma),
@@ -618,13 +625,13 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     bm_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, bm_path[c], ci, -1.0f), ci, -1.0f, span, level);
     inner_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, inner_path[c], ci, 1.0f), ci, 1.0f, span, level);
   }
-  const GapResult ilm = KeepOrBridge(ilm_px, ilm_confidence, options, max_gap_columns, &out->ilm_px,
+  const GapResult ilm = KeepOrBridge(ilm_px, ilm_confidence, options, max_gap_columns, max_bridge_rows_per_column, &out->ilm_px,
                                      &out->ilm_confidence, &out->ilm_interpolated);
-  const GapResult rpe = KeepOrBridge(bm_px, rpe_confidence, options, max_gap_columns, &out->rpe_outer_px,
+  const GapResult rpe = KeepOrBridge(bm_px, rpe_confidence, options, max_gap_columns, max_bridge_rows_per_column, &out->rpe_outer_px,
                                      &out->rpe_confidence, &out->rpe_interpolated);
   std::vector<float> unused_confidence(static_cast<std::size_t>(columns), 0.0f);
   std::vector<std::uint8_t> unused_flag(static_cast<std::size_t>(columns), 0);
-  (void)KeepOrBridge(inner_px, rpe_confidence, options, max_gap_columns, &out->rpe_inner_px, &unused_confidence,
+  (void)KeepOrBridge(inner_px, rpe_confidence, options, max_gap_columns, max_bridge_rows_per_column, &out->rpe_inner_px, &unused_confidence,
                      &unused_flag);
   s.ilm_confident = ilm.confident;
   s.ilm_interpolated = ilm.interpolated;

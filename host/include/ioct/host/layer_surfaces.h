@@ -91,6 +91,10 @@ struct LayerSurfaceOptions {
   double confidence_window_um = 20.0;  ///< lateral averaging of the edge strength, [0, 500]
   float min_confidence = 0.3f;         ///< a column below is bridged or missing, (0, 1]
   double max_gap_um = 400.0;           ///< widest stretch bridged by interpolation, [0, 1e4]
+  /// A bridge's two ends may differ in depth by at most this slope times the gap (plus 2 rows): ends at
+  /// very different depths are two different things (a needle's top surface and the retina), not one
+  /// surface under a shadow; optical um per lateral um, [0, 20].
+  double max_bridge_slope = 0.3;
   /// An interpolated sample's confidence: this times the weaker end's, falling linearly to half of that
   /// at a gap of max_gap_um; (0, 1].
   float interpolated_confidence = 0.6f;
