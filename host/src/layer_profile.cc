@@ -112,7 +112,8 @@ std::optional<LayerDepths> LayerMap::DepthsAt(const Eigen::Vector2d& p_V_um) con
 }
 
 int DropLayerSamplesOnNeedle(const Eigen::Vector3d& tip_V_um, const Eigen::Vector3d& direction_V,
-                             double band_um, LayerProfile* profile) {
+                             double band_um, LayerProfile* profile, double below_band_um) {
+  if (below_band_um < 0.0) below_band_um = band_um;
   constexpr double kBeyondTipUm = 30.0;
   const Eigen::Vector2d lateral = direction_V.head<2>();
   const double lateral_norm = lateral.norm();
@@ -127,7 +128,8 @@ int DropLayerSamplesOnNeedle(const Eigen::Vector3d& tip_V_um, const Eigen::Vecto
     if ((offset - ahead_um * along).norm() > band_um) continue;
     const double axis_z = tip_V_um.z() + ahead_um * slope;
     for (double* depth : {&profile->ilm_depth_um[c], &profile->rpe_depth_um[c]}) {
-      if (std::isfinite(*depth) && std::abs(*depth - axis_z) < band_um) {
+      // Depth grows downwards: above the axis the band, below it below_band_um.
+      if (std::isfinite(*depth) && *depth - axis_z < below_band_um && axis_z - *depth < band_um) {
         *depth = std::numeric_limits<double>::quiet_NaN();
         ++dropped;
       }

@@ -76,6 +76,13 @@ TEST_CASE("DropLayerSamplesOnNeedle drops the needle's reflection along its shaf
   CHECK(std::isnan(along.ilm_depth_um[53]));
   CHECK(std::isfinite(along.ilm_depth_um[54]));  // 40 um ahead of the tip
   for (double rpe : along.rpe_depth_um) CHECK(std::isfinite(rpe));
+  // With a narrow band below the axis, a layer 40 um under it stays (the 20 um one still goes).
+  LayerProfile under = profile;
+  for (int c = 0; c < 100; ++c) under.rpe_depth_um[c] = 800.0 + (10.0 * c - 500.0) * slope + 40.0;
+  LayerProfile under_wide = under;
+  CHECK(DropLayerSamplesOnNeedle(tip, direction, 90.0, &under, 30.0) == 54);  // the ILMs only
+  for (double rpe : under.rpe_depth_um) CHECK(std::isfinite(rpe));
+  CHECK(DropLayerSamplesOnNeedle(tip, direction, 90.0, &under_wide) == 108);  // both, as before
   // A parallel profile 150 um to the side does not see the needle.
   LayerProfile beside = profile;
   beside.origin_V_um.y() += 150.0;

@@ -228,7 +228,7 @@ int main(int argc, char** argv) {
       if (have_target_bscan) {
         (void)ioct::host::DropLayerSamplesOnNeedle(pose.p_VN_um, pose.direction_V,
                                                    loop.estimator().options().needle_layer_exclusion_um,
-                                                   &target_layers);
+                                                   &target_layers, 30.0);  // as the demo's probe
       }
       ioct::host::LayerMap map(15.0);
       if (have_target_bscan) map.Add(target_layers);

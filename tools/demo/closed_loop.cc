@@ -216,8 +216,10 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
         probe_->Probe(volume_, p_VT.head<2>(), pose.direction_V.head<2>(), &profile);
     if (probed.ok) {
       // At J the needle lies in this slice (it points at the target): its reflection is no ILM.
+      // (Below the axis only 30 um: the surfaces lie in the needle's shadow, not on it; the RPE under a
+      // tip at the target is what the verification needs.)
       (void)ioct::host::DropLayerSamplesOnNeedle(pose.p_VN_um, pose.direction_V,
-                                                 estimator_->options().needle_layer_exclusion_um, &profile);
+                                                 estimator_->options().needle_layer_exclusion_um, &profile, 30.0);
       context->layers.Add(profile);
       const auto& seen = probe_->summary();
       record.log.push_back("layers through the target: ILM seen in " + std::to_string(seen.ilm_confident) +

@@ -74,8 +74,11 @@ struct LayerProfile {
 /// tip), from the shaft up to 30 um beyond the tip, whose depth lies within `band_um` of the axis. For a
 /// profile along the needle (the pose's slice, or the planner's slice through a target the needle points
 /// at) that is the band around the needle's line in the slice. Returns how many samples were dropped.
+/// `below_band_um` (< 0: the same as band_um) narrows the band below the axis: a layer found as a surface
+/// (layer_surfaces.h) under a metal needle lies in its shadow, not on it, and the RPE a few tens of um
+/// under a tip placed just above it is the layer the plan needs.
 int DropLayerSamplesOnNeedle(const Eigen::Vector3d& tip_V_um, const Eigen::Vector3d& direction_V,
-                             double band_um, LayerProfile* profile);
+                             double band_um, LayerProfile* profile, double below_band_um = -1.0);
 
 /// Several layer profiles of the same volume; a query uses the nearest profile whose line passes within
 /// a tolerance. Not thread-safe for modification; const queries are.
