@@ -1,5 +1,7 @@
 #include "ioct/host/layer_surfaces.h"
 
+#include "layer_column_graph.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,10 +12,11 @@
 
 namespace ioct::host {
 
+using namespace layer_internal;
+
 namespace {
 
 constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
-constexpr float kMinusInfinity = -std::numeric_limits<float>::infinity();
 
 // Quantile q in [0, 1] of `values` (reordered).
 float Quantile(std::vector<float>* values, double q) {
@@ -31,6 +34,18 @@ void SampleFinite(const cv::Mat& image, std::vector<float>* out) {
   const auto* data = image.ptr<float>(0);
   for (std::size_t n = 0; n < total; n += stride) {
     if (std::isfinite(data[n])) out->push_back(data[n]);
+  }
+}
+
+// prefix(r, c) = sum over rows r' < r of clamp(image(r', c) - offset, 0, 1); prefix has rows + 1 rows.
+void ColumnPrefixSums(const cv::Mat& image, float offset, cv::Mat* prefix) {
+  prefix->create(image.rows + 1, image.cols, CV_32F);
+  prefix->row(0).setTo(0.0f);
+  for (int r = 0; r < image.rows; ++r) {
+    const float* in = image.ptr<float>(r);
+    const float* previous = prefix->ptr<float>(r);
+    float* out = prefix->ptr<float>(r + 1);
+    for (int c = 0; c < image.cols; ++c) out[c] = previous[c] + std::clamp(in[c] - offset, 0.0f, 1.0f);
   }
 }
 
@@ -52,171 +67,6 @@ cv::Mat NetworkMap(const SegmentationOutput* network, int klass, cv::Size size) 
   cv::Mat resized;
   cv::resize(map, resized, size, 0.0, 0.0, cv::INTER_LINEAR);
   return resized;
-}
-
-// Best path through `benefit` (rows x columns): row r_c in [low[c], high[c]] per column, |r_c - r_{c-1}|
-// <= max_step, maximising sum of column_weight * benefit - step_cost * |step|. A dynamic programme over
-// the columns (the shortest path of the column graph).
-void BestPath(const cv::Mat& benefit, const std::vector<int>& low, const std::vector<int>& high, int max_step,
-              float column_weight, float step_cost, LayerSurfaceWorkspace* w, std::vector<int>* path) {
-  const int rows = benefit.rows;
-  const int columns = benefit.cols;
-  w->accumulated.create(rows, columns, CV_32F);
-  w->backtrack.create(rows, columns, CV_32S);
-  w->accumulated.setTo(kMinusInfinity);
-  for (int r = low[0]; r <= high[0]; ++r) {
-    w->accumulated.at<float>(r, 0) = column_weight * benefit.at<float>(r, 0);
-  }
-  for (int c = 1; c < columns; ++c) {
-    for (int r = low[static_cast<std::size_t>(c)]; r <= high[static_cast<std::size_t>(c)]; ++r) {
-      float best = kMinusInfinity;
-      int from = -1;
-      const int p0 = std::max(r - max_step, low[static_cast<std::size_t>(c - 1)]);
-      const int p1 = std::min(r + max_step, high[static_cast<std::size_t>(c - 1)]);
-      for (int p = p0; p <= p1; ++p) {
-        const float value = w->accumulated.at<float>(p, c - 1) - step_cost * static_cast<float>(std::abs(r - p));
-        if (value > best) {
-          best = value;
-          from = p;
-        }
-      }
-      if (from < 0) {  // ranges that do not overlap within the slope: join the nearest row
-        from = std::clamp(r, low[static_cast<std::size_t>(c - 1)], high[static_cast<std::size_t>(c - 1)]);
-        best = w->accumulated.at<float>(from, c - 1) - step_cost * static_cast<float>(std::abs(r - from));
-      }
-      w->accumulated.at<float>(r, c) = best + column_weight * benefit.at<float>(r, c);
-      w->backtrack.at<int>(r, c) = from;
-    }
-  }
-  path->assign(static_cast<std::size_t>(columns), 0);
-  int r_end = low.back();
-  for (int r = low.back(); r <= high.back(); ++r) {
-    if (w->accumulated.at<float>(r, columns - 1) > w->accumulated.at<float>(r_end, columns - 1)) r_end = r;
-  }
-  (*path)[static_cast<std::size_t>(columns - 1)] = r_end;
-  for (int c = columns - 1; c > 0; --c) {
-    (*path)[static_cast<std::size_t>(c - 1)] = w->backtrack.at<int>((*path)[static_cast<std::size_t>(c)], c);
-  }
-}
-
-// Row of the extremum of sign * gradient near row r of column c, to a fraction of a row (parabola through
-// the three samples around the larger neighbour pair).
-float SubRowPeak(const cv::Mat& gradient, int r, int c, float sign) {
-  const int rows = gradient.rows;
-  // The path's row may sit beside the extremum: step to the larger neighbour first.
-  for (int step = 0; step < 2; ++step) {
-    const float here = sign * gradient.at<float>(r, c);
-    const float up = r > 0 ? sign * gradient.at<float>(r - 1, c) : -1e30f;
-    const float down = r + 1 < rows ? sign * gradient.at<float>(r + 1, c) : -1e30f;
-    if (up > here && up >= down) {
-      --r;
-    } else if (down > here) {
-      ++r;
-    } else {
-      break;
-    }
-  }
-  if (r <= 0 || r + 1 >= rows) return static_cast<float>(r);
-  const float a = sign * gradient.at<float>(r - 1, c);
-  const float b = sign * gradient.at<float>(r, c);
-  const float d = sign * gradient.at<float>(r + 1, c);
-  const float curvature = a - 2.0f * b + d;
-  if (!(curvature < 0.0f)) return static_cast<float>(r);
-  return static_cast<float>(r) + std::clamp(0.5f * (a - d) / curvature, -0.5f, 0.5f);
-}
-
-// Where column c of `smoothed` crosses the level edge_level of the way from the dark to the bright side
-// of the edge near row `peak` (a fraction of a row; sign +1 for a rise with depth, -1 for a fall), searched
-// within +-span rows. Falls back to `peak` where the column has no clear two levels.
-float LevelCrossing(const cv::Mat& smoothed, float peak, int c, float sign, int span, float edge_level) {
-  const int rows = smoothed.rows;
-  const int centre = std::clamp(static_cast<int>(std::lround(peak)), 0, rows - 1);
-  const int top = std::max(centre - span, 0);
-  const int bottom = std::min(centre + span, rows - 1);
-  float dark = std::numeric_limits<float>::infinity(), bright = -dark;
-  // For a rise the dark side is above, for a fall below.
-  for (int r = top; r <= bottom; ++r) {
-    const float v = smoothed.at<float>(r, c);
-    const bool dark_side = sign > 0.0f ? r <= centre : r >= centre;
-    if (dark_side) dark = std::min(dark, v);
-    if (!dark_side || r == centre) bright = std::max(bright, v);
-  }
-  if (!(bright > dark)) return peak;
-  const float level = dark + edge_level * (bright - dark);
-  // Walk from the dark side's extreme row towards the bright side to the first crossing.
-  if (sign > 0.0f) {
-    for (int r = top; r < bottom; ++r) {
-      const float a = smoothed.at<float>(r, c), b = smoothed.at<float>(r + 1, c);
-      if (a < level && b >= level && r + 1 >= centre - 1) return static_cast<float>(r) + (level - a) / (b - a);
-    }
-  } else {
-    for (int r = bottom; r > top; --r) {
-      const float a = smoothed.at<float>(r, c), b = smoothed.at<float>(r - 1, c);
-      if (a < level && b >= level && r - 1 <= centre + 1) return static_cast<float>(r) - (level - a) / (b - a);
-    }
-  }
-  return peak;
-}
-
-// Lateral box mean of `values` over +-half columns.
-std::vector<float> BoxMean(const std::vector<float>& values, int half) {
-  std::vector<float> out(values.size(), 0.0f);
-  const int n = static_cast<int>(values.size());
-  for (int c = 0; c < n; ++c) {
-    double sum = 0.0;
-    int count = 0;
-    for (int d = std::max(0, c - half); d <= std::min(n - 1, c + half); ++d) {
-      sum += values[static_cast<std::size_t>(d)];
-      ++count;
-    }
-    out[static_cast<std::size_t>(c)] = static_cast<float>(sum / std::max(count, 1));
-  }
-  return out;
-}
-
-// Keeps the confident columns of `path` (rows, upper edges at row - 0.5 + offset), bridges gaps of at most
-// `max_gap_columns` between confident columns, and writes NaN elsewhere. Returns the counts.
-struct GapResult {
-  int confident = 0;
-  int interpolated = 0;
-};
-GapResult KeepOrBridge(const std::vector<float>& rows_px, const std::vector<float>& confidence,
-                       const LayerSurfaceOptions& options, int max_gap_columns, float max_bridge_rows_per_column,
-                       std::vector<float>* out_px,
-                       std::vector<float>* out_confidence, std::vector<std::uint8_t>* out_interpolated) {
-  GapResult result;
-  const int n = static_cast<int>(rows_px.size());
-  auto seen = [&](int c) { return confidence[static_cast<std::size_t>(c)] >= options.min_confidence; };
-  for (int c = 0; c < n;) {
-    if (seen(c)) {
-      (*out_px)[static_cast<std::size_t>(c)] = rows_px[static_cast<std::size_t>(c)];
-      (*out_confidence)[static_cast<std::size_t>(c)] = confidence[static_cast<std::size_t>(c)];
-      ++result.confident;
-      ++c;
-      continue;
-    }
-    int end = c;
-    while (end < n && !seen(end)) ++end;  // [c, end) not seen
-    const int gap = end - c;
-    const float a = c > 0 ? rows_px[static_cast<std::size_t>(c - 1)] : 0.0f;
-    const float b = end < n ? rows_px[static_cast<std::size_t>(end)] : 0.0f;
-    // A bridge joins the two sides of one surface: ends at very different depths are two different things
-    // (the needle's top surface on one side, the retina on the other).
-    const bool same_surface = std::abs(b - a) <= max_bridge_rows_per_column * static_cast<float>(gap + 1) + 2.0f;
-    if (c > 0 && end < n && gap <= max_gap_columns && same_surface) {
-      const float ends = std::min(confidence[static_cast<std::size_t>(c - 1)], confidence[static_cast<std::size_t>(end)]);
-      const float fall = 1.0f - 0.5f * static_cast<float>(gap) / static_cast<float>(std::max(max_gap_columns, 1));
-      for (int d = c; d < end; ++d) {
-        const float t = static_cast<float>(d - c + 1) / static_cast<float>(gap + 1);
-        (*out_px)[static_cast<std::size_t>(d)] = a + t * (b - a);
-        (*out_confidence)[static_cast<std::size_t>(d)] = options.interpolated_confidence * ends * fall;
-        (*out_interpolated)[static_cast<std::size_t>(d)] = 1;
-        ++result.interpolated;
-      }
-    }
-    c = end;
-  }
-  return result;
 }
 
 }  // namespace
@@ -435,25 +285,11 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   for (float& v : sample) v = std::abs(v - median);
   const float noise = std::max(1.4826f * Quantile(&sample, 0.5), 1e-6f);
   s.gradient_noise = noise;
-  // Column-wise prefix sums of the smoothed image clamped to [0, 1], for the window means.
-  w.prefix.create(rows + 1, columns, CV_32F);
-  w.prefix.row(0).setTo(0.0f);
-  for (int r = 0; r < rows; ++r) {
-    const float* in = w.smoothed.ptr<float>(r);
-    const float* previous = w.prefix.ptr<float>(r);
-    float* o = w.prefix.ptr<float>(r + 1);
-    for (int c = 0; c < columns; ++c) o[c] = previous[c] + std::clamp(in[c], 0.0f, 1.0f);
-  }
-  // ... and of the tissue above the vitreous's level (what lies above an ILM candidate must not be tissue).
+  // Column-wise prefix sums of the smoothed image clamped to [0, 1], for the window means, and of the
+  // tissue above the vitreous's level (what lies above an ILM candidate must not be tissue).
   constexpr float kTissueLevel = 0.2f;
-  w.tissue_prefix.create(rows + 1, columns, CV_32F);
-  w.tissue_prefix.row(0).setTo(0.0f);
-  for (int r = 0; r < rows; ++r) {
-    const float* in = w.smoothed.ptr<float>(r);
-    const float* previous = w.tissue_prefix.ptr<float>(r);
-    float* o = w.tissue_prefix.ptr<float>(r + 1);
-    for (int c = 0; c < columns; ++c) o[c] = previous[c] + std::clamp(in[c] - kTissueLevel, 0.0f, 1.0f);
-  }
+  ColumnPrefixSums(w.smoothed, 0.0f, &w.prefix);
+  ColumnPrefixSums(w.smoothed, kTissueLevel, &w.tissue_prefix);
   // The ILM's penalty counts the tissue above row r - gap (in um of full-brightness tissue, in units of
   // options.tissue_above_um, at most 2).
   const int gap = std::max(2, h + 1);
@@ -522,7 +358,7 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     }
   }
   std::vector<int> ilm_path;
-  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w, &ilm_path);
+  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w.accumulated, &w.backtrack, &ilm_path);
   std::vector<float> ilm_z(static_cast<std::size_t>(columns), 0.0f);
   std::vector<float> ilm_contrast(static_cast<std::size_t>(columns), 0.0f);
   for (int c = 0; c < columns; ++c) {
@@ -556,7 +392,7 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     }
   }
   std::vector<int> bm_path;
-  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w, &bm_path);
+  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w.accumulated, &w.backtrack, &bm_path);
 
   // 5. RPE inner edge: a rise within the RPE's thickness above the BM.
   const int min_rpe_rows = um_rows(options.min_rpe_um);
@@ -577,7 +413,7 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     }
   }
   std::vector<int> inner_path;
-  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w, &inner_path);
+  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w.accumulated, &w.backtrack, &inner_path);
 
   // 6. Confidence per column, then keep, bridge or drop.
   std::vector<float> bm_z(static_cast<std::size_t>(columns), 0.0f);
@@ -625,13 +461,14 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     bm_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, bm_path[c], ci, -1.0f), ci, -1.0f, span, level);
     inner_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, inner_path[c], ci, 1.0f), ci, 1.0f, span, level);
   }
-  const GapResult ilm = KeepOrBridge(ilm_px, ilm_confidence, options, max_gap_columns, max_bridge_rows_per_column, &out->ilm_px,
+  const BridgeOptions bridge{options.min_confidence, options.interpolated_confidence};
+  const GapResult ilm = KeepOrBridge(ilm_px, ilm_confidence, bridge, max_gap_columns, max_bridge_rows_per_column, &out->ilm_px,
                                      &out->ilm_confidence, &out->ilm_interpolated);
-  const GapResult rpe = KeepOrBridge(bm_px, rpe_confidence, options, max_gap_columns, max_bridge_rows_per_column, &out->rpe_outer_px,
+  const GapResult rpe = KeepOrBridge(bm_px, rpe_confidence, bridge, max_gap_columns, max_bridge_rows_per_column, &out->rpe_outer_px,
                                      &out->rpe_confidence, &out->rpe_interpolated);
   std::vector<float> unused_confidence(static_cast<std::size_t>(columns), 0.0f);
   std::vector<std::uint8_t> unused_flag(static_cast<std::size_t>(columns), 0);
-  (void)KeepOrBridge(inner_px, rpe_confidence, options, max_gap_columns, max_bridge_rows_per_column, &out->rpe_inner_px, &unused_confidence,
+  (void)KeepOrBridge(inner_px, rpe_confidence, bridge, max_gap_columns, max_bridge_rows_per_column, &out->rpe_inner_px, &unused_confidence,
                      &unused_flag);
   s.ilm_confident = ilm.confident;
   s.ilm_interpolated = ilm.interpolated;
