@@ -1,5 +1,7 @@
 #include "ioct/host/plan_safety.h"
 
+#include "option_range.h"
+
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
@@ -129,13 +131,7 @@ void CheckWorkspace(const PlanningResult& planned, const PlanSafetyOptions& opti
 
 void PlanSafetyOptions::Validate() const {
   auto check = [](const char* name, double value, double low, double high, bool low_open) {
-    const bool ok = std::isfinite(value) && (low_open ? value > low : value >= low) && value <= high;
-    if (!ok) {
-      std::ostringstream out;
-      out << "PlanSafetyOptions::Validate: " << name << " = " << value << "; expected "
-          << (low_open ? "(" : "[") << low << ", " << high << "]";
-      throw std::invalid_argument(out.str());
-    }
+    options_internal::CheckOptionRange("PlanSafetyOptions::Validate", name, value, low, high, low_open);
   };
   check("rpe_margin_um", rpe_margin_um, 0.0, 1000.0, false);
   check("free_space_clearance_um", free_space_clearance_um, 0.0, 1000.0, false);

@@ -1,5 +1,7 @@
 #include "ioct/host/trajectory_planner.h"
 
+#include "option_range.h"
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -101,13 +103,7 @@ PlanningResult Prepare(const PlanningRequest& request, const RefractionCorrectio
 void PlannerOptions::Validate() const {
   refraction.Validate();
   auto check = [](const char* name, double value, double low, double high, bool low_open) {
-    const bool ok = std::isfinite(value) && (low_open ? value > low : value >= low) && value <= high;
-    if (!ok) {
-      std::ostringstream out;
-      out << "PlannerOptions::Validate: " << name << " = " << value << "; expected " << (low_open ? "(" : "[")
-          << low << ", " << high << "]";
-      throw std::invalid_argument(out.str());
-    }
+    options_internal::CheckOptionRange("PlannerOptions::Validate", name, value, low, high, low_open);
   };
   check("free_space_speed_um_per_s", free_space_speed_um_per_s, 0.0, 1e5, true);
   check("approach_speed_um_per_s", approach_speed_um_per_s, 0.0, 1e5, true);
