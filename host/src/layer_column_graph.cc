@@ -10,7 +10,8 @@ namespace ioct::host::layer_internal {
 // <= max_step, maximising sum of column_weight * benefit - step_cost * |step|. A dynamic programme over
 // the columns (the shortest path of the column graph).
 void BestPath(const cv::Mat& benefit, const std::vector<int>& low, const std::vector<int>& high, int max_step,
-              float column_weight, float step_cost, cv::Mat* accumulated, cv::Mat* backtrack, std::vector<int>* path) {
+              float column_weight, float step_cost, cv::Mat* accumulated, cv::Mat* backtrack,
+              std::vector<int>* path) {
   constexpr float kMinusInfinity = -std::numeric_limits<float>::infinity();
   const int rows = benefit.rows;
   const int columns = benefit.cols;
@@ -27,7 +28,8 @@ void BestPath(const cv::Mat& benefit, const std::vector<int>& low, const std::ve
       const int p0 = std::max(r - max_step, low[static_cast<std::size_t>(c - 1)]);
       const int p1 = std::min(r + max_step, high[static_cast<std::size_t>(c - 1)]);
       for (int p = p0; p <= p1; ++p) {
-        const float value = (*accumulated).at<float>(p, c - 1) - step_cost * static_cast<float>(std::abs(r - p));
+        const float value =
+            (*accumulated).at<float>(p, c - 1) - step_cost * static_cast<float>(std::abs(r - p));
         if (value > best) {
           best = value;
           from = p;
@@ -100,12 +102,14 @@ float LevelCrossing(const cv::Mat& smoothed, float peak, int c, float sign, int 
   if (sign > 0.0f) {
     for (int r = top; r < bottom; ++r) {
       const float a = smoothed.at<float>(r, c), b = smoothed.at<float>(r + 1, c);
-      if (a < level && b >= level && r + 1 >= centre - 1) return static_cast<float>(r) + (level - a) / (b - a);
+      if (a < level && b >= level && r + 1 >= centre - 1)
+        return static_cast<float>(r) + (level - a) / (b - a);
     }
   } else {
     for (int r = bottom; r > top; --r) {
       const float a = smoothed.at<float>(r, c), b = smoothed.at<float>(r - 1, c);
-      if (a < level && b >= level && r - 1 <= centre + 1) return static_cast<float>(r) - (level - a) / (b - a);
+      if (a < level && b >= level && r - 1 <= centre + 1)
+        return static_cast<float>(r) - (level - a) / (b - a);
     }
   }
   return peak;
@@ -129,8 +133,8 @@ std::vector<float> BoxMean(const std::vector<float>& values, int half) {
 
 GapResult KeepOrBridge(const std::vector<float>& rows_px, const std::vector<float>& confidence,
                        const BridgeOptions& options, int max_gap_columns, float max_bridge_rows_per_column,
-                       std::vector<float>* out_px,
-                       std::vector<float>* out_confidence, std::vector<std::uint8_t>* out_interpolated) {
+                       std::vector<float>* out_px, std::vector<float>* out_confidence,
+                       std::vector<std::uint8_t>* out_interpolated) {
   GapResult result;
   const int n = static_cast<int>(rows_px.size());
   auto seen = [&](int c) { return confidence[static_cast<std::size_t>(c)] >= options.min_confidence; };
@@ -149,10 +153,13 @@ GapResult KeepOrBridge(const std::vector<float>& rows_px, const std::vector<floa
     const float b = end < n ? rows_px[static_cast<std::size_t>(end)] : 0.0f;
     // A bridge joins the two sides of one surface: ends at very different depths are two different things
     // (the needle's top surface on one side, the retina on the other).
-    const bool same_surface = std::abs(b - a) <= max_bridge_rows_per_column * static_cast<float>(gap + 1) + 2.0f;
+    const bool same_surface =
+        std::abs(b - a) <= max_bridge_rows_per_column * static_cast<float>(gap + 1) + 2.0f;
     if (c > 0 && end < n && gap <= max_gap_columns && same_surface) {
-      const float ends = std::min(confidence[static_cast<std::size_t>(c - 1)], confidence[static_cast<std::size_t>(end)]);
-      const float fall = 1.0f - 0.5f * static_cast<float>(gap) / static_cast<float>(std::max(max_gap_columns, 1));
+      const float ends =
+          std::min(confidence[static_cast<std::size_t>(c - 1)], confidence[static_cast<std::size_t>(end)]);
+      const float fall =
+          1.0f - 0.5f * static_cast<float>(gap) / static_cast<float>(std::max(max_gap_columns, 1));
       for (int d = c; d < end; ++d) {
         const float t = static_cast<float>(d - c + 1) / static_cast<float>(gap + 1);
         (*out_px)[static_cast<std::size_t>(d)] = a + t * (b - a);

@@ -16,7 +16,8 @@ namespace ioct::host::layer_internal {
 /// programme over the columns: the shortest path of the column graph). `accumulated` and `backtrack` are
 /// reused buffers.
 void BestPath(const cv::Mat& benefit, const std::vector<int>& low, const std::vector<int>& high, int max_step,
-              float column_weight, float step_cost, cv::Mat* accumulated, cv::Mat* backtrack, std::vector<int>* path);
+              float column_weight, float step_cost, cv::Mat* accumulated, cv::Mat* backtrack,
+              std::vector<int>* path);
 
 /// Row of the extremum of sign * gradient near row r of column c, to a fraction of a row.
 float SubRowPeak(const cv::Mat& gradient, int r, int c, float sign);

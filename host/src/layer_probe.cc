@@ -17,7 +17,9 @@ struct LayerView {
   std::vector<float>* confidence;
   std::vector<std::uint8_t>* interpolated;
 };
-LayerView IlmOf(LayerBoundaries* b) { return {&b->ilm_px, nullptr, &b->ilm_confidence, &b->ilm_interpolated}; }
+LayerView IlmOf(LayerBoundaries* b) {
+  return {&b->ilm_px, nullptr, &b->ilm_confidence, &b->ilm_interpolated};
+}
 LayerView RpeOf(LayerBoundaries* b) {
   return {&b->rpe_outer_px, &b->rpe_inner_px, &b->rpe_confidence, &b->rpe_interpolated};
 }
@@ -93,16 +95,19 @@ LayerProbeStatus LayerProbe::Probe(const Volume& volume, const Eigen::Vector2d& 
   if (!ClipLineToVolume(g, through_xy_V_um, direction, &start, &end)) {
     return {false, "LayerProbe: the line through the target misses the volume"};
   }
-  if (const LayerProbeStatus found = FindInSlice(volume, start, end, true, &bscan_, &boundaries_); !found.ok) {
+  if (const LayerProbeStatus found = FindInSlice(volume, start, end, true, &bscan_, &boundaries_);
+      !found.ok) {
     return found;
   }
   const std::size_t columns = boundaries_.column_count();
   // The neighbouring slices, near the target, where the centre slice did not see a layer.
   const double pitch = bscan_.column_pitch_um;
   const double target_column = (through_xy_V_um - start).dot(direction) / pitch;
-  const int first = std::max(0, static_cast<int>(std::floor(target_column - options_.neighbour_half_length_um / pitch)));
-  const int last = std::min(static_cast<int>(columns) - 1,
-                            static_cast<int>(std::ceil(target_column + options_.neighbour_half_length_um / pitch)));
+  const int first =
+      std::max(0, static_cast<int>(std::floor(target_column - options_.neighbour_half_length_um / pitch)));
+  const int last =
+      std::min(static_cast<int>(columns) - 1,
+               static_cast<int>(std::ceil(target_column + options_.neighbour_half_length_um / pitch)));
   const float min_confidence = options_.surfaces.min_confidence;
   auto seen = [&](const LayerView& layer, std::size_t c) {
     return (*layer.confidence)[c] >= min_confidence && (*layer.interpolated)[c] == 0;
@@ -110,7 +115,8 @@ LayerProbeStatus LayerProbe::Probe(const Volume& volume, const Eigen::Vector2d& 
   bool any_unseen = false;
   for (int c = first; c <= last && !any_unseen; ++c) {
     const auto cc = static_cast<std::size_t>(c);
-    any_unseen = bscan_.column_valid[cc] != 0 && (!seen(IlmOf(&boundaries_), cc) || !seen(RpeOf(&boundaries_), cc));
+    any_unseen =
+        bscan_.column_valid[cc] != 0 && (!seen(IlmOf(&boundaries_), cc) || !seen(RpeOf(&boundaries_), cc));
   }
   if (options_.neighbour_offset_um > 0.0 && any_unseen && first <= last) {
     const Eigen::Vector2d normal(-direction.y(), direction.x());
@@ -136,7 +142,8 @@ LayerProbeStatus LayerProbe::Probe(const Volume& volume, const Eigen::Vector2d& 
           const float from_neighbours = scale * std::min((*a.confidence)[k], (*b.confidence)[k]);
           if ((*centre.interpolated)[cc] != 0 && (*centre.confidence)[cc] >= from_neighbours) continue;
           (*centre.px)[cc] = 0.5f * ((*a.px)[k] + (*b.px)[k]);
-          if (centre.second_px != nullptr) (*centre.second_px)[cc] = 0.5f * ((*a.second_px)[k] + (*b.second_px)[k]);
+          if (centre.second_px != nullptr)
+            (*centre.second_px)[cc] = 0.5f * ((*a.second_px)[k] + (*b.second_px)[k]);
           (*centre.confidence)[cc] = from_neighbours;
           (*centre.interpolated)[cc] = 1;
           ++columns_from_neighbours_;
@@ -159,7 +166,8 @@ LayerProbeStatus LayerProbe::Probe(const Volume& volume, const Eigen::Vector2d& 
     profile->ilm_depth_um[c] = static_cast<double>(boundaries_.ilm_px[c]) * bscan_.row_pitch_um;
     profile->rpe_depth_um[c] = static_cast<double>(boundaries_.rpe_inner_px[c]) * bscan_.row_pitch_um;
     profile->ilm_confidence[c] = std::isfinite(boundaries_.ilm_px[c]) ? boundaries_.ilm_confidence[c] : 0.0f;
-    profile->rpe_confidence[c] = std::isfinite(boundaries_.rpe_inner_px[c]) ? boundaries_.rpe_confidence[c] : 0.0f;
+    profile->rpe_confidence[c] =
+        std::isfinite(boundaries_.rpe_inner_px[c]) ? boundaries_.rpe_confidence[c] : 0.0f;
     profile->ilm_interpolated[c] = boundaries_.ilm_interpolated[c];
     profile->rpe_interpolated[c] = boundaries_.rpe_interpolated[c];
   }

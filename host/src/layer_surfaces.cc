@@ -1,7 +1,5 @@
 #include "ioct/host/layer_surfaces.h"
 
-#include "layer_column_graph.h"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -9,6 +7,9 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <stdexcept>
+
+#include "layer_column_graph.h"
+#include "option_range.h"
 
 namespace ioct::host {
 
@@ -21,7 +22,8 @@ constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
 // Quantile q in [0, 1] of `values` (reordered).
 float Quantile(std::vector<float>* values, double q) {
   if (values->empty()) return 0.0f;
-  const auto at = static_cast<std::ptrdiff_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(values->size() - 1));
+  const auto at =
+      static_cast<std::ptrdiff_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(values->size() - 1));
   std::nth_element(values->begin(), values->begin() + at, values->end());
   return (*values)[static_cast<std::size_t>(at)];
 }
@@ -73,13 +75,7 @@ cv::Mat NetworkMap(const SegmentationOutput* network, int klass, cv::Size size) 
 
 void LayerSurfaceOptions::Validate() const {
   auto check = [](const char* name, double value, double low, double high, bool low_open) {
-    const bool ok = std::isfinite(value) && (low_open ? value > low : value >= low) && value <= high;
-    if (!ok) {
-      std::ostringstream out;
-      out << "LayerSurfaceOptions::Validate: " << name << " = " << value << "; expected "
-          << (low_open ? "(" : "[") << low << ", " << high << "]";
-      throw std::invalid_argument(out.str());
-    }
+    options_internal::CheckOptionRange("LayerSurfaceOptions::Validate", name, value, low, high, low_open);
   };
   check("lateral_smoothing_um", lateral_smoothing_um, 0.0, 200.0, false);
   check("axial_smoothing_um", axial_smoothing_um, 0.0, 50.0, false);
@@ -91,8 +87,9 @@ void LayerSurfaceOptions::Validate() const {
   check("max_rpe_um", max_rpe_um, 0.0, 200.0, true);
   check("min_rpe_um", min_rpe_um, 0.0, max_rpe_um, true);
   if (!(min_retina_um < max_retina_um) || !(min_rpe_um < max_rpe_um)) {
-    throw std::invalid_argument("LayerSurfaceOptions::Validate: min_retina_um < max_retina_um and min_rpe_um < "
-                                "max_rpe_um are required");
+    throw std::invalid_argument(
+        "LayerSurfaceOptions::Validate: min_retina_um < max_retina_um and min_rpe_um < "
+        "max_rpe_um are required");
   }
   check("vitreous_window_um", vitreous_window_um, 0.0, 1000.0, true);
   check("tissue_window_um", tissue_window_um, 0.0, 1000.0, true);
@@ -135,7 +132,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   out->Reset(static_cast<std::size_t>(std::max(columns, 0)));
   auto finish = [&](bool ok, const std::string& why) {
     s.message = why;
-    s.elapsed_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    s.elapsed_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     return ok;
   };
   if (image.empty() || image.type() != CV_32F || rows < 8) {
@@ -147,9 +145,10 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   }
   // Fine lateral pitch: search on columns averaged to about working_column_pitch_um (the lateral smoothing
   // is wider anyway), then read every input column from the two nearest averaged ones.
-  const int group = options.working_column_pitch_um > 0.0
-                        ? static_cast<int>(std::floor(options.working_column_pitch_um / spacing.column_pitch_um))
-                        : 1;
+  const int group =
+      options.working_column_pitch_um > 0.0
+          ? static_cast<int>(std::floor(options.working_column_pitch_um / spacing.column_pitch_um))
+          : 1;
   if (group > 1 && columns >= 2 * group) {
     const int reduced_columns = (columns + group - 1) / group;
     cv::Mat reduced(rows, reduced_columns, CV_32F);
@@ -157,7 +156,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     for (int u = 0; u < reduced_columns; ++u) {
       const int c0 = u * group, c1 = std::min(c0 + group, columns);
       int valid_count = 0;
-      for (int c = c0; c < c1; ++c) valid_count += (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0) ? 1 : 0;
+      for (int c = c0; c < c1; ++c)
+        valid_count += (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0) ? 1 : 0;
       reduced_valid[static_cast<std::size_t>(u)] = valid_count * 2 > c1 - c0 ? 1 : 0;
     }
     for (int r = 0; r < rows; ++r) {
@@ -168,7 +168,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
         float sum = 0.0f;
         int n = 0;
         for (int c = c0; c < c1; ++c) {
-          if (std::isfinite(in[c]) && (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0)) {
+          if (std::isfinite(in[c]) &&
+              (column_valid == nullptr || (*column_valid)[static_cast<std::size_t>(c)] != 0)) {
             sum += in[c];
             ++n;
           }
@@ -196,7 +197,7 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
       const std::size_t nearest = f < 0.5f ? u0 : u1;
       auto read = [&](const std::vector<float>& from, std::vector<float>* to) {
         (*to)[cc] = std::isfinite(from[u0]) && std::isfinite(from[u1]) ? from[u0] + f * (from[u1] - from[u0])
-                                                                         : from[nearest];
+                                                                       : from[nearest];
       };
       read(coarse.ilm_px, &out->ilm_px);
       read(coarse.rpe_inner_px, &out->rpe_inner_px);
@@ -205,17 +206,19 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
       out->rpe_confidence[cc] = std::isfinite(out->rpe_outer_px[cc]) ? coarse.rpe_confidence[nearest] : 0.0f;
       out->ilm_interpolated[cc] = coarse.ilm_interpolated[nearest];
       out->rpe_interpolated[cc] = coarse.rpe_interpolated[nearest];
-      if (std::isfinite(out->ilm_px[cc])) (out->ilm_interpolated[cc] ? s.ilm_interpolated : s.ilm_confident)++;
-      if (std::isfinite(out->rpe_outer_px[cc])) (out->rpe_interpolated[cc] ? s.rpe_interpolated : s.rpe_confident)++;
+      if (std::isfinite(out->ilm_px[cc]))
+        (out->ilm_interpolated[cc] ? s.ilm_interpolated : s.ilm_confident)++;
+      if (std::isfinite(out->rpe_outer_px[cc]))
+        (out->rpe_interpolated[cc] ? s.rpe_interpolated : s.rpe_confident)++;
     }
     return finish(true, "");
   }
   const cv::Mat input = image.isContinuous() ? image : image.clone();
 
   // 1. Intensities to a display scale: background ~0, the brightest layers ~1.
-  SampleFinite(input, &w.row_values);
-  if (w.row_values.empty()) return finish(false, "FindLayerSurfaces: no finite pixel");
-  std::vector<float> sample = w.row_values;
+  std::vector<float>& sample = w.row_values;  // reused for every quantile below
+  SampleFinite(input, &sample);
+  if (sample.empty()) return finish(false, "FindLayerSurfaces: no finite pixel");
   const float q50 = Quantile(&sample, 0.50);
   const float q90 = Quantile(&sample, 0.90);
   const float q99 = Quantile(&sample, 0.99);
@@ -259,7 +262,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     for (int r = 0; r < rows; ++r) {
       float* o = w.normalised.ptr<float>(r);
       for (int c = 0; c < columns; ++c) {
-        o[c] = (std::isfinite(o[c]) && valid[static_cast<std::size_t>(c)] != 0) ? (o[c] - background) * scale : 0.0f;
+        o[c] = (std::isfinite(o[c]) && valid[static_cast<std::size_t>(c)] != 0) ? (o[c] - background) * scale
+                                                                                : 0.0f;
       }
     }
   }
@@ -270,8 +274,8 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
   const double sigma_z = options.axial_smoothing_um / spacing.row_pitch_um;
   const int kx = sigma_x >= 0.3 ? 2 * static_cast<int>(std::ceil(3.0 * sigma_x)) + 1 : 1;
   const int kz = sigma_z >= 0.3 ? 2 * static_cast<int>(std::ceil(3.0 * sigma_z)) + 1 : 1;
-  cv::GaussianBlur(w.normalised, w.smoothed, cv::Size(kx, kz), std::max(sigma_x, 0.01), std::max(sigma_z, 0.01),
-                   cv::BORDER_REPLICATE);
+  cv::GaussianBlur(w.normalised, w.smoothed, cv::Size(kx, kz), std::max(sigma_x, 0.01),
+                   std::max(sigma_z, 0.01), cv::BORDER_REPLICATE);
   const int h = std::max(1, static_cast<int>(std::lround(options.edge_half_width_um / spacing.row_pitch_um)));
   w.gradient.create(rows, columns, CV_32F);
   for (int r = 0; r < rows; ++r) {
@@ -304,25 +308,28 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     const float edge = map.at<float>(std::min(r + h, rows - 1), c) - map.at<float>(std::max(r - h, 0), c);
     return network_weight * std::max(sign * edge, 0.0f);
   };
-  auto um_rows = [&](double um) { return std::max(1, static_cast<int>(std::lround(um / spacing.row_pitch_um))); };
+  auto um_rows = [&](double um) {
+    return std::max(1, static_cast<int>(std::lround(um / spacing.row_pitch_um)));
+  };
   const int vitreous_rows = um_rows(options.vitreous_window_um);
   const int tissue_rows = um_rows(options.tissue_window_um);
   const int rpe_rows = um_rows(options.rpe_window_um);
   // The tissue below an ILM is looked for past the first 10 um: a thin specular line (a needle's top
   // surface, with its shadow below) is no tissue.
   const int skip_rows = std::max(2, um_rows(10.0));
-  const int max_step =
-      std::max(1, static_cast<int>(std::ceil(options.max_slope * spacing.column_pitch_um / spacing.row_pitch_um)));
+  const int max_step = std::max(
+      1, static_cast<int>(std::ceil(options.max_slope * spacing.column_pitch_um / spacing.row_pitch_um)));
   const float column_weight = static_cast<float>(spacing.column_pitch_um / 10.0);
   const float step_cost = static_cast<float>(options.smoothness * spacing.row_pitch_um / 10.0);
-  const int confidence_half = static_cast<int>(std::lround(options.confidence_window_um / spacing.column_pitch_um));
+  const int confidence_half =
+      static_cast<int>(std::lround(options.confidence_window_um / spacing.column_pitch_um));
   const int max_gap_columns = static_cast<int>(std::floor(options.max_gap_um / spacing.column_pitch_um));
   const auto max_bridge_rows_per_column =
       static_cast<float>(options.max_bridge_slope * spacing.column_pitch_um / spacing.row_pitch_um);
   auto confidence_of = [&](float z) {
-    return static_cast<float>(std::clamp((z - options.confidence_low_sigma) /
-                                             (options.confidence_high_sigma - options.confidence_low_sigma),
-                                         0.0, 1.0));
+    return static_cast<float>(std::clamp(
+        (z - options.confidence_low_sigma) / (options.confidence_high_sigma - options.confidence_low_sigma),
+        0.0, 1.0));
   };
   w.benefit.create(rows, columns, CV_32F);
   std::vector<int> low(static_cast<std::size_t>(columns), 0);
@@ -385,10 +392,11 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     const auto cc = static_cast<std::size_t>(c);
     for (int r = low[cc]; r <= high[cc]; ++r) {
       const float depth = std::clamp(static_cast<float>(r - ilm_path[cc]) / typical_rows, 0.0f, 1.0f);
-      w.benefit.at<float>(r, c) =
-          valid[cc] == 0 ? 0.0f
-                         : strength(-w.gradient.at<float>(r, c) / noise) + WindowMean(w.prefix, c, r - rpe_rows, r) +
-                               depth_weight * depth + network_edge(rpe_map, r, c, -1.0f);
+      w.benefit.at<float>(r, c) = valid[cc] == 0
+                                      ? 0.0f
+                                      : strength(-w.gradient.at<float>(r, c) / noise) +
+                                            WindowMean(w.prefix, c, r - rpe_rows, r) + depth_weight * depth +
+                                            network_edge(rpe_map, r, c, -1.0f);
     }
   }
   std::vector<int> bm_path;
@@ -407,27 +415,30 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     for (int r = low[cc]; r <= high[cc]; ++r) {
       // The rise nearest the BM: the ellipsoid zone's stronger rise lies a little higher.
       const float near = 1.0f - static_cast<float>(bm_path[cc] - r) / static_cast<float>(max_rpe_rows);
-      w.benefit.at<float>(r, c) = valid[cc] == 0 ? 0.0f
-                                                 : strength(w.gradient.at<float>(r, c) / noise) +
-                                                       depth_weight * near + network_edge(rpe_map, r, c, 1.0f);
+      w.benefit.at<float>(r, c) = valid[cc] == 0
+                                      ? 0.0f
+                                      : strength(w.gradient.at<float>(r, c) / noise) + depth_weight * near +
+                                            network_edge(rpe_map, r, c, 1.0f);
     }
   }
   std::vector<int> inner_path;
-  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w.accumulated, &w.backtrack, &inner_path);
+  BestPath(w.benefit, low, high, max_step, column_weight, step_cost, &w.accumulated, &w.backtrack,
+           &inner_path);
 
   // 6. Confidence per column, then keep, bridge or drop.
   std::vector<float> bm_z(static_cast<std::size_t>(columns), 0.0f);
   std::vector<float> bm_band(static_cast<std::size_t>(columns), 0.0f);
   // Below a BM lies the choroid; below a metal needle's top surface (bright, then a fall, like the RPE)
-  // only the noise floor: the signal over 100 um below, against its 90th percentile over the columns. (As a term
-  // of the path's benefit this made the path jump at vessel shadows on the real scans.)
+  // only the noise floor: the signal over 100 um below, against its 90th percentile over the columns. (As a
+  // term of the path's benefit this made the path jump at vessel shadows on the real scans.)
   std::vector<float> bm_below(static_cast<std::size_t>(columns), 0.0f);
   const int below_rows = um_rows(100.0);
   for (int c = 0; c < columns; ++c) {
     const int r = bm_path[static_cast<std::size_t>(c)];
     bm_z[static_cast<std::size_t>(c)] = -w.gradient.at<float>(r, c) / noise;
     bm_band[static_cast<std::size_t>(c)] = WindowMean(w.prefix, c, r - rpe_rows, r);
-    bm_below[static_cast<std::size_t>(c)] = WindowMean(w.prefix, c, r + skip_rows, r + skip_rows + below_rows);
+    bm_below[static_cast<std::size_t>(c)] =
+        WindowMean(w.prefix, c, r + skip_rows, r + skip_rows + below_rows);
   }
   sample.clear();
   for (int c = 0; c < columns; ++c) {
@@ -457,19 +468,24 @@ bool FindLayerSurfaces(const cv::Mat& image, const BScanSpacing& spacing, const 
     // blurred edge towards its dark side).
     const int ci = static_cast<int>(c);
     const float level = static_cast<float>(options.edge_level);
-    ilm_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, ilm_path[c], ci, 1.0f), ci, 1.0f, span, level);
-    bm_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, bm_path[c], ci, -1.0f), ci, -1.0f, span, level);
-    inner_px[c] = LevelCrossing(w.smoothed, SubRowPeak(w.gradient, inner_path[c], ci, 1.0f), ci, 1.0f, span, level);
+    ilm_px[c] =
+        LevelCrossing(w.smoothed, SubRowPeak(w.gradient, ilm_path[c], ci, 1.0f), ci, 1.0f, span, level);
+    bm_px[c] =
+        LevelCrossing(w.smoothed, SubRowPeak(w.gradient, bm_path[c], ci, -1.0f), ci, -1.0f, span, level);
+    inner_px[c] =
+        LevelCrossing(w.smoothed, SubRowPeak(w.gradient, inner_path[c], ci, 1.0f), ci, 1.0f, span, level);
   }
   const BridgeOptions bridge{options.min_confidence, options.interpolated_confidence};
-  const GapResult ilm = KeepOrBridge(ilm_px, ilm_confidence, bridge, max_gap_columns, max_bridge_rows_per_column, &out->ilm_px,
-                                     &out->ilm_confidence, &out->ilm_interpolated);
-  const GapResult rpe = KeepOrBridge(bm_px, rpe_confidence, bridge, max_gap_columns, max_bridge_rows_per_column, &out->rpe_outer_px,
-                                     &out->rpe_confidence, &out->rpe_interpolated);
+  const GapResult ilm =
+      KeepOrBridge(ilm_px, ilm_confidence, bridge, max_gap_columns, max_bridge_rows_per_column, &out->ilm_px,
+                   &out->ilm_confidence, &out->ilm_interpolated);
+  const GapResult rpe =
+      KeepOrBridge(bm_px, rpe_confidence, bridge, max_gap_columns, max_bridge_rows_per_column,
+                   &out->rpe_outer_px, &out->rpe_confidence, &out->rpe_interpolated);
   std::vector<float> unused_confidence(static_cast<std::size_t>(columns), 0.0f);
   std::vector<std::uint8_t> unused_flag(static_cast<std::size_t>(columns), 0);
-  (void)KeepOrBridge(inner_px, rpe_confidence, bridge, max_gap_columns, max_bridge_rows_per_column, &out->rpe_inner_px, &unused_confidence,
-                     &unused_flag);
+  (void)KeepOrBridge(inner_px, rpe_confidence, bridge, max_gap_columns, max_bridge_rows_per_column,
+                     &out->rpe_inner_px, &unused_confidence, &unused_flag);
   s.ilm_confident = ilm.confident;
   s.ilm_interpolated = ilm.interpolated;
   s.rpe_confident = rpe.confident;

@@ -73,7 +73,8 @@ struct Score {
     auto number = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
     return {{"reference_columns", reference},
             {"found_fraction", reference > 0 ? json(static_cast<double>(found) / reference) : json(nullptr)},
-            {"interpolated_of_found", found > 0 ? json(static_cast<double>(interpolated) / found) : json(nullptr)},
+            {"interpolated_of_found",
+             found > 0 ? json(static_cast<double>(interpolated) / found) : json(nullptr)},
             {"median_px", number(Quantile(errors_px, 0.5))},
             {"p95_px", number(Quantile(errors_px, 0.95))},
             {"median_signed_px", number(Quantile(signed_px, 0.5))}};
@@ -134,11 +135,12 @@ int Run(const Options& options) {
   std::map<std::string, Score> scores;
   std::vector<double> surface_ms;
   int failures = 0;
-  auto find = [&](const cv::Mat& network_input, const cv::Mat& finder_input, const ioct::host::BScanSpacing& spacing) {
+  auto find = [&](const cv::Mat& network_input, const cv::Mat& finder_input,
+                  const ioct::host::BScanSpacing& spacing) {
     const ioct::host::SegmentationOutput* evidence = nullptr;
     if (network != nullptr && network->Segment(network_input, &segmentation).ok) evidence = &segmentation;
-    const bool ok =
-        ioct::host::FindLayerSurfaces(finder_input, spacing, surface, evidence, nullptr, &found, &summary, &workspace);
+    const bool ok = ioct::host::FindLayerSurfaces(finder_input, spacing, surface, evidence, nullptr, &found,
+                                                  &summary, &workspace);
     surface_ms.push_back(summary.elapsed_ms);
     failures += ok ? 0 : 1;
     return ok;
@@ -183,7 +185,8 @@ int Run(const Options& options) {
                         (tip_j + 3 * g.bscan_count / 4) % g.bscan_count}) {
       cv::Mat image(g.samples_per_ascan, g.ascan_count, CV_32F);
       for (int k = 0; k < g.samples_per_ascan; ++k) {
-        for (int i = 0; i < g.ascan_count; ++i) image.at<float>(k, i) = static_cast<float>(volume.At(i, j, k) / full);
+        for (int i = 0; i < g.ascan_count; ++i)
+          image.at<float>(k, i) = static_cast<float>(volume.At(i, j, k) / full);
       }
       if (!find(image, image, {g.spacing_z_um, g.spacing_x_um})) continue;
       std::vector<float> ilm(static_cast<std::size_t>(g.ascan_count)), bruch(ilm), rpe_top(ilm);
@@ -202,15 +205,17 @@ int Run(const Options& options) {
       if (!options.out_dir.empty() && slice == 0 && n < 6) {
         cv::Mat shown;
         cv::min(image * 2.0, 1.0, shown);
-        Overlay(options.out_dir + "/sim_" + std::to_string(options.seed + static_cast<std::uint64_t>(n)) + ".png",
-                shown, found, {&ilm, &bruch});
+        Overlay(
+            options.out_dir + "/sim_" + std::to_string(options.seed + static_cast<std::uint64_t>(n)) + ".png",
+            shown, found, {&ilm, &bruch});
       }
       ++slice;
     }
   }
   json out;
   for (const auto& [group, score] : scores) out["groups"][group] = score.Json();
-  out["surfaces_ms"] = {{"median", Score::Quantile(surface_ms, 0.5)}, {"p95", Score::Quantile(surface_ms, 0.95)}};
+  out["surfaces_ms"] = {{"median", Score::Quantile(surface_ms, 0.5)},
+                        {"p95", Score::Quantile(surface_ms, 0.95)}};
   out["bscans_failed"] = failures;
   out["network"] = network ? network->description() : "none";
   out["network_weight"] = options.network_weight;
@@ -219,11 +224,13 @@ int Run(const Options& options) {
   for (const auto& [group, score] : scores) {
     std::printf("%-36s %9d %6.1f%% %6.1f%% %7.2fpx %6.2fpx %6.2fpx\n", group.c_str(), score.reference,
                 score.reference ? 100.0 * score.found / score.reference : 0.0,
-                score.found ? 100.0 * score.interpolated / score.found : 0.0, Score::Quantile(score.errors_px, 0.5),
-                Score::Quantile(score.errors_px, 0.95), Score::Quantile(score.signed_px, 0.5));
+                score.found ? 100.0 * score.interpolated / score.found : 0.0,
+                Score::Quantile(score.errors_px, 0.5), Score::Quantile(score.errors_px, 0.95),
+                Score::Quantile(score.signed_px, 0.5));
   }
   std::printf("surfaces: median %.1f ms, p95 %.1f ms over %zu B-scans (%d failed)\n",
-              Score::Quantile(surface_ms, 0.5), Score::Quantile(surface_ms, 0.95), surface_ms.size(), failures);
+              Score::Quantile(surface_ms, 0.5), Score::Quantile(surface_ms, 0.95), surface_ms.size(),
+              failures);
   if (!options.json_file.empty()) std::ofstream(options.json_file) << out.dump(2) << "\n";
   return 0;
 }
@@ -256,9 +263,10 @@ int main(int argc, char** argv) {
       } else if (flag == "--json") {
         options.json_file = value();
       } else {
-        throw std::invalid_argument("unknown argument '" + flag +
-                                    "'; expected --vol, --sim-count, --seed, --bscan-model, --network-weight, "
-                                    "--linear, --out-dir, --json");
+        throw std::invalid_argument(
+            "unknown argument '" + flag +
+            "'; expected --vol, --sim-count, --seed, --bscan-model, --network-weight, "
+            "--linear, --out-dir, --json");
       }
     }
     if (options.vol_files.empty() && options.sim_count <= 0) {
