@@ -34,8 +34,12 @@ ChildProcess::ChildProcess(const std::string& program, const std::vector<std::st
   argv.push_back(const_cast<char*>(program.c_str()));
   for (std::string& argument : storage) argv.push_back(argument.data());
   argv.push_back(nullptr);
-  pid_ = ::fork();
-  if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  // vfork, not fork: fork write-protects every page of this process (the demo holds ~1 GB of volumes)
+  // for copy-on-write, and each first write to a page afterwards is a page fault (~10 us in a VM): the
+  // first pose after a microscope started took 90-160 ms instead of 20 ms. The child shares our memory
+  // until execv and makes only system calls (prctl, dup2, close, execv, _exit) on values prepared above.
+  pid_ = ::vfork();
+  if (pid_ < 0) throw std::runtime_error(std::string("vfork: ") + std::strerror(errno));
   if (pid_ == 0) {
     // Ends with us, also when we are killed (Ctrl-C on ioct-demo): no simulator or controller is left.
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);
@@ -46,7 +50,7 @@ ChildProcess::ChildProcess(const std::string& program, const std::vector<std::st
     ::close(pipe_fds[1]);
     ::close(log_fd);
     ::execv(program.c_str(), argv.data());
-    std::_Exit(127);
+    ::_exit(127);
   }
   ::close(pipe_fds[0]);
   ::close(log_fd);
