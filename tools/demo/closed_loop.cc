@@ -276,6 +276,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   NeedlePose pose;
   if (!acquire(&pose, &record.timing, true)) return fail("pose: " + pose.message);
   record.timing.pose_ms = pose.timing.total_ms;
+  record.timing.pose_stages = pose.timing;
   handle(WorkflowEvent::kPoseEstimated, 0, "tip " + Format(pose.p_VN_um) + " optical");
 
   // The scripted operator clicks the target where the volume shows it and approves up to four plans
@@ -299,9 +300,14 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   const auto planning_start = Clock::now();
   PlanningContext context;
   context_for(pose, p_VT, plan_id, &context);
+  record.timing.planning_layers_ms = MsSince(planning_start);
+  const auto plan_start = Clock::now();
   const ioct::host::PlanningResult planned = ioct::host::PlanTrajectory(context.request, options_.planner);
+  record.timing.planning_plan_ms = MsSince(plan_start);
+  const auto safety_start = Clock::now();
   const ioct::host::SafetyVerdict verdict =
       ioct::host::CheckPlanSafety(context.request, planned, options_.planner, options_.safety);
+  record.timing.planning_safety_ms = MsSince(safety_start);
   record.timing.planning_ms = MsSince(planning_start);
   if (!verdict.accepted()) {
     handle(WorkflowEvent::kPlanRefused, 0, verdict.Summary());

@@ -39,6 +39,13 @@ struct StepTiming {
   double execution_ms = 0.0;  ///< robot: from sending the plan to the end of its motion
   double verify_ms = 0.0;     ///< host: pose of the re-acquired volume (and correction planning)
   double replan_ms = 0.0;     ///< staged execution, at each stop: re-acquire, pose, re-plan
+  /// The first pose's stages (projection, networks, fits; needle_pose.h).
+  ioct::host::PoseTiming pose_stages;
+  /// Planning's parts: the layers through the target (second virtual B-scan and its neighbours, the
+  /// surfaces), the trajectory (registration, refraction, the two-part plan) and the safety checks.
+  double planning_layers_ms = 0.0;
+  double planning_plan_ms = 0.0;
+  double planning_safety_ms = 0.0;
 };
 
 /// One navigation's record (the --json contract: scene, error_um, error_after_correction_um, timing_ms).

@@ -18,6 +18,7 @@
 #include "closed_loop.h"
 #include "demo_setup.h"
 #include "error_plot.h"
+#include "ioct/host/allocator_tuning.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/tissue_model.h"
 #include "process_bench.h"
@@ -216,13 +217,26 @@ nlohmann::json ToJson(const TrialRecord& r) {
             {"execution", r.timing.execution_ms},
             {"verify", r.timing.verify_ms},
             {"replan", r.timing.replan_ms},
-            {"acquire", r.timing.acquire_ms}}},
+            {"acquire", r.timing.acquire_ms},
+            {"pose_stages",
+             {{"projection", r.timing.pose_stages.projection_ms},
+              {"projection_network", r.timing.pose_stages.projection_network_ms},
+              {"projection_fit", r.timing.pose_stages.projection_fit_ms},
+              {"virtual_bscan", r.timing.pose_stages.virtual_bscan_ms},
+              {"bscan_network", r.timing.pose_stages.bscan_network_ms},
+              {"bscan_fit", r.timing.pose_stages.bscan_fit_ms}}},
+            {"planning_parts",
+             {{"layers", r.timing.planning_layers_ms},
+              {"plan", r.timing.planning_plan_ms},
+              {"safety", r.timing.planning_safety_ms}}}}},
           {"workflow", r.log}};
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const auto tuning = ioct::host::TuneAllocatorForLargeBuffers(); !tuning.applied)
+    std::cerr << "ioct-demo: warning: " << tuning.message << "\n";
   try {
     const Arguments arguments = Parse(argc, argv);
     std::mt19937_64 rng(arguments.seed);
