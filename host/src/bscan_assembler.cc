@@ -62,6 +62,15 @@ void BScanAssembler::Start(const ioct::v1::BScan& bscan, const VolumeGeometry& g
   filling_info_.first_arrival = now;
 }
 
+void BScanAssembler::Restart() {
+  filling_ = false;
+  ready_ = false;
+  any_volume_ = false;
+  filling_info_ = AssembledVolumeInfo{};
+  ready_info_ = AssembledVolumeInfo{};
+  dropped_volumes_ = 0;
+}
+
 void BScanAssembler::HandOut(Clock::time_point now) {
   if (ready_) ++dropped_volumes_;
   std::swap(fill_slot_, ready_slot_);

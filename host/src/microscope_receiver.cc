@@ -90,7 +90,7 @@ bool MicroscopeReceiver::AcceptPending() {
     return false;
   }
   connection_ = std::move(connection);
-  assembler_ = BScanAssembler(options_.assembler);  // its volume ids start again
+  assembler_.Restart();  // its volume ids start again; the buffers stay
   std::lock_guard<std::mutex> lock(mutex_);
   ++connections_;
   return true;

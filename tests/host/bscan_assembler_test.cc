@@ -92,6 +92,34 @@ TEST_CASE("BScanAssembler hands out a complete volume at its last B-scan, reusin
   }
 }
 
+TEST_CASE("BScanAssembler after Restart accepts volume ids from the start again in the buffers it had") {
+  BScanAssembler assembler;
+  Volume volume;
+  AxialProjection projection;
+  AssembledVolumeInfo info;
+  std::vector<const std::uint8_t*> buffers;
+  for (std::uint64_t id = 5; id <= 7; ++id) {
+    const Volume source = SourceVolume(static_cast<unsigned>(id));
+    for (int j = 0; j < 10; ++j) REQUIRE(assembler.Add(Message(source, id, j), Clock::now()).ok());
+    REQUIRE(assembler.TakeVolume(&volume, &projection, &info));
+    buffers.push_back(volume.u8().data());
+  }
+  const Volume half = SourceVolume(8);
+  REQUIRE(assembler.Add(Message(half, 8, 0), Clock::now()).ok());  // a volume being filled is forgotten
+
+  assembler.Restart();  // a new microscope session: its ids start at 1
+  CHECK_FALSE(assembler.ready());
+  CHECK_FALSE(assembler.filling());
+  const Volume source = SourceVolume(1);
+  for (int j = 0; j < 10; ++j) REQUIRE(assembler.Add(Message(source, 1, j), Clock::now()).ok());
+  REQUIRE(assembler.TakeVolume(&volume, &projection, &info));
+  CHECK(info.volume_id == 1);
+  CHECK(info.complete);
+  CHECK(std::equal(volume.u8().begin(), volume.u8().end(), source.u8().begin()));
+  CHECK(std::find(buffers.begin(), buffers.end(), volume.u8().data()) != buffers.end());
+  CHECK(assembler.dropped_volumes() == 0);
+}
+
 TEST_CASE("BScanAssembler hands out the old volume when a newer one starts and rejects stale B-scans") {
   const Volume a = SourceVolume(1), b = SourceVolume(2);
   BScanAssembler assembler;

@@ -81,6 +81,11 @@ class BScanAssembler {
   /// for reuse) and fills `info`. Returns false (nothing changed) when none is ready.
   bool TakeVolume(Volume* volume, AxialProjection* projection, AssembledVolumeInfo* info);
 
+  /// Forgets the volumes (the one being filled, the ready one) and their ids, as for a new microscope
+  /// session whose volume ids start again, but keeps the buffers: a reconnecting microscope of the same
+  /// geometry costs no allocation (each fresh 100 MB buffer costs ~25,000 page faults). Never throws.
+  void Restart();
+
   /// Volumes handed out but replaced by a newer one before they were taken.
   std::uint64_t dropped_volumes() const { return dropped_volumes_; }
   /// Whether a volume is being filled, and its id.
