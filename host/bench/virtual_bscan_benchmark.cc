@@ -33,6 +33,22 @@ void BM_VirtualBScanDiagonal(benchmark::State& state) {
 }
 BENCHMARK(BM_VirtualBScanDiagonal)->Unit(benchmark::kMillisecond);
 
+// As in the closed loop: every volume's needle line has another length, so the slice has another
+// column count each time (the buffers must not be allocated anew, each fresh page costs a fault).
+void BM_VirtualBScanChangingLine(benchmark::State& state) {
+  const ioct::host::Volume& volume = DefaultVolume();
+  ioct::host::VirtualBScan slice;
+  const Eigen::Vector2d a(100.0, 50.0);
+  double end_x_um = 2300.0;
+  for (auto _ : state) {
+    end_x_um = end_x_um == 2300.0 ? 2290.0 : 2300.0;
+    ioct::host::SampleVirtualBScan(volume, a, {end_x_um, 2400.0}, {.column_pitch_um = 2.5}, &slice);
+    benchmark::DoNotOptimize(slice.image.data);
+  }
+  state.counters["columns"] = slice.columns();
+}
+BENCHMARK(BM_VirtualBScanChangingLine)->Unit(benchmark::kMillisecond);
+
 void BM_PlaneSliceVerticalDiagonal(benchmark::State& state) {
   const ioct::host::Volume& volume = DefaultVolume();
   ioct::host::PlaneSlice slice;

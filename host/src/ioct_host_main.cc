@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "ioct/host/allocator_tuning.h"
 #include "ioct/host/heidelberg_vol_reader.h"
 #include "ioct/host/layer_boundaries.h"
 #include "ioct/host/layer_surfaces.h"
@@ -395,6 +396,8 @@ int Layers(const Arguments& arguments) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const auto tuning = ioct::host::TuneAllocatorForLargeBuffers(); !tuning.applied)
+    std::cerr << "ioct-host: warning: " << tuning.message << "\n";
   try {
     const Arguments arguments = Parse(argc, argv);
     return arguments.command == "estimate" ? Estimate(arguments) : Layers(arguments);

@@ -58,27 +58,30 @@ LayerProbe::LayerProbe(std::unique_ptr<Segmenter> bscan_network, const LayerProb
 }
 
 LayerProbeStatus LayerProbe::FindInSlice(const Volume& volume, const Eigen::Vector2d& start,
-                                         const Eigen::Vector2d& end, bool with_network, VirtualBScan* bscan,
+                                         const Eigen::Vector2d& end, bool centre,
                                          LayerBoundaries* boundaries) {
+  VirtualBScan* bscan = centre ? &bscan_ : &neighbour_bscan_;
+  cv::Mat& input = centre ? input_ : neighbour_input_;
   const VolumeGeometry& g = volume.geometry();
   VirtualBScanOptions sampling;
   sampling.column_pitch_um = options_.column_pitch_um > 0.0 ? options_.column_pitch_um : g.spacing_x_um;
   SampleVirtualBScan(volume, start, end, sampling, bscan);
   const double full_scale = volume.sample_type() == SampleType::kUint8 ? 255.0 : 65535.0;
-  bscan->image.convertTo(input_, CV_32F, 1.0 / full_scale);
-  cv::min(input_, 1.0, input_);
+  bscan->image.convertTo(input, CV_32F, 1.0 / full_scale);
+  cv::min(input, 1.0, input);
   const SegmentationOutput* evidence = nullptr;
-  if (with_network && network_) {
-    const SegmentStatus segmented = network_->Segment(input_, &output_);
+  if (centre && network_) {
+    const SegmentStatus segmented = network_->Segment(input, &output_);
     if (!segmented.ok) return {false, "LayerProbe: B-scan network failed: " + segmented.message};
     evidence = &output_;
   }
   LayerSurfaceSummary summary;
-  if (!FindLayerSurfaces(input_, {bscan->row_pitch_um, bscan->column_pitch_um}, options_.surfaces, evidence,
-                         &bscan->column_valid, boundaries, &summary, &workspace_)) {
+  if (!FindLayerSurfaces(input, {bscan->row_pitch_um, bscan->column_pitch_um}, options_.surfaces, evidence,
+                         &bscan->column_valid, boundaries, &summary,
+                         centre ? &workspace_ : &neighbour_workspace_)) {
     return {false, "LayerProbe: " + summary.message};
   }
-  if (with_network) summary_ = summary;
+  if (centre) summary_ = summary;
   return {};
 }
 
@@ -95,7 +98,7 @@ LayerProbeStatus LayerProbe::Probe(const Volume& volume, const Eigen::Vector2d& 
   if (!ClipLineToVolume(g, through_xy_V_um, direction, &start, &end)) {
     return {false, "LayerProbe: the line through the target misses the volume"};
   }
-  if (const LayerProbeStatus found = FindInSlice(volume, start, end, true, &bscan_, &boundaries_);
+  if (const LayerProbeStatus found = FindInSlice(volume, start, end, true, &boundaries_);
       !found.ok) {
     return found;
   }
@@ -125,7 +128,7 @@ LayerProbeStatus LayerProbe::Probe(const Volume& volume, const Eigen::Vector2d& 
     bool have = true;
     for (int side = 0; side < 2 && have; ++side) {
       const Eigen::Vector2d shift = (side == 0 ? -1.0 : 1.0) * options_.neighbour_offset_um * normal;
-      have = FindInSlice(volume, from + shift, to + shift, false, &neighbour_bscan_, &neighbours_[side]).ok &&
+      have = FindInSlice(volume, from + shift, to + shift, false, &neighbours_[side]).ok &&
              neighbours_[side].column_count() == static_cast<std::size_t>(last - first + 1);
     }
     if (have) {

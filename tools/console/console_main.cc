@@ -20,6 +20,7 @@
 #include "../demo/demo_setup.h"
 #include "../demo/in_process_bench.h"
 #include "console_view.h"
+#include "ioct/host/allocator_tuning.h"
 #include "ioct/host/operator_script.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/tissue_model.h"
@@ -112,6 +113,8 @@ class Pedal {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const auto tuning = ioct::host::TuneAllocatorForLargeBuffers(); !tuning.applied)
+    std::cerr << "ioct-console: warning: " << tuning.message << "\n";
   try {
     Arguments arguments;
     for (int i = 1; i < argc; ++i) {

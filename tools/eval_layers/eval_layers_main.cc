@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "ioct/host/allocator_tuning.h"
 #include "ioct/host/heidelberg_vol_reader.h"
 #include "ioct/host/layer_surfaces.h"
 #include "ioct/host/segmenter.h"
@@ -238,6 +239,8 @@ int Run(const Options& options) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const auto tuning = ioct::host::TuneAllocatorForLargeBuffers(); !tuning.applied)
+    std::cerr << "ioct-eval-layers: warning: " << tuning.message << "\n";
   Options options;
   try {
     for (int n = 1; n < argc; ++n) {

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "debug_images.h"
+#include "ioct/host/allocator_tuning.h"
 #include "ioct/host/calibration.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/segmenter.h"
@@ -486,6 +487,8 @@ Options Parse(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const auto tuning = ioct::host::TuneAllocatorForLargeBuffers(); !tuning.applied)
+    std::cerr << "ioct-eval-pose: warning: " << tuning.message << "\n";
   try {
     const Options options = Parse(argc, argv);
     auto estimator = MakeEstimator(options);

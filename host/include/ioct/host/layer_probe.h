@@ -64,20 +64,24 @@ class LayerProbe {
   int columns_from_neighbours() const { return columns_from_neighbours_; }
 
  private:
-  // Samples the slice start..end into `bscan`, and finds its layers (with the network when `with_network`).
+  // Samples the slice start..end and finds its layers: the centre slice (with the network) into bscan_,
+  // a neighbour (edges only) into neighbour_bscan_. Each has its own buffers, so neither's differing
+  // width makes the other's be allocated again.
   LayerProbeStatus FindInSlice(const Volume& volume, const Eigen::Vector2d& start, const Eigen::Vector2d& end,
-                               bool with_network, VirtualBScan* bscan, LayerBoundaries* boundaries);
+                               bool centre, LayerBoundaries* boundaries);
 
   std::unique_ptr<Segmenter> network_;
   LayerProbeOptions options_;
   VirtualBScan bscan_;
   VirtualBScan neighbour_bscan_;
   cv::Mat input_;
+  cv::Mat neighbour_input_;
   SegmentationOutput output_;
   LayerBoundaries boundaries_;
   LayerBoundaries neighbours_[2];
   LayerSurfaceSummary summary_;
   LayerSurfaceWorkspace workspace_;
+  LayerSurfaceWorkspace neighbour_workspace_;
   int columns_from_neighbours_ = 0;
 };
 
