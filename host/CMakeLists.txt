@@ -6,9 +6,23 @@ list(FILTER IOCT_HOST_SOURCES EXCLUDE REGEX ".*_main\\.cc$")
 if(NOT Torch_FOUND)
   list(FILTER IOCT_HOST_SOURCES EXCLUDE REGEX ".*/libtorch_segmenter\\.cc$")
 endif()
+# The readers of bytes from outside (volume files, the B-scan stream) as a small library of their own,
+# so that the fuzz targets and their tests link them without the vision, DNN and planning code.
+set(IOCT_HOST_IO_SOURCES volume.cc axial_projection.cc bscan_assembler.cc nrrd_io.cc nrrd_gzip.cc
+                         npz_reader.cc heidelberg_vol_reader.cc volume_io.cc)
+list(TRANSFORM IOCT_HOST_IO_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/src/)
+list(REMOVE_ITEM IOCT_HOST_SOURCES ${IOCT_HOST_IO_SOURCES})
+ioct_library(ioct_host_io
+  SOURCES ${IOCT_HOST_IO_SOURCES}
+  PUBLIC_DEPS ioct_proto Eigen3::Eigen opencv_core ZLIB::ZLIB)
+target_include_directories(ioct_host_io SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+if(IOCT_FUZZ_ONLY)
+  return()
+endif()
+
 ioct_library(ioct_host
   SOURCES ${IOCT_HOST_SOURCES}
-  PUBLIC_DEPS ioct_proto Eigen3::Eigen ${OpenCV_LIBS} ZLIB::ZLIB nlohmann_json::nlohmann_json)
+  PUBLIC_DEPS ioct_host_io ioct_proto Eigen3::Eigen ${OpenCV_LIBS} ZLIB::ZLIB nlohmann_json::nlohmann_json)
 target_include_directories(ioct_host SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(ioct_host PUBLIC IOCT_HOST_MODELS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/models")
 # The libtorch segmenter (issue 4): only when find_package(Torch) succeeded (top-level CMakeLists).
