@@ -37,9 +37,10 @@ struct VolumeGeometry {
   int samples_per_ascan = 1024;  ///< Z size: samples per A-scan
   double spacing_x_um = 2.5;
   double spacing_y_um = 25.0;
-  double spacing_z_um = 3.3;     ///< optical path length per sample
+  double spacing_z_um = 3.3;  ///< optical path length per sample
 
-  /// Throws std::invalid_argument naming the field when a size is < 1 or a spacing not finite and > 0.
+  /// Throws std::invalid_argument naming the field when a size is < 1 or a spacing not finite and > 0,
+  /// or when the sizes' product in bytes (2 per sample) overflows 64 bits.
   void Validate() const;
   std::size_t voxel_count() const;
   std::size_t ascan_offset(int i, int j) const {
@@ -66,6 +67,9 @@ class Volume {
 
   /// Re-shapes to `geometry`/`type`, reusing memory when large enough; contents zeroed, all present.
   void Reset(const VolumeGeometry& geometry, SampleType type);
+  /// Re-shapes to `geometry`/`type` with `samples` (moved in, not copied) as its bytes; all present.
+  /// Precondition: samples.size() == geometry.voxel_count() * SampleBytes(type) (checked, aborts).
+  void Reset(const VolumeGeometry& geometry, SampleType type, std::vector<std::uint8_t>&& samples);
 
   const VolumeGeometry& geometry() const { return geometry_; }
   SampleType sample_type() const { return type_; }
