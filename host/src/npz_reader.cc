@@ -2,14 +2,18 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 
+#include "checked_size.h"
 #include "ioct/proto/check.h"
+#include "zlib_inflate.h"
 
 namespace ioct::host {
 namespace {
@@ -65,21 +69,25 @@ bool HeaderValue(const std::string& header, const std::string& key, std::string*
   return true;
 }
 
-FileStatus Inflate(const std::uint8_t* data, std::size_t compressed, std::size_t expected,
+// Inflates one raw-deflate member of `compressed` bytes that declares `expected` uncompressed bytes,
+// refusing a declaration the data cannot hold before allocating anything.
+FileStatus Inflate(const std::uint8_t* data, std::size_t compressed, std::uint64_t expected,
                    std::vector<std::uint8_t>* out, const std::string& name) {
-  out->resize(expected);
-  z_stream stream{};
-  if (inflateInit2(&stream, -MAX_WBITS) != Z_OK) return Format(name + ": zlib inflateInit2 failed");
-  stream.next_in = const_cast<Bytef*>(data);
-  stream.avail_in = static_cast<uInt>(compressed);
-  stream.next_out = out->data();
-  stream.avail_out = static_cast<uInt>(expected);
-  const int result = inflate(&stream, Z_FINISH);
-  const std::size_t produced = stream.total_out;
-  inflateEnd(&stream);
-  if (result != Z_STREAM_END || produced != expected) {
-    return Format(name + ": deflate data is corrupt (zlib " + std::to_string(result) + ", " +
-                  std::to_string(produced) + " of " + std::to_string(expected) + " bytes)");
+  if (expected > MaxInflatedBytes(compressed)) {
+    return Format(name + ": " + std::to_string(compressed) + " compressed bytes cannot hold the " +
+                  std::to_string(expected) + " bytes declared (deflate expands at most 1032:1)");
+  }
+  std::size_t offered = 0;
+  const CompressedSource source = [&](std::uint8_t* buffer, std::size_t capacity) {
+    const std::size_t take = std::min(capacity, compressed - offered);
+    std::memcpy(buffer, data + offered, take);
+    offered += take;
+    return take;
+  };
+  const InflateRequest request{
+      .window_bits = -MAX_WBITS, .skip_bytes = 0, .expected_bytes = expected, .require_stream_end = true};
+  if (const std::string problem = InflateGrowing(source, request, out); !problem.empty()) {
+    return Format(name + ": deflate data: " + problem);
   }
   return FileStatus::Ok();
 }
@@ -87,9 +95,13 @@ FileStatus Inflate(const std::uint8_t* data, std::size_t compressed, std::size_t
 }  // namespace
 
 std::size_t NpyArray::element_count() const {
-  std::size_t count = 1;
-  for (std::size_t extent : shape) count *= extent;
-  return count;
+  std::uint64_t count = 1;
+  for (const std::size_t extent : shape) {
+    const std::optional<std::uint64_t> next = CheckedMul(count, extent);
+    IOCT_CHECK(next.has_value(), "NpyArray::element_count: the shape's product overflows 64 bits");
+    count = *next;
+  }
+  return static_cast<std::size_t>(count);
 }
 
 std::size_t NpyArray::element_bytes() const {
@@ -163,7 +175,8 @@ FileStatus ParseNpy(std::span<const std::uint8_t> bytes, NpyArray* array) {
   } else {
     return {FileCode::kUnsupported, ".npy format version " + std::to_string(major) + "; expected 1, 2 or 3"};
   }
-  if (header_start + header_length > bytes.size()) return Format(".npy header longer than the data");
+  if (!RangeInside(header_start, header_length, bytes.size()))
+    return Format(".npy header longer than the data");
   const std::string header(reinterpret_cast<const char*>(bytes.data() + header_start), header_length);
   std::string descr, fortran, shape_text;
   if (!HeaderValue(header, "descr", &descr) || !HeaderValue(header, "fortran_order", &fortran) ||
@@ -204,12 +217,15 @@ FileStatus ParseNpy(std::span<const std::uint8_t> bytes, NpyArray* array) {
     at = end;
   }
   const std::size_t data_start = header_start + header_length;
-  const long double wanted = static_cast<long double>(array->element_count()) * array->element_bytes();
-  if (wanted > static_cast<long double>(bytes.size() - data_start)) {
+  std::optional<std::uint64_t> wanted = array->element_bytes();
+  for (const std::size_t extent : array->shape) wanted = wanted ? CheckedMul(*wanted, extent) : wanted;
+  if (!wanted || *wanted > bytes.size() - data_start) {
+    const std::string needed = wanted ? std::to_string(*wanted) : std::string("over 2^64");
+    array->shape.clear();  // element_count() must not see a shape whose product overflows
     return Format(".npy data: " + std::to_string(bytes.size() - data_start) + " bytes for shape " +
-                  shape_text + " of '" + descr + "'");
+                  shape_text + " of '" + descr + "', which needs " + needed);
   }
-  const std::size_t data_bytes = array->element_count() * array->element_bytes();
+  const std::size_t data_bytes = static_cast<std::size_t>(*wanted);
   array->bytes.assign(bytes.begin() + static_cast<std::ptrdiff_t>(data_start),
                       bytes.begin() + static_cast<std::ptrdiff_t>(data_start + data_bytes));
   return FileStatus::Ok();
@@ -240,17 +256,31 @@ FileStatus ReadNpz(const std::string& path, std::map<std::string, NpyArray>* mem
     // Zip64 end of central directory locator, 20 bytes before the EOCD.
     if (eocd < 20 || Le32(file.data() + eocd - 20) != 0x07064b50) return fail("zip64 locator missing");
     const std::uint64_t record = Le64(file.data() + eocd - 20 + 8);
-    if (record + 56 > size || Le32(file.data() + record) != 0x06064b50) return fail("zip64 record missing");
+    if (!RangeInside(record, 56, size)) {
+      return fail("zip64 end-of-central-directory record at offset " + std::to_string(record) +
+                  " lies outside the " + std::to_string(size) + "-byte file");
+    }
+    if (Le32(file.data() + record) != 0x06064b50) return fail("zip64 record missing");
     entries = Le64(file.data() + record + 32);
     directory_size = Le64(file.data() + record + 40);
     directory_offset = Le64(file.data() + record + 48);
   }
-  if (directory_offset + directory_size > size) return fail("central directory outside the file");
+  if (!RangeInside(directory_offset, directory_size, size)) {
+    return fail("central directory (" + std::to_string(directory_size) + " bytes at offset " +
+                std::to_string(directory_offset) + ") outside the " + std::to_string(size) + "-byte file");
+  }
+  // Each entry takes at least 46 bytes: a count beyond that is a lie, not a reason to loop.
+  if (entries > directory_size / 46) {
+    return fail(std::to_string(entries) + " entries in a " + std::to_string(directory_size) +
+                "-byte central directory (46 bytes each at least)");
+  }
   members->clear();
   std::size_t at = static_cast<std::size_t>(directory_offset);
   std::vector<std::uint8_t> inflated;
   for (std::uint64_t entry = 0; entry < entries; ++entry) {
-    if (at + 46 > size || Le32(file.data() + at) != 0x02014b50) return fail("bad central directory entry");
+    if (!RangeInside(at, 46, size) || Le32(file.data() + at) != 0x02014b50) {
+      return fail("bad central directory entry");
+    }
     const std::uint8_t* c = file.data() + at;
     const std::uint16_t flags = Le16(c + 8);
     const std::uint16_t method = Le16(c + 10);
@@ -291,27 +321,33 @@ FileStatus ReadNpz(const std::string& path, std::map<std::string, NpyArray>* mem
       return {FileCode::kUnsupported, path + ": " + name + " uses compression method " +
                                           std::to_string(method) + "; accepted: 0 (stored), 8 (deflate)"};
     }
-    if (local_offset + 30 > size || Le32(file.data() + local_offset) != 0x04034b50) {
+    if (!RangeInside(local_offset, 30, size) || Le32(file.data() + local_offset) != 0x04034b50) {
       return fail(name + ": bad local file header");
     }
     const std::uint8_t* l = file.data() + local_offset;
-    const std::uint64_t data_offset = local_offset + 30 + Le16(l + 26) + Le16(l + 28);
-    if (data_offset + compressed > size) return fail(name + ": member data outside the file");
-    if (uncompressed > (std::uint64_t{1} << 34)) return fail(name + ": implausible size");
+    const std::uint64_t data_offset = local_offset + 30 + Le16(l + 26) + Le16(l + 28);  // <= size + 2^17
+    if (!RangeInside(data_offset, compressed, size)) {
+      return fail(name + ": member data (" + std::to_string(compressed) + " bytes at offset " +
+                  std::to_string(data_offset) + ") outside the file");
+    }
+    if (uncompressed > kMaxVolumeBytes) {
+      return {FileCode::kUnsupported,
+              path + ": " + name + ": " + std::to_string(uncompressed) + " bytes uncompressed; limit 4 GiB"};
+    }
     const std::uint8_t* data = file.data() + data_offset;
     std::span<const std::uint8_t> npy;
     if (method == 0) {
       if (compressed != uncompressed) return fail(name + ": stored member with differing sizes");
       npy = {data, static_cast<std::size_t>(compressed)};
     } else {
-      if (FileStatus status = Inflate(data, static_cast<std::size_t>(compressed),
-                                      static_cast<std::size_t>(uncompressed), &inflated, path + ": " + name);
+      if (FileStatus status = Inflate(data, static_cast<std::size_t>(compressed), uncompressed, &inflated,
+                                      path + ": " + name);
           !status.ok()) {
         return status;
       }
       npy = inflated;
     }
-    const uLong actual_crc = crc32(crc32(0L, Z_NULL, 0), npy.data(), static_cast<uInt>(npy.size()));
+    const uLong actual_crc = crc32_z(crc32(0L, Z_NULL, 0), npy.data(), npy.size());
     if (actual_crc != crc) return fail(name + ": CRC-32 mismatch");
     if (name.size() < 4 || name.substr(name.size() - 4) != ".npy") continue;
     NpyArray array;

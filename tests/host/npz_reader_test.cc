@@ -3,11 +3,14 @@
 #include <doctest/doctest.h>
 #include <zlib.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <numeric>
+
+#include "allocation_cap.h"
 
 namespace ioct::host {
 namespace {
@@ -19,6 +22,61 @@ void Put16(std::vector<std::uint8_t>* b, std::uint32_t v) {
 void Put32(std::vector<std::uint8_t>* b, std::uint32_t v) {
   Put16(b, v & 0xFFFF);
   Put16(b, v >> 16);
+}
+void Put64(std::vector<std::uint8_t>* b, std::uint64_t v) {
+  Put32(b, static_cast<std::uint32_t>(v));
+  Put32(b, static_cast<std::uint32_t>(v >> 32));
+}
+
+// The fields shared by a local file header (after its signature) and a central directory entry (after
+// its signature and "version made by"): version needed, flags, method, time/date, CRC-32, compressed
+// and uncompressed sizes, name length, extra length.
+void PutEntryFields(std::vector<std::uint8_t>* b, std::uint16_t method, std::uint32_t crc,
+                    std::uint32_t compressed, std::uint32_t uncompressed, std::size_t name_length,
+                    std::size_t extra_length) {
+  Put16(b, 45);  // version needed: 4.5, zip64
+  Put16(b, 0);   // flags
+  Put16(b, method);
+  Put32(b, 0);  // time, date
+  Put32(b, crc);
+  Put32(b, compressed);
+  Put32(b, uncompressed);
+  Put16(b, static_cast<std::uint32_t>(name_length));
+  Put16(b, static_cast<std::uint32_t>(extra_length));
+}
+
+// A one-member archive built field by field, for malformed sizes: local header at offset 0 with
+// `name`, then `data`, then one central directory entry (whose sizes and zip64 extra field `extra` are
+// given separately from the local header's), then the end-of-central-directory record (EOCD).
+std::vector<std::uint8_t> OneMemberZip(const std::string& name, std::uint16_t method,
+                                       const std::vector<std::uint8_t>& data, std::uint32_t compressed,
+                                       std::uint32_t uncompressed, const std::vector<std::uint8_t>& extra) {
+  std::vector<std::uint8_t> zip;
+  Put32(&zip, 0x04034b50);  // [0, 30): local file header, sizes as in the central entry
+  PutEntryFields(&zip, method, 0, compressed, uncompressed, name.size(), 0);
+  zip.insert(zip.end(), name.begin(), name.end());  // [30, 30 + name): the name
+  zip.insert(zip.end(), data.begin(), data.end());  // then the member data
+  const std::uint32_t directory_offset = static_cast<std::uint32_t>(zip.size());
+  Put32(&zip, 0x02014b50);  // central directory entry: signature, version made by, common fields
+  Put16(&zip, 45);
+  PutEntryFields(&zip, method, 0, compressed, uncompressed, name.size(), extra.size());
+  Put16(&zip, 0);  // comment length
+  Put16(&zip, 0);  // disk number start
+  Put16(&zip, 0);  // internal attributes
+  Put32(&zip, 0);  // external attributes
+  Put32(&zip, 0);  // local header offset
+  zip.insert(zip.end(), name.begin(), name.end());
+  zip.insert(zip.end(), extra.begin(), extra.end());
+  const std::uint32_t directory_size = static_cast<std::uint32_t>(zip.size()) - directory_offset;
+  Put32(&zip, 0x06054b50);  // EOCD: signature, disk numbers (0, 0), entries (1, 1), size, offset, comment
+  Put16(&zip, 0);
+  Put16(&zip, 0);
+  Put16(&zip, 1);
+  Put16(&zip, 1);
+  Put32(&zip, directory_size);
+  Put32(&zip, directory_offset);
+  Put16(&zip, 0);
+  return zip;
 }
 
 // An .npy v1.0 image as numpy.lib.format writes it (header padded to a multiple of 64 bytes).
@@ -56,15 +114,8 @@ std::vector<std::uint8_t> Zip(const std::vector<std::pair<std::string, std::vect
     const std::uint32_t crc = crc32(0, content.data(), static_cast<uInt>(content.size()));
     const std::uint32_t offset = static_cast<std::uint32_t>(zip.size());
     auto common = [&](std::vector<std::uint8_t>* b) {
-      Put16(b, 20);
-      Put16(b, 0);
-      Put16(b, compress ? 8 : 0);
-      Put32(b, 0);
-      Put32(b, crc);
-      Put32(b, static_cast<std::uint32_t>(payload.size()));
-      Put32(b, static_cast<std::uint32_t>(content.size()));
-      Put16(b, static_cast<std::uint32_t>(name.size()));
-      Put16(b, 0);
+      PutEntryFields(b, compress ? 8 : 0, crc, static_cast<std::uint32_t>(payload.size()),
+                     static_cast<std::uint32_t>(content.size()), name.size(), 0);
     };
     Put32(&zip, 0x04034b50);
     common(&zip);
@@ -171,6 +222,92 @@ TEST_CASE("ReadNpz reports a corrupt member, a missing file and a non-zip file")
   CHECK(ReadNpz(text, &members).code() == FileCode::kFormat);
   std::filesystem::remove(path);
   std::filesystem::remove(text);
+}
+
+TEST_CASE("ReadNpz refuses a zip64 compressed size that wraps the member's end past 2^64") {
+  // The central entry's compressed size is 0xFFFFFFFF, so the zip64 extra field (id 0x0001, 8 bytes)
+  // gives it: 2^64 - 8. Offset + size wraps to a small number that once passed the bounds check, and
+  // the member data, a stored deflate block announcing 65,535 bytes, made zlib read that far past the
+  // end of this ~130-byte file (ASan: heap-buffer-overflow).
+  const std::vector<std::uint8_t> stored_block = {0x01, 0xFF, 0xFF, 0x00, 0x00};  // BFINAL, LEN, NLEN
+  std::vector<std::uint8_t> extra;
+  Put16(&extra, 0x0001);  // zip64 extended information
+  Put16(&extra, 8);       // one field follows: the compressed size (the uncompressed one is not 0xFFFFFFFF)
+  Put64(&extra, ~std::uint64_t{0} - 7);
+  const std::string path = WriteTemp("ioct_npz_zip64_wrap.npz",
+                                     OneMemberZip("data.npy", 8, stored_block, 0xFFFFFFFF, 65535, extra));
+  std::map<std::string, NpyArray> members;
+  const FileStatus status = ReadNpz(path, &members);
+  CHECK(status.code() == FileCode::kFormat);
+  CHECK_MESSAGE(status.message().find("outside the file") != std::string::npos, status.message());
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("ReadNpz refuses a zip64 end-of-central-directory record offset that wraps past 2^64") {
+  // [0, 20): zip64 EOCD locator (signature 0x07064b50, disk, record offset 2^64 - 16, disk count);
+  // [20, 42): EOCD with every field 0xFFFF / 0xFFFFFFFF, which sends the reader to the zip64 record.
+  std::vector<std::uint8_t> zip;
+  Put32(&zip, 0x07064b50);
+  Put32(&zip, 0);
+  Put64(&zip, ~std::uint64_t{0} - 15);
+  Put32(&zip, 1);
+  Put32(&zip, 0x06054b50);
+  Put16(&zip, 0);
+  Put16(&zip, 0);
+  Put16(&zip, 0xFFFF);
+  Put16(&zip, 0xFFFF);
+  Put32(&zip, 0xFFFFFFFF);
+  Put32(&zip, 0xFFFFFFFF);
+  Put16(&zip, 0);
+  const std::string path = WriteTemp("ioct_npz_zip64_record.npz", zip);
+  std::map<std::string, NpyArray> members;
+  const FileStatus status = ReadNpz(path, &members);
+  CHECK(status.code() == FileCode::kFormat);
+  CHECK_MESSAGE(status.message().find("outside the") != std::string::npos, status.message());
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("ReadNpz refuses a deflate member declaring more than 1032 times its size, before allocating") {
+  // A 116-byte archive whose 2-byte member (an empty final fixed-Huffman block) claims 4 GiB - 1
+  // uncompressed: it once allocated all of it (12-17 s) before inflating. Allocations above 1 MiB are
+  // refused in this test, so the old behaviour throws std::bad_alloc here instead.
+  const std::vector<std::uint8_t> empty_block = {0x03, 0x00};
+  const std::string path =
+      WriteTemp("ioct_npz_bomb.npz", OneMemberZip("data.npy", 8, empty_block, 2, 0xFFFFFFFF, {}));
+  std::map<std::string, NpyArray> members;
+  const auto start = std::chrono::steady_clock::now();
+  FileStatus status;
+  {
+    const testing::AllocationCap cap(std::size_t{1} << 20);
+    status = ReadNpz(path, &members);
+    CHECK(cap.refused() == 0);
+  }
+  CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(1));
+  CHECK(status.code() == FileCode::kFormat);
+  CHECK_MESSAGE(status.message().find("1032") != std::string::npos, status.message());
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("ReadNpz inflates a member of several MiB into a buffer that grows as the data arrive") {
+  std::vector<std::uint8_t> data(3u << 20);
+  for (std::size_t n = 0; n < data.size(); ++n) data[n] = static_cast<std::uint8_t>(n % 251);
+  const std::string path =
+      WriteTemp("ioct_npz_large.npz", Zip({{"data.npy", Npy("|u1", false, "(3, 1024, 1024)", data)}}, true));
+  std::map<std::string, NpyArray> members;
+  REQUIRE(ReadNpz(path, &members).ok());
+  const NpyArray& array = members.at("data");
+  CHECK(array.element_count() == data.size());
+  CHECK(array.bytes == data);
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("ParseNpy refuses a shape whose element count overflows 64 bits") {
+  std::vector<std::uint8_t> data(16);
+  NpyArray array;
+  // 2^32 x 2^32 elements of one byte: the product is 2^64, 0 in 64-bit arithmetic.
+  const FileStatus status = ParseNpy(Npy("|u1", false, "(4294967296, 4294967296)", data), &array);
+  CHECK(status.code() == FileCode::kFormat);
+  CHECK_MESSAGE(status.message().find("(4294967296, 4294967296)") != std::string::npos, status.message());
 }
 
 TEST_CASE("ReadNeedleVolumeNpz reads the real needle volumes with the dataset's mean and pose") {
