@@ -7,6 +7,8 @@
 #include <cstring>
 #include <vector>
 
+#include "zlib_inflate.h"
+
 namespace ioct::host::nrrd_detail {
 namespace {
 
@@ -54,44 +56,17 @@ NrrdStatus WriteGzip(std::FILE* file, std::span<const std::uint8_t> data, int le
   return status;
 }
 
-NrrdStatus Inflate(std::FILE* file, std::span<std::uint8_t> out, long long byte_skip,
-                   const std::string& path) {
-  z_stream stream{};
-  if (inflateInit2(&stream, 15 + 32) != Z_OK) return {NrrdCode::kIo, path + ": inflateInit2 failed"};
-  std::vector<std::uint8_t> in(kChunkBytes);
-  std::vector<std::uint8_t> skip(static_cast<std::size_t>(std::min<long long>(byte_skip, kChunkBytes)));
-  long long to_skip = byte_skip;
-  std::size_t produced = 0;
-  int result = Z_OK;
-  while (produced < out.size() && result != Z_STREAM_END) {
-    if (stream.avail_in == 0) {
-      const std::size_t got = std::fread(in.data(), 1, in.size(), file);
-      if (got == 0) break;
-      stream.next_in = in.data();
-      stream.avail_in = static_cast<uInt>(got);
-    }
-    if (to_skip > 0) {
-      stream.next_out = skip.data();
-      stream.avail_out = static_cast<uInt>(std::min<long long>(to_skip, static_cast<long long>(skip.size())));
-      const uInt before = stream.avail_out;
-      result = inflate(&stream, Z_NO_FLUSH);
-      to_skip -= before - stream.avail_out;
-    } else {
-      stream.next_out = out.data() + produced;
-      stream.avail_out = static_cast<uInt>(std::min<std::size_t>(out.size() - produced, 1u << 30));
-      const uInt before = stream.avail_out;
-      result = inflate(&stream, Z_NO_FLUSH);
-      produced += before - stream.avail_out;
-    }
-    if (result != Z_OK && result != Z_STREAM_END && result != Z_BUF_ERROR) {
-      inflateEnd(&stream);
-      return Format(path, std::string("gzip data corrupt: ") + (stream.msg ? stream.msg : "inflate failed"));
-    }
-  }
-  inflateEnd(&stream);
-  if (produced < out.size()) {
-    return Format(path, "gzip data end after " + std::to_string(produced) + " of " +
-                            std::to_string(out.size()) + " bytes");
+NrrdStatus Inflate(std::FILE* file, std::uint64_t expected_bytes, long long byte_skip,
+                   std::vector<std::uint8_t>* out, const std::string& path) {
+  const CompressedSource source = [file](std::uint8_t* buffer, std::size_t capacity) {
+    return std::fread(buffer, 1, capacity, file);
+  };
+  const InflateRequest request{.window_bits = 15 + 32,  // zlib or gzip header, detected
+                               .skip_bytes = static_cast<std::uint64_t>(std::max<long long>(byte_skip, 0)),
+                               .expected_bytes = expected_bytes,
+                               .require_stream_end = false};
+  if (const std::string problem = InflateGrowing(source, request, out); !problem.empty()) {
+    return Format(path, "gzip data: " + problem);
   }
   return {};
 }

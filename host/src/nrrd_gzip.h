@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "ioct/host/nrrd_io.h"
 
@@ -15,8 +16,10 @@ namespace ioct::host::nrrd_detail {
 NrrdStatus WriteGzip(std::FILE* file, std::span<const std::uint8_t> data, int level, const std::string& path);
 
 /// Inflates a gzip or zlib stream from `file`, skipping the first `byte_skip` decompressed bytes, into
-/// exactly out.size() bytes. kFormat when the data are corrupt or end early.
-NrrdStatus Inflate(std::FILE* file, std::span<std::uint8_t> out, long long byte_skip,
-                   const std::string& path);
+/// exactly `expected_bytes` bytes in `out`, which grows as data arrive (zlib_inflate.h). The caller
+/// checks `expected_bytes` against what the file's remaining bytes can hold (checked_size.h) first.
+/// kFormat when the data are corrupt or end early.
+NrrdStatus Inflate(std::FILE* file, std::uint64_t expected_bytes, long long byte_skip,
+                   std::vector<std::uint8_t>* out, const std::string& path);
 
 }  // namespace ioct::host::nrrd_detail

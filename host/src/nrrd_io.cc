@@ -9,10 +9,12 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
 
+#include "checked_size.h"
 #include "nrrd_gzip.h"
 
 namespace ioct::host {
@@ -20,8 +22,6 @@ namespace {
 
 // Header reads stop here; a volume header is a few hundred bytes.
 constexpr std::size_t kMaxHeaderBytes = 1u << 20;
-// Refuse headers announcing more than this before allocating (4 GiB).
-constexpr std::uint64_t kMaxVolumeBytes = 4ull << 30;
 
 NrrdStatus Io(const std::string& path, const std::string& what) {
   return {NrrdCode::kIo, path + ": " + what + ": " + std::strerror(errno)};
@@ -306,10 +306,17 @@ NrrdStatus ReadNrrd(const std::string& path, Volume* volume, NrrdHeaderInfo* inf
   if (header.byte_skip < -1 || (header.byte_skip == -1 && encoding != "raw")) {
     return Format(path, "byte skip " + std::to_string(header.byte_skip) + ": accepted >= 0, or -1 with raw");
   }
-  const std::uint64_t bytes =
-      static_cast<std::uint64_t>(header.sizes[0]) * header.sizes[1] * header.sizes[2] * SampleBytes(type);
-  if (bytes > kMaxVolumeBytes)
-    return Unsupported(path, std::to_string(bytes) + " bytes of data: limit 4 GiB");
+  const std::optional<std::uint64_t> checked_bytes = CheckedProduct(
+      {static_cast<std::uint64_t>(header.sizes[0]), static_cast<std::uint64_t>(header.sizes[1]),
+       static_cast<std::uint64_t>(header.sizes[2]), SampleBytes(type)});
+  if (!checked_bytes || *checked_bytes > kMaxVolumeBytes) {
+    return Unsupported(path, "sizes " + std::to_string(header.sizes[0]) + " " +
+                                 std::to_string(header.sizes[1]) + " " + std::to_string(header.sizes[2]) +
+                                 " of " + std::to_string(SampleBytes(type)) + "-byte samples: " +
+                                 (checked_bytes ? std::to_string(*checked_bytes) : std::string("over 2^64")) +
+                                 " bytes of data; limit 4 GiB");
+  }
+  const std::uint64_t bytes = *checked_bytes;
 
   std::vector<int> lost;
   if (auto it = header.info.key_values.find("ioct_lost_bscans"); it != header.info.key_values.end()) {
@@ -356,24 +363,39 @@ NrrdStatus ReadNrrd(const std::string& path, Volume* volume, NrrdHeaderInfo* inf
     return Unsupported(path, "a spacing below 1e-6 um");
   }
 
+  // Everything below is checked against the bytes the file still holds before anything is allocated.
+  const long here = std::ftell(file.get());
+  if (here < 0 || std::fseek(file.get(), 0, SEEK_END) != 0) return Io(data_path, "seek failed");
+  const long file_size = std::ftell(file.get());
+  if (file_size < here) return Io(data_path, "cannot determine the size");
+  const std::uint64_t remaining = static_cast<std::uint64_t>(file_size - here);
   if (encoding == "raw") {
-    const long here = std::ftell(file.get());
-    if (std::fseek(file.get(), 0, SEEK_END) != 0) return Io(data_path, "seek failed");
-    const long file_size = std::ftell(file.get());
-    long start = here + static_cast<long>(header.byte_skip);
-    if (header.byte_skip == -1) start = file_size - static_cast<long>(bytes);
-    if (start < here || static_cast<std::uint64_t>(file_size - start) < bytes) {
-      return Format(data_path, "raw data: " + std::to_string(file_size - start) + " bytes after the skip, " +
-                                   std::to_string(bytes) + " needed");
+    // byte skip -1: the data are the last `bytes` bytes of the file.
+    const std::uint64_t skip = header.byte_skip == -1 ? remaining - std::min(remaining, bytes)
+                                                      : static_cast<std::uint64_t>(header.byte_skip);
+    if (!RangeInside(skip, bytes, remaining)) {
+      return Format(data_path, "raw data: " + std::to_string(remaining - std::min(remaining, skip)) +
+                                   " bytes after the skip, " + std::to_string(bytes) + " needed");
     }
     volume->Reset(geometry, type);
-    if (std::fseek(file.get(), start, SEEK_SET) != 0) return Io(data_path, "seek failed");
+    if (std::fseek(file.get(), here + static_cast<long>(skip), SEEK_SET) != 0)
+      return Io(data_path, "seek failed");
     if (std::fread(volume->bytes().data(), 1, bytes, file.get()) != bytes)
       return Io(data_path, "read failed");
   } else {
-    volume->Reset(geometry, type);
-    status = nrrd_detail::Inflate(file.get(), volume->bytes(), header.byte_skip, data_path);
+    const std::uint64_t wanted =
+        CheckedAdd(bytes, static_cast<std::uint64_t>(header.byte_skip)).value_or(UINT64_MAX);
+    if (wanted > MaxInflatedBytes(remaining)) {
+      return Format(data_path, "gzip data: " + std::to_string(remaining) +
+                                   " compressed bytes cannot hold the " + std::to_string(wanted) +
+                                   " bytes the header declares (byte skip included; " +
+                                   "deflate expands at most 1032:1)");
+    }
+    if (std::fseek(file.get(), here, SEEK_SET) != 0) return Io(data_path, "seek failed");
+    std::vector<std::uint8_t> samples;
+    status = nrrd_detail::Inflate(file.get(), bytes, header.byte_skip, &samples, data_path);
     if (!status.ok()) return status;
+    volume->Reset(geometry, type, std::move(samples));
   }
   if (type == SampleType::kUint16 && header.endian == "big") {
     for (auto& sample : volume->u16()) sample = static_cast<std::uint16_t>((sample << 8) | (sample >> 8));

@@ -2,10 +2,15 @@
 
 #include <doctest/doctest.h>
 #include <unistd.h>
+#include <zlib.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
+
+#include "allocation_cap.h"
 
 namespace ioct::host {
 namespace {
@@ -145,6 +150,59 @@ TEST_CASE("ReadNrrd names the unsupported field, type or encoding and the trunca
   }
   Volume volume;
   CHECK(ReadNrrd((TestDir() / "missing.nrrd").string(), &volume).code() == NrrdCode::kIo);
+}
+
+TEST_CASE("ReadNrrd refuses sizes whose byte count overflows 64 bits") {
+  // 2^24 x 2^24 x 2^16 one-byte samples = 2^64 bytes, 0 in 64-bit arithmetic: once read as an empty
+  // volume of that geometry, whose Volume::At then faulted.
+  const auto path = TestDir() / "overflow.nrrd";
+  WriteText(path,
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 16777216 16777216 65536\n"
+            "spacings: 0.001 0.001 0.001\nencoding: raw\n\n");
+  Volume volume;
+  const NrrdStatus status = ReadNrrd(path.string(), &volume);
+  CHECK(status.code() == NrrdCode::kUnsupported);
+  CHECK_MESSAGE(status.message().find("limit 4 GiB") != std::string::npos, status.message());
+}
+
+TEST_CASE("ReadNrrd refuses a gzip payload too small for the declared volume, before allocating it") {
+  // Header: 2048 x 2048 x 1024 uchar (4 GiB) with gzip encoding; data: a zlib stream of 16 zero
+  // bytes (about 11 bytes). The 120-byte file once allocated the whole 4 GiB (12-17 s) before
+  // inflating. Allocations above 16 MiB are refused in this test, so that now throws instead.
+  std::vector<std::uint8_t> zeros(16, 0);
+  std::vector<std::uint8_t> compressed(compressBound(zeros.size()));
+  uLongf compressed_size = compressed.size();
+  REQUIRE(compress(compressed.data(), &compressed_size, zeros.data(), zeros.size()) == Z_OK);
+  compressed.resize(compressed_size);
+  const auto path = TestDir() / "bomb.nrrd";
+  WriteText(path,
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2048 2048 1024\n"
+            "spacings: 0.001 0.001 0.001\nencoding: gzip\n\n" +
+                std::string(compressed.begin(), compressed.end()));
+  const auto start = std::chrono::steady_clock::now();
+  Volume volume;
+  NrrdStatus status;
+  {
+    const testing::AllocationCap cap(std::size_t{16} << 20);
+    status = ReadNrrd(path.string(), &volume);
+    CHECK(cap.refused() == 0);
+  }
+  CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(1));
+  CHECK(status.code() == NrrdCode::kFormat);
+  CHECK_MESSAGE(status.message().find("1032") != std::string::npos, status.message());
+}
+
+TEST_CASE("ReadNrrd refuses a byte skip past the end of the file without overflowing the offset") {
+  const auto path = TestDir() / "skip.nrrd";
+  for (const char* skip : {"9223372036854775807", "100"}) {
+    WriteText(path, std::string("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\n"
+                                "spacings: 0.001 0.001 0.001\nencoding: raw\nbyte skip: ") +
+                        skip + "\n\n12345678");
+    Volume volume;
+    const NrrdStatus status = ReadNrrd(path.string(), &volume);
+    CHECK(status.code() == NrrdCode::kFormat);
+    CHECK_MESSAGE(status.message().find("8 needed") != std::string::npos, status.message());
+  }
 }
 
 TEST_CASE("NrrdWriteOptions rejects a gzip level outside 1..9") {
