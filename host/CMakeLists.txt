@@ -9,7 +9,8 @@ endif()
 # The readers of bytes from outside (volume files, the B-scan stream) as a small library of their own,
 # so that the fuzz targets and their tests link them without the vision, DNN and planning code.
 set(IOCT_HOST_IO_SOURCES volume.cc axial_projection.cc bscan_assembler.cc nrrd_io.cc nrrd_gzip.cc
-                         zlib_inflate.cc npz_reader.cc heidelberg_vol_reader.cc volume_io.cc)
+                         zlib_inflate.cc npz_reader.cc heidelberg_vol_reader.cc volume_io.cc
+                         microscope_receiver.cc)
 list(TRANSFORM IOCT_HOST_IO_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/src/)
 list(REMOVE_ITEM IOCT_HOST_SOURCES ${IOCT_HOST_IO_SOURCES})
 ioct_library(ioct_host_io

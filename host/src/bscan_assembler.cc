@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "checked_size.h"
+
 namespace ioct::host {
 namespace {
 
@@ -24,6 +26,9 @@ void BScanAssemblerOptions::Validate() const {
     fail("max_bscan_count = " + std::to_string(max_bscan_count) + "; expected 1..65536");
   if (max_samples_per_ascan < 1 || max_samples_per_ascan > 65536)
     fail("max_samples_per_ascan = " + std::to_string(max_samples_per_ascan) + "; expected 1..65536");
+  if (max_volume_bytes < 1 || max_volume_bytes > kMaxVolumeBytes)
+    fail("max_volume_bytes = " + std::to_string(max_volume_bytes) + "; expected 1 .. 4 GiB (" +
+         std::to_string(kMaxVolumeBytes) + ")");
 }
 
 const char* AssemblerCodeName(AssemblerCode code) {
@@ -103,6 +108,14 @@ AssemblerStatus BScanAssembler::Add(const ioct::v1::BScan& bscan, Clock::time_po
       bscan.sample_type() == ioct::v1::SAMPLE_TYPE_UINT8 ? SampleType::kUint8 : SampleType::kUint16;
   const std::size_t samples = static_cast<std::size_t>(bscan.ascan_count()) * bscan.samples_per_ascan();
   const std::size_t payload_bytes = samples * SampleBytes(type);
+  // At most 2^16 x 2^16 x 2 bytes per B-scan, times 2^16 B-scans: 2^49, no overflow.
+  const std::uint64_t volume_bytes = static_cast<std::uint64_t>(payload_bytes) * bscan.bscan_count();
+  if (volume_bytes > options_.max_volume_bytes) {
+    return Reject(AssemblerCode::kInvalid,
+                  "volume of " + std::to_string(bscan.bscan_count()) + " B-scans x " +
+                      std::to_string(payload_bytes) + " bytes = " + std::to_string(volume_bytes) +
+                      " bytes; max_volume_bytes is " + std::to_string(options_.max_volume_bytes));
+  }
   if (bscan.payload().size() != payload_bytes) {
     return Reject(AssemblerCode::kInvalid, "payload of " + std::to_string(bscan.payload().size()) +
                                                " bytes; expected " + std::to_string(payload_bytes));

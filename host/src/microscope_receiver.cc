@@ -1,5 +1,7 @@
 #include "ioct/host/microscope_receiver.h"
 
+#include <iostream>
+#include <new>
 #include <stdexcept>
 
 #include "ioct/proto/frame_codec.h"
@@ -135,7 +137,24 @@ void MicroscopeReceiver::Run() {
       Problem("microscope sent a second Hello; ignored");
       continue;
     }
-    const AssemblerStatus added = assembler_.Add(message.bscan(), now);
+    AssemblerStatus added;
+    try {
+      added = assembler_.Add(message.bscan(), now);
+    } catch (const std::bad_alloc&) {
+      // The volume fits max_volume_bytes but not this machine's memory now: drop this microscope and
+      // its partial volume, keep serving (a new connection starts afresh).
+      const ioct::v1::BScan& bscan = message.bscan();
+      const std::string text = "microscope " + connection_->peer() + ": out of memory for volume " +
+                               std::to_string(bscan.volume_id()) + " (" +
+                               std::to_string(bscan.ascan_count()) + " x " +
+                               std::to_string(bscan.bscan_count()) + " x " +
+                               std::to_string(bscan.samples_per_ascan()) + " samples); connection closed";
+      std::cerr << "ioct::host::MicroscopeReceiver: " << text << std::endl;
+      Problem(text);
+      connection_.reset();
+      assembler_ = BScanAssembler(options_.assembler);
+      continue;
+    }
     if (!added.ok()) {
       std::lock_guard<std::mutex> lock(mutex_);
       ++rejected_;

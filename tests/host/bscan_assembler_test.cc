@@ -4,6 +4,9 @@
 
 #include <algorithm>
 #include <random>
+#include <string>
+
+#include "allocation_cap.h"
 
 namespace ioct::host {
 namespace {
@@ -131,6 +134,33 @@ TEST_CASE("BScanAssembler rejects malformed B-scans with the reason") {
   CHECK(assembler.Add(bad, Clock::now()).code == AssemblerCode::kInvalid);
   CHECK_THROWS_AS(BScanAssembler(BScanAssemblerOptions{.volume_timeout = milliseconds(0)}),
                   std::invalid_argument);
+}
+
+TEST_CASE("BScanAssembler rejects one B-scan asking for a 4 GiB volume before allocating it") {
+  // One 8 MiB message (8192 A-scans of 1024 uint8 samples, each size within its own limit) that says
+  // its volume has 512 B-scans: 4 GiB. It was once allocated at the first B-scan; allocations above
+  // 64 MiB are refused in this test, so that now throws instead.
+  ioct::v1::BScan big;
+  big.set_volume_id(1);
+  big.set_bscan_index(0);
+  big.set_bscan_count(512);
+  big.set_ascan_count(8192);
+  big.set_samples_per_ascan(1024);
+  big.set_sample_type(ioct::v1::SAMPLE_TYPE_UINT8);
+  big.set_spacing_x_um(2.5);
+  big.set_spacing_y_um(25.0);
+  big.set_spacing_z_um(3.3);
+  big.set_payload(std::string(std::size_t{8192} * 1024, '\0'));
+  BScanAssembler assembler;
+  AssemblerStatus status;
+  {
+    const testing::AllocationCap cap(std::size_t{64} << 20);
+    status = assembler.Add(big, Clock::now());
+    CHECK(cap.refused() == 0);
+  }
+  CHECK(status.code == AssemblerCode::kInvalid);
+  CHECK_MESSAGE(status.message.find("max_volume_bytes") != std::string::npos, status.message);
+  CHECK_FALSE(assembler.filling());
 }
 
 }  // namespace

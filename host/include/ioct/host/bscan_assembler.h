@@ -26,13 +26,18 @@ struct BScanAssemblerOptions {
   int max_ascan_count = 8192;        ///< larger messages are rejected; accepted 1..65536
   int max_bscan_count = 4096;        ///< accepted 1..65536
   int max_samples_per_ascan = 8192;  ///< accepted 1..65536
+  /// A B-scan whose volume (ascan_count x bscan_count x samples_per_ascan x sample bytes) would exceed
+  /// this is rejected before anything is allocated; three volumes of this size may be held at once
+  /// (filling, ready, taken). Accepted 1 .. 4 GiB.
+  std::uint64_t max_volume_bytes = std::uint64_t{1} << 30;
   void Validate() const;
 };
 
 /// What happened to one B-scan handed to Add().
 enum class AssemblerCode {
   kAccepted,
-  kInvalid,    ///< the message is malformed (sizes, type, payload length, geometry change within a volume)
+  kInvalid,    ///< the message is malformed (sizes, volume over max_volume_bytes, type, payload length,
+               ///< geometry change within a volume)
   kDuplicate,  ///< this B-scan of the current volume was already in; ignored
   kStale,      ///< it belongs to an older volume than the one being filled; ignored
 };

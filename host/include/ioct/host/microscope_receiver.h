@@ -2,7 +2,10 @@
 /// @file The host service's microscope link (proto/ioct/v1/bscan.proto): listens for the microscope,
 /// checks its Hello (role MICROSCOPE, our protocol version), feeds every BScan to a BScanAssembler on
 /// its own thread, and hands out assembled volumes. A microscope that connects anew replaces the old one
-/// (its volume ids start again), so a restarted scanner needs no restart of the host.
+/// (its volume ids start again), so a restarted scanner needs no restart of the host. Volumes above the
+/// assembler's max_volume_bytes are rejected before allocating; when memory still runs out
+/// (std::bad_alloc), that microscope's connection is dropped, the reason printed to stderr and kept in
+/// last_problem(), and the receiver goes on serving.
 ///
 /// Frames and units: those of volume.h. Times: acquisition_time_ns is the microscope's clock; on one
 /// machine the simulator uses std::chrono::steady_clock (CLOCK_MONOTONIC), so the host can compare it

@@ -1,0 +1,75 @@
+#include "ioct/host/microscope_receiver.h"
+
+#include <doctest/doctest.h>
+
+#include <chrono>
+#include <string>
+#include <thread>
+
+#include "allocation_cap.h"
+#include "ioct/proto/connection.h"
+#include "ioct/proto/protocol_version.h"
+
+namespace ioct::host {
+namespace {
+
+using std::chrono::milliseconds;
+
+proto::Connection ConnectAsMicroscope(const MicroscopeReceiver& receiver) {
+  auto connected = proto::Connection::Connect(proto::Endpoint::Parse(receiver.endpoint()).value(),
+                                              proto::kMaxBScanMessageBytes, milliseconds(2000));
+  REQUIRE(connected.ok());
+  ioct::v1::MicroscopeToHost hello;
+  hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+  hello.mutable_hello()->set_role(ioct::v1::ROLE_MICROSCOPE);
+  hello.mutable_hello()->set_name("test-scanner");
+  REQUIRE(connected.value().Send(hello).ok());
+  return std::move(connected.value());
+}
+
+template <typename Predicate>
+bool WaitFor(Predicate done) {
+  for (int n = 0; n < 200 && !done(); ++n) std::this_thread::sleep_for(milliseconds(10));
+  return done();
+}
+
+TEST_CASE("MicroscopeReceiver survives running out of memory for a volume: connection dropped, reason kept") {
+  MicroscopeReceiverOptions options;
+  options.endpoint = "tcp:127.0.0.1:0";
+  auto listening = MicroscopeReceiver::Listen(options);
+  REQUIRE(listening.ok());
+  MicroscopeReceiver& receiver = *listening.value();
+  proto::Connection first = ConnectAsMicroscope(receiver);
+  REQUIRE(WaitFor([&] { return receiver.connections() == 1; }));
+
+  // A valid B-scan of a 256 MiB volume (1024 x 1024 uint8 per B-scan, 256 B-scans), while allocations
+  // above 64 MiB are refused: the assembler's std::bad_alloc once escaped the receive thread and
+  // terminated the process.
+  ioct::v1::MicroscopeToHost message;
+  ioct::v1::BScan& bscan = *message.mutable_bscan();
+  bscan.set_volume_id(1);
+  bscan.set_bscan_index(0);
+  bscan.set_bscan_count(256);
+  bscan.set_ascan_count(1024);
+  bscan.set_samples_per_ascan(1024);
+  bscan.set_sample_type(ioct::v1::SAMPLE_TYPE_UINT8);
+  bscan.set_spacing_x_um(2.5);
+  bscan.set_spacing_y_um(25.0);
+  bscan.set_spacing_z_um(3.3);
+  bscan.set_payload(std::string(std::size_t{1} << 20, '\x10'));
+  {
+    const testing::AllocationCap cap(std::size_t{64} << 20);
+    REQUIRE(first.Send(message).ok());
+    CHECK(WaitFor([&] { return receiver.last_problem().find("out of memory") != std::string::npos; }));
+    CHECK(cap.refused() >= 1);
+  }
+  CHECK_MESSAGE(receiver.last_problem().find("connection closed") != std::string::npos,
+                receiver.last_problem());
+
+  // The receiver still serves: a new microscope is accepted.
+  proto::Connection second = ConnectAsMicroscope(receiver);
+  CHECK(WaitFor([&] { return receiver.connections() == 2; }));
+}
+
+}  // namespace
+}  // namespace ioct::host
