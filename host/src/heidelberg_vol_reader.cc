@@ -5,6 +5,9 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <optional>
+
+#include "checked_size.h"
 
 namespace ioct::host {
 namespace {
@@ -66,14 +69,27 @@ FileStatus ReadHeidelbergVol(const std::string& path, HeidelbergVol* vol) {
       h.spacing_z_um <= 0.0 || !std::isfinite(h.distance_um) || h.distance_um < 0.0) {
     return fail("ScaleX, ScaleZ or Distance not finite and positive");
   }
-  const std::size_t slo_bytes = static_cast<std::size_t>(h.slo_width) * h.slo_height;
-  const std::size_t image_bytes = static_cast<std::size_t>(h.size_x) * h.size_z * 4;
-  const std::size_t per_bscan = static_cast<std::size_t>(h.bscan_header_bytes) + image_bytes;
-  const std::size_t needed =
-      kFileHeaderBytes + slo_bytes + per_bscan * static_cast<std::size_t>(h.bscan_count);
-  if (bytes.size() < needed) {
-    return fail(std::to_string(bytes.size()) + " bytes; the header announces " + std::to_string(needed));
+  // Sizes x counts in checked arithmetic (the ranges above keep them far from 2^64 today; the check
+  // keeps that true if the ranges change), all against the file's size before anything is allocated.
+  const auto u64 = [](int value) { return static_cast<std::uint64_t>(value); };
+  const std::optional<std::uint64_t> slo_size = CheckedProduct({u64(h.slo_width), u64(h.slo_height)});
+  const std::optional<std::uint64_t> image_size = CheckedProduct({u64(h.size_x), u64(h.size_z), 4});
+  const std::optional<std::uint64_t> per_bscan_size =
+      image_size ? CheckedAdd(u64(h.bscan_header_bytes), *image_size) : std::nullopt;
+  const std::optional<std::uint64_t> bscans_size =
+      per_bscan_size ? CheckedMul(*per_bscan_size, u64(h.bscan_count)) : std::nullopt;
+  const std::optional<std::uint64_t> payload_size =
+      slo_size && bscans_size ? CheckedAdd(*slo_size, *bscans_size) : std::nullopt;
+  if (!payload_size || !RangeInside(kFileHeaderBytes, *payload_size, bytes.size())) {
+    return fail(std::to_string(bytes.size()) + " bytes; the header announces " +
+                (payload_size ? std::to_string(kFileHeaderBytes + *payload_size) : std::string("over 2^64")) +
+                " (2048 + SLO " + std::to_string(h.slo_width) + " x " + std::to_string(h.slo_height) + " + " +
+                std::to_string(h.bscan_count) + " x (" + std::to_string(h.bscan_header_bytes) + " + " +
+                std::to_string(h.size_x) + " x " + std::to_string(h.size_z) + " x 4))");
   }
+  const std::size_t slo_bytes = static_cast<std::size_t>(*slo_size);
+  const std::size_t image_bytes = static_cast<std::size_t>(*image_size);
+  const std::size_t per_bscan = static_cast<std::size_t>(*per_bscan_size);
   vol->slo.create(h.slo_height, h.slo_width, CV_8U);
   if (slo_bytes > 0) std::memcpy(vol->slo.data, bytes.data() + kFileHeaderBytes, slo_bytes);
   vol->bscans.resize(static_cast<std::size_t>(h.bscan_count));
@@ -91,9 +107,11 @@ FileStatus ReadHeidelbergVol(const std::string& path, HeidelbergVol* vol) {
     const int segment_offset = Le<std::int32_t>(bytes, at + 52);
     scan.quality = Le<float>(bytes, at + 56);
     const std::size_t line_bytes = static_cast<std::size_t>(h.size_x) * 4;
-    if (segment_count < 0 || segment_offset < 0 ||
-        static_cast<std::size_t>(segment_offset) + static_cast<std::size_t>(segment_count) * line_bytes >
-            static_cast<std::size_t>(h.bscan_header_bytes)) {
+    // Only the first three lines are read; all segment_count of them must lie inside this B-scan's header.
+    const std::optional<std::uint64_t> lines_size =
+        segment_count < 0 ? std::nullopt : CheckedMul(u64(segment_count), line_bytes);
+    if (segment_offset < 0 || !lines_size ||
+        !RangeInside(u64(segment_offset), *lines_size, u64(h.bscan_header_bytes))) {
       return fail("B-scan " + std::to_string(b) + ": " + std::to_string(segment_count) +
                   " boundary lines at offset " + std::to_string(segment_offset) + " do not fit its header");
     }

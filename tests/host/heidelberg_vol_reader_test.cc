@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "allocation_cap.h"
+
 namespace ioct::host {
 namespace {
 
@@ -88,6 +90,37 @@ TEST_CASE("ReadHeidelbergVol rejects a truncated file and a wrong magic") {
   CHECK(ReadHeidelbergVol(path, &vol).code() == FileCode::kFormat);
   CHECK(ReadHeidelbergVol("/nonexistent.vol", &vol).code() == FileCode::kIo);
   std::filesystem::remove(path);
+}
+
+TEST_CASE("ReadHeidelbergVol refuses sizes and boundary lines the file cannot hold, before allocating") {
+  // Regression for the checked arithmetic: these were refused before it too (the header's ranges keep
+  // the products far below 2^64), and must stay refused without a large allocation.
+  const testing::AllocationCap cap(std::size_t{1} << 20);
+  struct Case {
+    std::size_t offset;  // into the file (header fields at 12..100) or B-scan header (2052 + 48, + 52)
+    std::int32_t value;
+    std::string says;
+  };
+  const Case cases[] = {
+      {12, 8192, "announces"},                  // SizeX: 8192 x 3 x 4 image bytes per B-scan
+      {16, 8192, "announces"},                  // NumBScans
+      {48, 8192, "announces"},                  // SizeXSlo: 8192 x 2 SLO bytes
+      {2052 + 48, 0x7FFFFFFF, "do not fit"},    // NumSeg: 2^31 - 1 lines of 16 bytes
+      {2052 + 48, -1, "do not fit"},            // NumSeg negative
+      {2052 + 52, 0x7FFFFFFF, "do not fit"},    // OffSeg past the 288-byte B-scan header
+      {2052 + 52, 256 + 16 + 1, "do not fit"},  // OffSeg: the second line would end 1 byte past it
+  };
+  for (const Case& c : cases) {
+    std::vector<std::uint8_t> bytes = TinyVol();
+    Put<std::int32_t>(&bytes, c.offset, c.value);
+    const std::string path = WriteTemp(bytes);
+    HeidelbergVol vol;
+    const FileStatus status = ReadHeidelbergVol(path, &vol);
+    CHECK(status.code() == FileCode::kFormat);
+    CHECK_MESSAGE(status.message().find(c.says) != std::string::npos, status.message());
+    std::filesystem::remove(path);
+  }
+  CHECK(cap.refused() == 0);
 }
 
 TEST_CASE("ReadHeidelbergVol boundary lines match the dataset's segmentation CSV") {
