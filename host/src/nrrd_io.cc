@@ -339,6 +339,11 @@ NrrdStatus ReadNrrd(const std::string& path, Volume* volume, NrrdHeaderInfo* inf
     std::filesystem::path detached(header.data_file);
     if (detached.is_relative()) detached = std::filesystem::path(path).parent_path() / detached;
     data_path = detached.string();
+    // A FIFO or device (/dev/stdin, /dev/zero) would block or never end: only regular files.
+    std::error_code error;
+    if (!std::filesystem::is_regular_file(detached, error)) {
+      return Unsupported(path, "data file '" + header.data_file + "' is not a regular file");
+    }
     file.reset(std::fopen(data_path.c_str(), "rb"));
     if (!file) return Io(data_path, "cannot open detached data file");
     data_offset = 0;

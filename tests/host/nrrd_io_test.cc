@@ -205,6 +205,19 @@ TEST_CASE("ReadNrrd refuses a byte skip past the end of the file without overflo
   }
 }
 
+TEST_CASE("ReadNrrd refuses a detached data file that is not a regular file") {
+  // A header naming /dev/zero (or a FIFO, or /dev/stdin) made the reader read a device that never
+  // ends or blocks (noticed while writing the NRRD fuzz target, whose input lives in /proc/self/fd).
+  const auto path = TestDir() / "device.nhdr";
+  WriteText(path,
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 0.001 0.001 0.001\n"
+            "encoding: gzip\ndata file: /dev/zero\n\n");
+  Volume volume;
+  const NrrdStatus status = ReadNrrd(path.string(), &volume);
+  CHECK(status.code() == NrrdCode::kUnsupported);
+  CHECK_MESSAGE(status.message().find("not a regular file") != std::string::npos, status.message());
+}
+
 TEST_CASE("NrrdWriteOptions rejects a gzip level outside 1..9") {
   NrrdWriteOptions options;
   options.gzip_level = 0;
