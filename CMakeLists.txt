@@ -23,6 +23,12 @@ if(IOCT_SANITIZE)
   add_link_options(-fsanitize=${IOCT_SANITIZE})
 endif()
 
+# Fuzz builds: every library the targets link carries libFuzzer's coverage counters, or the fuzzer
+# would only see the edges of its own small source file.
+if(IOCT_BUILD_FUZZERS)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
 include(IoctTargets)
 

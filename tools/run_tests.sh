@@ -13,9 +13,12 @@ cmake --preset fuzz > /dev/null
 cmake --build --preset fuzz -j "$(nproc)" > /dev/null
 for fuzzer in build-fuzz/bin/ioct-fuzz-*; do
   corpus=$(mktemp -d)
+  # Seeds, where a target has them: tests/fuzz/seeds/<name> (ioct-fuzz-heidelberg-vol -> heidelberg_vol).
+  seeds=tests/fuzz/seeds/$(basename "$fuzzer" | sed 's/^ioct-fuzz-//; s/-/_/g')
+  [[ -d $seeds ]] || seeds=""
   echo "-- $(basename "$fuzzer")"
   if ! "$fuzzer" -max_total_time="$fuzz_seconds" -max_len=8192 -print_final_stats=0 "$corpus" \
-      > "$corpus.log" 2>&1; then
+      ${seeds:+"$seeds"} < /dev/null > "$corpus.log" 2>&1; then
     tail -n 40 "$corpus.log"
     echo "fuzz target $(basename "$fuzzer") failed; reproducer and log above" >&2
     exit 1

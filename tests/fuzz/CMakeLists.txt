@@ -15,3 +15,7 @@ endfunction()
 ioct_fuzzer(ioct-fuzz-motion-frames motion_frames_fuzzer.cc ioct_proto)   # host -> controller bytes
 ioct_fuzzer(ioct-fuzz-bscan-frames bscan_frames_fuzzer.cc ioct_proto)     # microscope -> host bytes
 ioct_fuzzer(ioct-fuzz-udp-can-frames udp_can_frames_fuzzer.cc ioct_hal)   # simulated CAN datagrams
+ioct_fuzzer(ioct-fuzz-nrrd nrrd_fuzzer.cc ioct_host_io)                    # volume files: NRRD (+ gzip)
+ioct_fuzzer(ioct-fuzz-npz npz_fuzzer.cc ioct_host_io)                      # .npz / .npy
+ioct_fuzzer(ioct-fuzz-heidelberg-vol heidelberg_vol_fuzzer.cc ioct_host_io)  # Heidelberg .vol
+ioct_fuzzer(ioct-fuzz-bscan-assembler bscan_assembler_fuzzer.cc ioct_host_io)  # BScanAssembler::Add

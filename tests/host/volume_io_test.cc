@@ -2,8 +2,13 @@
 
 #include <doctest/doctest.h>
 
+#include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <vector>
 
+#include "allocation_cap.h"
 #include "ioct/host/nrrd_io.h"
 
 namespace ioct::host {
@@ -42,6 +47,43 @@ TEST_CASE("ReadVolumeFile reads an NRRD written by WriteNrrd and names unknown e
   CHECK(unknown.code() == FileCode::kUnsupported);
   CHECK(unknown.message().find(".npz") != std::string::npos);
   CHECK(ReadVolumeFile("/nonexistent.npz", {}, &read).code() == FileCode::kIo);
+}
+
+TEST_CASE("ReadVolumeFile answers every prefix of the fuzz seeds with a status naming the file") {
+  // The seeds (tests/fuzz/seeds: small valid .nrrd, .npz, .vol) cut at every length: each must read or
+  // fail with a message that starts with the path, within 1 s, allocating no more than 16 MiB at once
+  // (the contract ioct-host relies on for its exit status 2 and one-line message).
+  const std::filesystem::path seeds = std::filesystem::path(IOCT_SOURCE_DIR) / "tests" / "fuzz" / "seeds";
+  int files = 0;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(seeds)) {
+    VolumeFormat format;
+    if (!entry.is_regular_file() || !VolumeFormatFromPath(entry.path().string(), &format)) continue;
+    ++files;
+    std::ifstream in(entry.path(), std::ios::binary);
+    const std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string path =
+        (std::filesystem::temp_directory_path() / ("ioct_prefix" + entry.path().extension().string()))
+            .string();
+    for (std::size_t length = 0; length <= bytes.size(); ++length) {
+      std::ofstream(path, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(length));
+      Volume volume;
+      const auto start = std::chrono::steady_clock::now();
+      FileStatus status;
+      {
+        const testing::AllocationCap cap(std::size_t{16} << 20);
+        status = ReadVolumeFile(path, {}, &volume);
+        REQUIRE(cap.refused() == 0);
+      }
+      REQUIRE(std::chrono::steady_clock::now() - start < std::chrono::seconds(1));
+      if (length == bytes.size()) {
+        CHECK_MESSAGE(status.ok(), status.message());
+      } else if (!status.ok()) {
+        REQUIRE_MESSAGE(status.message().rfind(path, 0) == 0, status.message());
+      }
+    }
+    std::filesystem::remove(path);
+  }
+  CHECK(files >= 4);
 }
 
 TEST_CASE("ReadVolumeFile reads the real .vol and .npz files of the shared data") {
