@@ -84,13 +84,18 @@ TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed pla
   ControllerClientOptions options;
   options.endpoint = controller.endpoint();
   options.heartbeat_period = 10ms;
+  const auto connect_start = std::chrono::steady_clock::now();
   auto client = ControllerClient::Connect(options);
   REQUIRE_MESSAGE(client.ok(), client.status().ToString());
   CHECK(client.value()->controller_name() == "fake-controller");
   std::this_thread::sleep_for(300ms);
-  // 30 periods: allow for scheduling jitter on a loaded machine, but not for a missing sender.
-  CHECK(controller.heartbeats.load() >= 10);
-  CHECK(controller.heartbeats.load() <= 32);
+  // Counted against the time that really passed (a loaded machine oversleeps): never faster than the
+  // period, and at least a third of the periods (a missing or stalled sender sends none).
+  const int heartbeats = controller.heartbeats.load();
+  const double periods =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - connect_start) / options.heartbeat_period;
+  CHECK_MESSAGE(heartbeats >= periods / 3.0, heartbeats, " heartbeats in ", periods, " periods");
+  CHECK_MESSAGE(heartbeats <= periods + 2.0, heartbeats, " heartbeats in ", periods, " periods");
   ioct::v1::Plan plan;
   plan.set_plan_id(42);
   plan.set_approval_token("signed");
@@ -100,7 +105,10 @@ TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed pla
   CHECK_MESSAGE(done.ok(), done.ToString());
   CHECK(client.value()->latest_state()->active_plan_id() == 42);
   REQUIRE(client.value()->SendAbort("test over").ok());
-  std::this_thread::sleep_for(50ms);
+  const auto abort_deadline = std::chrono::steady_clock::now() + 2s;
+  while (controller.aborts.load() == 0 && std::chrono::steady_clock::now() < abort_deadline)
+    std::this_thread::sleep_for(5ms);
+  std::this_thread::sleep_for(20ms);  // a second (duplicated) Abort would arrive by now
   CHECK(controller.aborts.load() == 1);
 }
 
