@@ -22,6 +22,7 @@
 #include "ioct/firmware/host_link.h"
 #include "ioct/firmware/motion_controller.h"
 #include "ioct/firmware/safety_io_poller.h"
+#include "ioct/hal/realtime.h"
 #include "ioct/hal/can_endpoint.h"
 #include "ioct/hal/clock.h"
 #include "ioct/hal/libmodbus_port.h"
@@ -172,7 +173,7 @@ int Run(const Options& options) {
 
   firmware::CyclicLoop loop(clock, controller, config.period);
   std::thread cyclic([&] {
-    const firmware::RealtimeStatus realtime = firmware::EnableRealtime(options.rt_priority);
+    const hal::RealtimeStatus realtime = hal::EnableRealtime(options.rt_priority);
     if (!realtime.warning.empty()) Log("warning", "real-time: " + realtime.warning);
     loop.Run(g_stop);
   });

@@ -3,8 +3,8 @@
 /// ioct::hal::Clock (deadline_k = start + k * period, so sleeps never accumulate drift), runs one
 /// MotionController::Tick per deadline and records compute time, wake-up latency and period jitter.
 /// An overrun (a tick ending after the next deadline) is counted, and the missed deadlines are skipped
-/// rather than run back to back. EnableRealtime() asks for SCHED_FIFO and mlockall and says clearly
-/// what it could not get.
+/// rather than run back to back. Its thread asks for SCHED_FIFO and mlockall with
+/// ioct::hal::EnableRealtime (hal/realtime.h).
 
 #include <atomic>
 #include <chrono>
@@ -16,18 +16,6 @@
 #include "ioct/hal/clock.h"
 
 namespace ioct::firmware {
-
-/// What EnableRealtime obtained.
-struct RealtimeStatus {
-  bool memory_locked = false;    ///< mlockall(MCL_CURRENT | MCL_FUTURE) succeeded
-  bool fifo_scheduling = false;  ///< the calling thread runs SCHED_FIFO at the requested priority
-  std::string warning;           ///< empty when both were granted; otherwise what is missing and why
-};
-
-/// For the calling thread: locks all memory, pre-faults `stack_bytes` of stack and switches to
-/// SCHED_FIFO at `priority` (1..99). Never fails hard: without CAP_SYS_NICE / CAP_IPC_LOCK (a normal
-/// user, a container) the loop still runs, with worse jitter, and the warning says so.
-RealtimeStatus EnableRealtime(int priority, std::size_t stack_bytes = 256 * 1024);
 
 /// Thread safety: Run/RunTicks on one thread; statistics() after that thread stopped.
 class CyclicLoop {
