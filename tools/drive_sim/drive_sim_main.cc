@@ -9,6 +9,9 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <thread>
+#include <mutex>
+#include <condition_variable>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -20,6 +23,7 @@
 #include "fault_injector.h"
 #include "ioct/drivers/cia402.h"
 #include "ioct/hal/can_endpoint.h"
+#include "ioct/hal/realtime.h"
 #include "simulated_drive.h"
 
 namespace {
@@ -53,6 +57,18 @@ class Simulator {
   }
 
   int Run() {
+    if (options_.rt_priority > 0) {
+      // The drives' step loop at real-time priority: real drives keep their feedback going whatever the
+      // host does; a simulated one starved by other work makes the controller latch TPDO_LOST.
+      const ioct::hal::RealtimeStatus realtime = ioct::hal::EnableRealtime(options_.rt_priority);
+      if (realtime.warning.empty()) {
+        std::cout << "ioct-drive-sim: step loop at SCHED_FIFO priority " << options_.rt_priority
+                  << ", memory locked" << std::endl;
+      } else {
+        std::cerr << "ioct-drive-sim: warning: " << realtime.warning
+                  << " (feedback may be late when the machine is loaded)" << std::endl;
+      }
+    }
     start_ = now_ = Clock::now();
     for (auto& drive : drives_) drive->Boot(now_);
     std::cout << "ioct-drive-sim: serving nodes";
@@ -83,7 +99,7 @@ class Simulator {
       RunTimedEvents();
       PollCommands();
       if (!options_.truth_file.empty() && now_ >= next_truth) {
-        WriteTruth();
+        truth_writer_.Post(Status().dump());
         next_truth += truth_period;
         if (next_truth < now_) next_truth = now_ + truth_period;
       }
@@ -122,18 +138,68 @@ class Simulator {
             {"joints", joints}};
   }
 
-  void WriteTruth() {
-    const std::string temporary = options_.truth_file + ".tmp";
+  // The truth file is written by a thread of its own: file I/O (open, write, rename) can block for
+  // hundreds of ms on a loaded machine, and the step loop must not (the controller would latch TPDO_LOST).
+  // The loop posts the latest snapshot; the writer writes the newest it has, older ones are skipped.
+  class TruthWriter {
+   public:
+    explicit TruthWriter(std::string path) : path_(std::move(path)) {
+      if (!path_.empty()) thread_ = std::thread([this] { Loop(); });
+    }
+    ~TruthWriter() {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        stop_ = true;
+      }
+      changed_.notify_one();
+      if (thread_.joinable()) thread_.join();
+    }
+    void Post(std::string text) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        pending_ = std::move(text);
+        have_ = true;
+      }
+      changed_.notify_one();
+    }
+
+   private:
+    void Loop() {
+      std::unique_lock<std::mutex> lock(mutex_);
+      while (true) {
+        changed_.wait(lock, [this] { return have_ || stop_; });
+        if (have_) {
+          std::string text = std::move(pending_);
+          have_ = false;
+          lock.unlock();
+          Write(text);
+          lock.lock();
+        }
+        if (stop_ && !have_) return;
+      }
+    }
+    void Write(const std::string& text) const;
+    std::string path_;
+    std::mutex mutex_;
+    std::condition_variable changed_;
+    std::string pending_;
+    bool have_ = false;
+    bool stop_ = false;
+    std::thread thread_;
+  };
+
+  static void WriteTruthFile(const std::string& path, const std::string& text) {
+    const std::string temporary = path + ".tmp";
     {
       std::ofstream out(temporary, std::ios::trunc);
-      out << Status().dump() << '\n';
+      out << text << '\n';
       if (!out) {
         std::cerr << "ioct-drive-sim: cannot write " << temporary << std::endl;
         return;
       }
     }
-    if (std::rename(temporary.c_str(), options_.truth_file.c_str()) != 0) {
-      std::cerr << "ioct-drive-sim: rename to " << options_.truth_file << ": " << std::strerror(errno)
+    if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+      std::cerr << "ioct-drive-sim: rename to " << path << ": " << std::strerror(errno)
                 << std::endl;
     }
   }
@@ -257,7 +323,10 @@ class Simulator {
   int control_fd_ = -1;
   bool stdin_open_ = true;
   std::string stdin_buffer_;
+  TruthWriter truth_writer_{options_.truth_file};
 };
+
+void Simulator::TruthWriter::Write(const std::string& text) const { Simulator::WriteTruthFile(path_, text); }
 
 }  // namespace
 

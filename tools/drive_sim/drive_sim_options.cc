@@ -22,6 +22,9 @@ Serves CiA 402 servo drives (node ids LIST, e.g. 1,2,3) on ENDPOINT until killed
   --heartbeat-ms N             initial 0x1017 (default 100; 0 = none)
   --initial-position-um LIST   per node, comma-separated (default 0)
   --step-us N                  simulation step (default 1000)
+  --rt-priority N              SCHED_FIFO priority of the step loop, 1..99, or 0 for normal scheduling
+                               (default 70, below the controller's 80); without the permission
+                               (CAP_SYS_NICE) it runs normally and says so
   --truth-file PATH            rewrite PATH atomically at --truth-hz with true joint positions (JSON)
   --truth-hz X                 default 100
   --control-port N             accept run-time commands as UDP datagrams on 127.0.0.1:N (reply per datagram)
@@ -105,6 +108,8 @@ DriveSimOptions ParseDriveSimOptions(int argc, char** argv) {
         o.initial_um.push_back(ParseDouble(flag, part, -1e7, 1e7));
     } else if (flag == "--step-us") {
       o.step_us = static_cast<int>(ParseDouble(flag, value, 100, 100000));
+    } else if (flag == "--rt-priority") {
+      o.rt_priority = static_cast<int>(ParseDouble(flag, value, 0, 99));
     } else if (flag == "--truth-file") {
       o.truth_file = value;
     } else if (flag == "--truth-hz") {

@@ -22,6 +22,9 @@ struct DriveSimOptions {
   std::vector<double> initial_um;
   SimulatedDriveOptions drive;
   int step_us = 1000;
+  /// SCHED_FIFO priority of the step loop (1..99; 0 = normal scheduling). Real drives have processors
+  /// of their own; on a shared host the simulator must not starve behind other work.
+  int rt_priority = 70;
   std::string truth_file;
   double truth_hz = 100;
   int control_port = 0;
