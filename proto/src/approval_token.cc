@@ -50,10 +50,6 @@ void AppendPoint(const ioct::v1::Point3Um& p, std::string* out) {
   AppendF64(p.z_um(), out);
 }
 
-std::span<const std::uint8_t> AsBytes(const std::string& text) {
-  return {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()};
-}
-
 int HexValue(char c) {
   if (c >= '0' && c <= '9') return c - '0';
   if (c >= 'a' && c <= 'f') return c - 'a' + 10;
@@ -62,6 +58,17 @@ int HexValue(char c) {
 }
 
 }  // namespace
+
+std::span<const std::uint8_t> AsBytes(const std::string& text) {
+  return {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()};
+}
+
+bool ConstantTimeEqual(std::span<const std::uint8_t> a, std::span<const std::uint8_t> b) {
+  if (a.size() != b.size()) return false;
+  std::uint8_t difference = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) difference |= static_cast<std::uint8_t>(a[i] ^ b[i]);
+  return difference == 0;
+}
 
 Sha256::Sha256() : state_(kInitialState) {}
 
@@ -249,12 +256,7 @@ LinkStatus VerifyApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& ke
                                     std::to_string(token.size()) + " bytes; expected " +
                                     std::to_string(kApprovalTokenBytes)};
   }
-  const std::string expected = ComputeApprovalToken(plan, key);
-  unsigned char difference = 0;  // constant time: no early exit on the first differing byte
-  for (std::size_t i = 0; i < kApprovalTokenBytes; ++i) {
-    difference |= static_cast<unsigned char>(token[i] ^ expected[i]);
-  }
-  if (difference != 0) {
+  if (!ConstantTimeEqual(AsBytes(token), AsBytes(ComputeApprovalToken(plan, key)))) {
     return {LinkCode::kInvalid, "plan " + std::to_string(plan.plan_id()) +
                                     ": approval token does not match this plan id and these segments"};
   }

@@ -42,7 +42,8 @@ LinkStatus ValidateSegment(const ioct::v1::TrajectorySegment& s) {
     return Invalid(where + "phase " + std::to_string(phase) +
                    " is not one of FREE_SPACE, APPROACH, INSERTION, RETRACT, HOLD");
   }
-  if (!s.has_start_r_um() || !s.has_end_r_um()) return Invalid(where + "start_R_um and end_R_um are required");
+  if (!s.has_start_r_um() || !s.has_end_r_um())
+    return Invalid(where + "start_R_um and end_R_um are required");
   if (!Finite(s.start_r_um()) || !Finite(s.end_r_um())) {
     return Invalid(where + "start_R_um / end_R_um must be finite");
   }
@@ -102,7 +103,8 @@ LinkStatus ValidatePlan(const ioct::v1::Plan& plan) {
     if (LinkStatus status = ValidateSegment(segment); !status.ok()) return status;
     if (segment.sequence_number() <= previous_sequence) {
       return Invalid("segment sequence numbers must strictly increase from 1; got " +
-                     std::to_string(segment.sequence_number()) + " after " + std::to_string(previous_sequence));
+                     std::to_string(segment.sequence_number()) + " after " +
+                     std::to_string(previous_sequence));
     }
     previous_sequence = segment.sequence_number();
     if (n > 0) {
@@ -119,15 +121,25 @@ LinkStatus ValidatePlan(const ioct::v1::Plan& plan) {
 
 LinkStatus HeartbeatSequence::Accept(const ioct::v1::Heartbeat& heartbeat) {
   if (seen_any_ && heartbeat.counter() <= last_counter_) {
-    return Invalid("heartbeat counter " + std::to_string(heartbeat.counter()) +
-                   " does not increase (last " + std::to_string(last_counter_) + ")");
+    return Invalid("heartbeat counter " + std::to_string(heartbeat.counter()) + " does not increase (last " +
+                   std::to_string(last_counter_) + ")");
   }
   seen_any_ = true;
   last_counter_ = heartbeat.counter();
   return LinkStatus::Ok();
 }
 
-LinkStatus ValidateHostToController(const ioct::v1::HostToController& message, HeartbeatSequence* heartbeats) {
+namespace {
+
+LinkStatus ValidateReason(const std::string& reason, const char* command) {
+  if (reason.size() > 1024) return Invalid(std::string(command) + " reason longer than 1024 bytes");
+  return LinkStatus::Ok();
+}
+
+}  // namespace
+
+LinkStatus ValidateHostToController(const ioct::v1::HostToController& message,
+                                    HeartbeatSequence* heartbeats) {
   switch (message.body_case()) {
     case ioct::v1::HostToController::kHello:
       return ValidateHello(message.hello(), ioct::v1::ROLE_HOST);
@@ -136,12 +148,13 @@ LinkStatus ValidateHostToController(const ioct::v1::HostToController& message, H
     case ioct::v1::HostToController::kHeartbeat:
       return heartbeats->Accept(message.heartbeat());
     case ioct::v1::HostToController::kAbort:
-      if (message.abort().reason().size() > 1024) return Invalid("abort reason longer than 1024 bytes");
-      return LinkStatus::Ok();
+      return ValidateReason(message.abort().reason(), "abort");
+    case ioct::v1::HostToController::kFaultReset:
+      return ValidateReason(message.fault_reset().reason(), "fault reset");  // signature: fault_reset.h
     case ioct::v1::HostToController::BODY_NOT_SET:
       break;
   }
-  return Invalid("message has no body (expected hello, plan, heartbeat or abort)");
+  return Invalid("message has no body (expected hello, plan, heartbeat, abort or fault_reset)");
 }
 
 }  // namespace ioct::proto

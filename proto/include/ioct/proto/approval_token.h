@@ -59,6 +59,13 @@ class Sha256 {
 /// HMAC-SHA256 (RFC 2104) of `message` under `key` (any length; keys over 64 bytes are hashed first).
 Sha256Digest HmacSha256(std::span<const std::uint8_t> key, std::span<const std::uint8_t> message);
 
+/// True when `a` and `b` hold the same bytes. Takes the same time for any two inputs of one length (no
+/// early exit on the first difference), so a comparison with a secret MAC leaks nothing about it.
+bool ConstantTimeEqual(std::span<const std::uint8_t> a, std::span<const std::uint8_t> b);
+
+/// `text`'s bytes (e.g. a protobuf `bytes` field) as a span.
+std::span<const std::uint8_t> AsBytes(const std::string& text);
+
 /// Shortest accepted approval key: the digest length, as RFC 2104 section 3 recommends.
 inline constexpr std::size_t kMinApprovalKeyBytes = 32;
 /// Length of an approval token (the raw HMAC-SHA256 output) in Plan.approval_token.
