@@ -146,6 +146,7 @@ void ControllerConfig::Validate() const {
   CheckRange("drive_heartbeat_period_ms", static_cast<double>(drive_heartbeat_period.count()), 10, 1000,
              false);
   CheckRange("tpdo_timeout_cycles", tpdo_timeout_cycles, 2, 100, false);
+  CheckRange("fault_reset_timeout_ms", static_cast<double>(fault_reset_timeout.count()), 10, 10'000, false);
 
   const BusLoad load = ComputeBusLoad({.joint_count = static_cast<int>(joints.size()),
                                        .period = period,
@@ -208,7 +209,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
       {"joints", "tip_offset_R_um", "workspace_min_R_um", "workspace_max_R_um", "phase_limits",
        "max_contact_speed_um_per_s", "period_us", "can_bitrate_bit_per_s", "heartbeat_timeout_ms",
        "following_error_limit_um", "plan_start_tolerance_um", "stop_decel_um_per_s2", "state_period_ms",
-       "drive_heartbeat_period_ms", "tpdo_timeout_cycles", "approval_key_file"},
+       "drive_heartbeat_period_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms", "approval_key_file"},
       "");
   ControllerConfig config = DefaultControllerConfig();
   if (root.contains("joints")) {
@@ -262,16 +263,13 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   number("tpdo_timeout_cycles", config.tpdo_timeout_cycles);
   if (root.contains("period_us"))
     config.period = std::chrono::microseconds(Get<std::int64_t>(root, "period_us", ""));
-  if (root.contains("heartbeat_timeout_ms")) {
-    config.heartbeat_timeout = std::chrono::milliseconds(Get<std::int64_t>(root, "heartbeat_timeout_ms", ""));
-  }
-  if (root.contains("state_period_ms")) {
-    config.state_period = std::chrono::milliseconds(Get<std::int64_t>(root, "state_period_ms", ""));
-  }
-  if (root.contains("drive_heartbeat_period_ms")) {
-    config.drive_heartbeat_period =
-        std::chrono::milliseconds(Get<std::int64_t>(root, "drive_heartbeat_period_ms", ""));
-  }
+  auto milliseconds = [&](const char* key, std::chrono::milliseconds& out) {
+    if (root.contains(key)) out = std::chrono::milliseconds(Get<std::int64_t>(root, key, ""));
+  };
+  milliseconds("heartbeat_timeout_ms", config.heartbeat_timeout);
+  milliseconds("state_period_ms", config.state_period);
+  milliseconds("drive_heartbeat_period_ms", config.drive_heartbeat_period);
+  milliseconds("fault_reset_timeout_ms", config.fault_reset_timeout);
   if (root.contains("approval_key_file"))
     config.approval_key_file = Get<std::string>(root, "approval_key_file", "");
   config.Validate();

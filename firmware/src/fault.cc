@@ -22,6 +22,10 @@ const char* FaultCodeName(FaultCode code) {
       return "E_STOP";
     case FaultCode::kIoLost:
       return "IO_LOST";
+    case FaultCode::kSessionEnded:
+      return "SESSION_ENDED";
+    case FaultCode::kFaultResetFailed:
+      return "FAULT_RESET_FAILED";
   }
   return "UNKNOWN";
 }

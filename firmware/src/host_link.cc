@@ -1,6 +1,7 @@
 #include "ioct/firmware/host_link.h"
 
 #include <cstdio>
+#include <thread>
 
 #include "ioct/firmware/state_message.h"
 #include "ioct/proto/motion_validation.h"
@@ -33,7 +34,8 @@ HostLink::HostLink(ioct::proto::Listener listener, const ControllerConfig& confi
                    ioct::proto::ApprovalKey key, ControllerChannels& channels)
     : listener_(std::move(listener)),
       config_(config),
-      acceptor_(config, std::move(key)),
+      key_(std::move(key)),
+      acceptor_(config, key_),
       channels_(channels) {}
 
 void HostLink::Run(const std::atomic<bool>& stop) {
@@ -49,13 +51,22 @@ void HostLink::Run(const std::atomic<bool>& stop) {
     Log("info", "host connected from " + connection.peer());
     Serve(connection, stop);
     connection.Close();
-    (void)PushCommand(HostCommand::Kind::kSessionEnded);
+    if (hello_seen_) {
+      // Must arrive (it stops a running plan): the cyclic thread empties the queue every period.
+      bool queued = PushCommand(HostCommand::Kind::kSessionEnded);
+      for (int attempt = 0; !queued && attempt < 1000 && !stop.load(); ++attempt) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        queued = PushCommand(HostCommand::Kind::kSessionEnded);
+      }
+      if (!queued) Log("error", "command queue full for 1 s: session end not delivered");
+    }
     Log("info", "host " + connection.peer() + " disconnected");
   }
 }
 
 bool HostLink::PushCommand(HostCommand::Kind kind) {
   command_.kind = kind;
+  command_.aborts_before = channels_.aborts.load(std::memory_order_acquire);
   return channels_.commands.TryPush(command_);
 }
 
@@ -90,7 +101,13 @@ void HostLink::Serve(ioct::proto::Connection& connection, const std::atomic<bool
     return;
   }
   ioct::v1::HostToController message;
+  const auto hello_deadline = std::chrono::steady_clock::now() + kHelloDeadline;
   while (!stop.load()) {
+    if (!hello_seen_ && std::chrono::steady_clock::now() > hello_deadline) {
+      SendReject(connection, ioct::v1::REJECT_CODE_PROTOCOL,
+                 "no Hello within " + std::to_string(kHelloDeadline.count()) + " ms of connecting");
+      return;
+    }
     const ioct::proto::LinkStatus received = connection.Receive(&message, kReceiveSlice);
     if (received.ok()) {
       if (!Handle(connection, message)) return;
@@ -138,9 +155,10 @@ bool HostLink::Handle(ioct::proto::Connection& connection, const ioct::v1::HostT
       return true;
     }
     case ioct::v1::HostToController::kAbort:
-      Log("info", "abort requested: " + message.abort().reason());
-      if (!PushCommand(HostCommand::Kind::kAbort))
-        Log("error", "command queue full: abort could not be queued");
+      HandleAbort(connection, message.abort());
+      return true;
+    case ioct::v1::HostToController::kFaultReset:
+      HandleFaultReset(connection, message.fault_reset());
       return true;
     case ioct::v1::HostToController::kPlan: {
       const ioct::v1::Plan& plan = message.plan();
@@ -149,8 +167,7 @@ bool HostLink::Handle(ioct::proto::Connection& connection, const ioct::v1::HostT
         SendReject(connection, verdict.code, verdict.message, plan.plan_id());
         return true;
       }
-      command_.kind = HostCommand::Kind::kStartPlan;
-      if (!channels_.commands.TryPush(command_)) {
+      if (!PushCommand(HostCommand::Kind::kStartPlan)) {
         SendReject(connection, ioct::v1::REJECT_CODE_BUSY, "command queue full", plan.plan_id());
         return true;
       }
@@ -166,15 +183,49 @@ bool HostLink::Handle(ioct::proto::Connection& connection, const ioct::v1::HostT
   return true;
 }
 
+void HostLink::HandleAbort(ioct::proto::Connection& connection, const ioct::v1::Abort& abort) {
+  channels_.aborts.fetch_add(1, std::memory_order_acq_rel);
+  Log("info", "abort requested: " + abort.reason());
+  ioct::v1::ControllerToHost out;
+  out.mutable_ack()->set_command(ioct::v1::ACKED_COMMAND_ABORT);
+  out.mutable_ack()->set_message("abort registered: a running plan stops under control in the next cycle");
+  (void)connection.Send(out, kSendTimeout);
+}
+
+void HostLink::HandleFaultReset(ioct::proto::Connection& connection, const ioct::v1::FaultReset& reset) {
+  const ioct::proto::LinkStatus valid = ioct::proto::VerifyFaultReset(reset, challenges_.current(), key_);
+  ioct::v1::ControllerToHost out;
+  ioct::v1::Reject* reject = out.mutable_reject();
+  reject->set_fault_reset_challenge(reset.challenge());
+  if (!valid.ok()) {
+    reject->set_code(valid.code() == ioct::proto::LinkCode::kProtocol ? ioct::v1::REJECT_CODE_REPLAY
+                                                                      : ioct::v1::REJECT_CODE_NOT_APPROVED);
+    reject->set_message("fault reset refused: " + valid.message());
+  } else {
+    challenges_.Next();  // a valid signature opens one reset only, delivered or not
+    command_.fault_reset_challenge = reset.challenge();
+    Log("info", "fault reset requested: " + reset.reason());
+    if (PushCommand(HostCommand::Kind::kFaultReset)) return;  // the cyclic thread answers
+    reject->set_code(ioct::v1::REJECT_CODE_BUSY);
+    reject->set_message("fault reset refused: command queue full; sign the new challenge and retry");
+  }
+  Log("info", "reject " + ioct::v1::RejectCode_Name(reject->code()) + ": " + reject->message());
+  (void)connection.Send(out, kSendTimeout);
+}
+
 bool HostLink::Forward(ioct::proto::Connection* connection) {
   ControllerEvent event;
   while (channels_.events.TryPop(&event)) {
     const bool fault = event.kind == ControllerEvent::Kind::kFaultRaised;
     Log(fault ? "warning" : "info", DescribeEvent(event));
-    if (event.kind == ControllerEvent::Kind::kPlanRejected && connection != nullptr) {
+    if (connection == nullptr) continue;
+    if (event.kind == ControllerEvent::Kind::kPlanRejected) {
       ioct::v1::ControllerToHost out;
       *out.mutable_reject() = ToReject(event);
       if (!connection->Send(out, kSendTimeout).ok()) return false;
+    } else if (event.kind == ControllerEvent::Kind::kFaultResetDone ||
+               event.kind == ControllerEvent::Kind::kFaultResetRefused) {
+      if (!connection->Send(FaultResetAnswer(event), kSendTimeout).ok()) return false;
     }
   }
   StateSnapshot snapshot;
@@ -188,6 +239,7 @@ bool HostLink::Forward(ioct::proto::Connection* connection) {
     }
     if (connection == nullptr) continue;
     ToControllerState(snapshot, config_, out.mutable_state());
+    out.mutable_state()->set_fault_reset_challenge(challenges_.current());
     const ioct::proto::LinkStatus sent = connection->Send(out, kSendTimeout);
     if (!sent.ok()) {
       Log("warning", "sending ControllerState: " + sent.ToString());

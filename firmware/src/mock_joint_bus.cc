@@ -35,7 +35,7 @@ void MockJointBus::Write(JointPower power, std::span<const double> q_setpoint_um
   power_ = power;
   history_head_ = (history_head_ + 1) % kMaxLag;
   for (std::size_t i = 0; i < joint_count_; ++i) {
-    const bool can_enable = fault_[i] == FaultCode::kNone && !bus_off_;
+    const bool can_enable = fault_[i] == FaultCode::kNone && !bus_off_ && !stuck_[i];
     enabled_[i] = power == JointPower::kEnabled && can_enable;
     setpoint_um_[i] = q_setpoint_um[i];
     history_[history_head_][i] = enabled_[i] ? q_setpoint_um[i] : position_um_[i];

@@ -64,26 +64,21 @@ void MotionController::DrainCommands(TimePoint now) {
   for (std::size_t i = 0; i < channels_.commands.capacity(); ++i) {
     const HostCommand* command = channels_.commands.Front();
     if (command == nullptr) break;
+    ApplyAborts(command->aborts_before);  // an Abort sent before this command acts before it
     switch (command->kind) {
       case HostCommand::Kind::kHeartbeat:
         watchdog_.Feed(now);
         break;
       case HostCommand::Kind::kSessionStarted:
-        watchdog_.Arm(now);
-        latched_count_ = 0;
-        bus_.ResetFaults();
-        // This tick's feedback was read before the reset: its faults are the ones just cleared.
-        for (std::size_t i = 0; i < config_.joints.size(); ++i) feedback_[i].fault = FaultCode::kNone;
+        watchdog_.Arm(now);  // and nothing else: a Hello proves nothing about who sent it
         break;
       case HostCommand::Kind::kSessionEnded:
-        // Idle: nobody to watch. Moving: the watchdog stays armed and stops the motion on time.
-        if (!has_plan_) watchdog_ = ioct::proto::HeartbeatWatchdog(config_.heartbeat_timeout);
+        // Nobody is left to watch the motion or to stop it: stop now rather than at the heartbeat timeout.
+        if (has_plan_) Latch(FaultCode::kSessionEnded, 0, 0.0, 0.0);
+        watchdog_ = ioct::proto::HeartbeatWatchdog(config_.heartbeat_timeout);
         break;
-      case HostCommand::Kind::kAbort:
-        if (has_plan_ && !aborting_) {
-          aborting_ = true;
-          abort_cause_ = FaultCode::kNone;
-        }
+      case HostCommand::Kind::kFaultReset:
+        ResetFaults(now, command->fault_reset_challenge);
         break;
       case HostCommand::Kind::kStartPlan:
         StartPlan(command->plan);
@@ -91,6 +86,47 @@ void MotionController::DrainCommands(TimePoint now) {
     }
     channels_.commands.Pop();
   }
+  ApplyAborts(channels_.aborts.load(std::memory_order_acquire));
+}
+
+void MotionController::ApplyAborts(std::uint64_t aborts) {
+  if (aborts <= aborts_applied_) return;
+  aborts_applied_ = aborts;
+  if (has_plan_ && !aborting_) {
+    aborting_ = true;
+    abort_cause_ = FaultCode::kNone;
+  }
+}
+
+bool MotionController::IsControlledStop(FaultCode code) {
+  return code == FaultCode::kHeartbeatLost || code == FaultCode::kSessionEnded;
+}
+
+FaultCode MotionController::FirstHardFault() const {
+  for (std::size_t i = 0; i < latched_count_; ++i) {
+    if (!IsControlledStop(latched_[i].code)) return latched_[i].code;
+  }
+  return FaultCode::kNone;
+}
+
+void MotionController::ResetFaults(TimePoint now, std::uint64_t challenge) {
+  ControllerEvent event;
+  event.fault_reset_challenge = challenge;
+  if (estop_ || io_lost_) {
+    // ISO 13850: the E-stop device must be released before a reset can take effect.
+    event.kind = ControllerEvent::Kind::kFaultResetRefused;
+    event.reason = estop_ ? ControllerEvent::Reason::kEmergencyStopActive : ControllerEvent::Reason::kIoLost;
+    Emit(event);
+    return;
+  }
+  latched_count_ = 0;
+  bus_.ResetFaults();  // CiA 402: controlword bit 7 rising edge to every drive in fault
+  // This tick's feedback was read before the reset: its faults are the ones just cleared.
+  for (std::size_t i = 0; i < config_.joints.size(); ++i) feedback_[i].fault = FaultCode::kNone;
+  reset_pending_ = true;
+  reset_time_ = now;
+  event.kind = ControllerEvent::Kind::kFaultResetDone;
+  Emit(event);
 }
 
 void MotionController::StartPlan(const PlanSegments& plan) {
@@ -145,6 +181,9 @@ void MotionController::Supervise(TimePoint now) {
   const std::size_t n = config_.joints.size();
   estop_ = safety_io_present_ && safety_.valid && safety_.estop_active;
   io_lost_ = safety_io_present_ && !safety_.valid;
+  if (estop_) Latch(FaultCode::kEmergencyStop, 0, 0.0, 0.0);
+  if (io_lost_ && io_answered_) Latch(FaultCode::kIoLost, 0, 0.0, 0.0);
+  io_answered_ = io_answered_ || (safety_io_present_ && safety_.valid);
   contact_input_ = safety_.contact_detected || bus_.contact_detected();
   if (bus_.bus_off()) Latch(FaultCode::kBusOff, 0, 0.0, 0.0);
   bool all_enabled = true;
@@ -182,6 +221,22 @@ void MotionController::Supervise(TimePoint now) {
     Latch(FaultCode::kHeartbeatLost, 0, 0.0,
           std::chrono::duration<double, std::milli>(watchdog_.timeout()).count());
   }
+  if (reset_pending_) SuperviseReset(now, all_enabled);
+}
+
+void MotionController::SuperviseReset(TimePoint now, bool all_enabled) {
+  if (all_enabled || FirstHardFault() != FaultCode::kNone) {
+    reset_pending_ = false;  // done, or a new fault stopped the drives again
+    return;
+  }
+  if (now - reset_time_ < config_.fault_reset_timeout) return;
+  reset_pending_ = false;
+  const double elapsed_ms = std::chrono::duration<double, std::milli>(now - reset_time_).count();
+  const double limit_ms = std::chrono::duration<double, std::milli>(config_.fault_reset_timeout).count();
+  for (std::size_t i = 0; i < config_.joints.size(); ++i) {
+    if (!feedback_[i].enabled)
+      Latch(FaultCode::kFaultResetFailed, config_.joints[i].node_id, elapsed_ms, limit_ms);
+  }
 }
 
 void MotionController::SetpointFromMeasured() {
@@ -197,9 +252,11 @@ void MotionController::AdvanceMotion() {
     contact_seen_in_plan_ = true;
     profile_.OnContactDetected();
   }
-  if (!aborting_ && HasLatched(FaultCode::kHeartbeatLost)) {
-    aborting_ = true;
-    abort_cause_ = FaultCode::kHeartbeatLost;
+  for (std::size_t i = 0; i < latched_count_ && !aborting_; ++i) {
+    if (IsControlledStop(latched_[i].code)) {
+      aborting_ = true;
+      abort_cause_ = latched_[i].code;
+    }
   }
   if (aborting_ || !safety_.pedal_pressed) {
     profile_.RequestStop(config_.stop_decel_um_per_s2);
@@ -238,19 +295,14 @@ void MotionController::Tick(TimePoint now) {
 
   bool all_enabled = true;
   for (std::size_t i = 0; i < n; ++i) all_enabled = all_enabled && feedback_[i].enabled;
-  bool hard_fault = false;
-  FaultCode first_hard = FaultCode::kNone;
-  for (std::size_t i = 0; i < latched_count_; ++i) {
-    if (latched_[i].code != FaultCode::kHeartbeatLost && !hard_fault) {
-      hard_fault = true;
-      first_hard = latched_[i].code;
-    }
-  }
+  const FaultCode first_hard = FirstHardFault();
+  const bool hard_fault = first_hard != FaultCode::kNone;
+  const bool estop_latched = HasLatched(FaultCode::kEmergencyStop);
 
   JointPower power = JointPower::kEnabled;
   OperatingState state = OperatingState::kEnabled;
-  if (estop_ || io_lost_) {
-    DropPlan(estop_ ? FaultCode::kEmergencyStop : FaultCode::kIoLost);
+  if (estop_ || io_lost_ || estop_latched || HasLatched(FaultCode::kIoLost)) {
+    DropPlan(estop_ || estop_latched ? FaultCode::kEmergencyStop : FaultCode::kIoLost);
     power = JointPower::kDisabled;
     state = OperatingState::kDisabled;
     was_enabled_ = false;
@@ -273,7 +325,7 @@ void MotionController::Tick(TimePoint now) {
       was_enabled_ = true;
     }
     AdvanceMotion();
-    if (HasLatched(FaultCode::kHeartbeatLost)) {
+    if (latched_count_ > 0) {  // controlled-stop faults only: the hard ones took the branch above
       state = OperatingState::kFault;
     } else if (has_plan_ && profile_.stopping_or_stopped() && !aborting_) {
       state = OperatingState::kPaused;
@@ -305,8 +357,9 @@ void MotionController::Publish(TimePoint now, bool send) {
   s.active_segment_sequence_number = has_plan_ ? plan_.segments[segment_index_].sequence_number : 0;
   s.active_phase = has_plan_ ? plan_.segments[segment_index_].phase : Phase::kHold;
   s.fault_count = 0;
-  if (estop_) s.faults[s.fault_count++] = FaultRecord{FaultCode::kEmergencyStop, 0, 0.0, 0.0};
-  if (io_lost_) s.faults[s.fault_count++] = FaultRecord{FaultCode::kIoLost, 0, 0.0, 0.0};
+  // Before the I/O module first answers, IO_LOST is reported but not latched (nothing has stopped yet).
+  if (io_lost_ && !HasLatched(FaultCode::kIoLost))
+    s.faults[s.fault_count++] = FaultRecord{FaultCode::kIoLost, 0, 0.0, 0.0};
   for (std::size_t i = 0; i < latched_count_ && s.fault_count < kMaxFaults; ++i)
     s.faults[s.fault_count++] = latched_[i];
   s.contact_detected = contact_input_ || contact_seen_in_plan_;

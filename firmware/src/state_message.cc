@@ -54,9 +54,14 @@ std::string FaultMessage(const FaultRecord& fault) {
     case FaultCode::kBusOff:
       return "CAN controller is bus-off: all joints stopped";
     case FaultCode::kEmergencyStop:
-      return "E-stop pressed: drives disabled";
+      return "E-stop pressed: drives disabled until it is released and the operator resets the fault";
     case FaultCode::kIoLost:
       return "safety I/O module not answering or stale: drives disabled";
+    case FaultCode::kSessionEnded:
+      return "the host's session ended during a plan: controlled stop, holding position";
+    case FaultCode::kFaultResetFailed:
+      return node + " still not operation enabled " + Num(fault.value) + " ms after the fault reset (limit " +
+             Num(fault.limit) + " ms): all joints quick-stopped";
     case FaultCode::kNone:
       break;
   }
@@ -109,12 +114,32 @@ ioct::v1::Reject ToReject(const ControllerEvent& event) {
                          " um from the current setpoint; accepted at most plan_start_tolerance_um = " +
                          Num(event.limit) + " um");
       break;
+    case ControllerEvent::Reason::kEmergencyStopActive:
+    case ControllerEvent::Reason::kIoLost:  // reset refusals: FaultResetAnswer
     case ControllerEvent::Reason::kNone:
       reject.set_code(ioct::v1::REJECT_CODE_UNSPECIFIED);
       reject.set_message(id + "rejected");
       break;
   }
   return reject;
+}
+
+ioct::v1::ControllerToHost FaultResetAnswer(const ControllerEvent& event) {
+  ioct::v1::ControllerToHost out;
+  if (event.kind == ControllerEvent::Kind::kFaultResetDone) {
+    ioct::v1::Ack* ack = out.mutable_ack();
+    ack->set_command(ioct::v1::ACKED_COMMAND_FAULT_RESET);
+    ack->set_fault_reset_challenge(event.fault_reset_challenge);
+    ack->set_message("fault reset: latched faults cleared, drives reset and enabling; no plan restarted");
+    return out;
+  }
+  ioct::v1::Reject* reject = out.mutable_reject();
+  reject->set_code(ioct::v1::REJECT_CODE_FAULT);
+  reject->set_fault_reset_challenge(event.fault_reset_challenge);
+  reject->set_message(event.reason == ControllerEvent::Reason::kEmergencyStopActive
+                          ? "fault reset refused: the E-stop is still pressed; release it first"
+                          : "fault reset refused: the safety I/O module still does not answer");
+  return out;
 }
 
 std::string DescribeEvent(const ControllerEvent& event) {
@@ -132,6 +157,10 @@ std::string DescribeEvent(const ControllerEvent& event) {
                                                    : std::string(" by ") + FaultCodeName(event.fault.code));
     case ControllerEvent::Kind::kFaultRaised:
       return std::string("fault ") + FaultCodeName(event.fault.code) + ": " + FaultMessage(event.fault);
+    case ControllerEvent::Kind::kFaultResetDone:
+      return FaultResetAnswer(event).ack().message();
+    case ControllerEvent::Kind::kFaultResetRefused:
+      return FaultResetAnswer(event).reject().message();
   }
   return "event";
 }

@@ -5,6 +5,9 @@
 #include <memory>
 #include <thread>
 
+#include "ioct/firmware/mock_joint_bus.h"
+#include "ioct/firmware/motion_controller.h"
+#include "ioct/proto/fault_reset.h"
 #include "ioct/proto/frame_codec.h"
 #include "ioct/proto/protocol_version.h"
 
@@ -53,6 +56,24 @@ struct LinkRig {
     hello.mutable_hello()->set_role(ioct::v1::ROLE_HOST);
     REQUIRE(connection.Send(hello).ok());
   }
+  // Waits until the command queue holds `count` commands (the cyclic thread is not taking them).
+  bool WaitForQueued(std::size_t count) {
+    for (int i = 0; i < 400; ++i) {
+      if (channels->commands.size_approx() >= count) return true;
+      std::this_thread::sleep_for(milliseconds(5));
+    }
+    return false;
+  }
+  // Receives until a message satisfies `predicate`; false after `timeout`.
+  template <typename Predicate>
+  static bool ReceiveUntil(ioct::proto::Connection& connection, Predicate predicate,
+                           ioct::v1::ControllerToHost* out, milliseconds timeout = milliseconds(2000)) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < deadline) {
+      if (connection.Receive(out, milliseconds(50)).ok() && predicate(*out)) return true;
+    }
+    return false;
+  }
   // Waits for the next command the link queues for the cyclic thread.
   bool NextCommand(HostCommand* command) {
     for (int i = 0; i < 200; ++i) {
@@ -62,6 +83,23 @@ struct LinkRig {
     return false;
   }
 };
+
+// A signed one-segment plan from the origin along +x: 100 um at 100 um/s (about a second).
+ioct::v1::HostToController SignedPlan(std::uint64_t plan_id) {
+  ioct::v1::HostToController message;
+  ioct::v1::Plan* plan = message.mutable_plan();
+  plan->set_plan_id(plan_id);
+  ioct::v1::TrajectorySegment* segment = plan->add_segments();
+  segment->set_sequence_number(1);
+  segment->set_phase(ioct::v1::PHASE_FREE_SPACE);
+  segment->mutable_start_r_um()->set_x_um(0);
+  segment->mutable_end_r_um()->set_x_um(100);
+  segment->set_max_speed_um_per_s(100);
+  segment->set_max_accel_um_per_s2(1000);
+  segment->set_contact_arc_length_um(-1);
+  plan->set_approval_token(ioct::proto::ComputeApprovalToken(*plan, Key()));
+  return message;
+}
 
 }  // namespace
 
@@ -170,4 +208,113 @@ TEST_CASE("HostLink sends the cyclic thread's snapshots as ControllerState and i
   }
   CHECK(saw_state);
   CHECK(saw_reject);
+}
+
+TEST_CASE("HostLink never drops an Abort: with the command queue full the running plan still stops") {
+  LinkRig rig;
+  const ControllerConfig config = DefaultControllerConfig();
+  MockJointBus bus(3);
+  MotionController controller(config, bus, *rig.channels, /*safety_io_present=*/false);
+  TimePoint now = TimePoint{} + std::chrono::seconds(1);
+  auto tick = [&](int count) {
+    for (int i = 0; i < count; ++i) {
+      now += config.period;
+      controller.Tick(now);
+    }
+  };
+  tick(3);
+  REQUIRE(controller.operating_state() == OperatingState::kEnabled);
+  ioct::proto::Connection connection = rig.Connect();
+  LinkRig::SendHello(connection);
+  REQUIRE(connection.Send(SignedPlan(81)).ok());
+  REQUIRE(rig.WaitForQueued(2));
+  tick(10);
+  REQUIRE(controller.busy());
+  // The cyclic thread stalls; the host keeps sending heartbeats until the queue is full, then aborts.
+  ioct::v1::HostToController message;
+  for (std::uint64_t counter = 1; counter <= rig.channels->commands.capacity() + 4; ++counter) {
+    message.mutable_heartbeat()->set_counter(counter);
+    REQUIRE(connection.Send(message).ok());
+  }
+  REQUIRE(rig.WaitForQueued(rig.channels->commands.capacity()));
+  message.mutable_abort()->set_reason("surgeon pressed abort");
+  REQUIRE(connection.Send(message).ok());
+  ioct::v1::ControllerToHost answer;
+  CHECK(LinkRig::ReceiveUntil(
+      connection,
+      [](const ioct::v1::ControllerToHost& m) {
+        return m.has_ack() && m.ack().command() == ioct::v1::ACKED_COMMAND_ABORT;
+      },
+      &answer));
+  tick(30);  // 60 ms: the queued heartbeats keep the watchdog fed; the stop ramp takes 10 ms
+  CHECK_FALSE(controller.busy());
+  CHECK(controller.operating_state() == OperatingState::kEnabled);
+  CHECK(controller.snapshot().fault_count == 0);
+}
+
+TEST_CASE("HostLink refuses a fault reset with a bad signature or a used challenge and queues a valid one") {
+  LinkRig rig;
+  ioct::proto::Connection connection = rig.Connect();
+  LinkRig::SendHello(connection);
+  HostCommand command;
+  REQUIRE(rig.NextCommand(&command));
+  StateSnapshot snapshot;
+  REQUIRE(rig.channels->states.TryPush(snapshot));
+  ioct::v1::ControllerToHost answer;
+  REQUIRE(LinkRig::ReceiveUntil(
+      connection, [](const auto& m) { return m.has_state(); }, &answer));
+  const std::uint64_t challenge = answer.state().fault_reset_challenge();
+  CHECK(challenge != 0);
+
+  const auto reject_of = [](const ioct::v1::ControllerToHost& m) { return m.has_reject(); };
+  ioct::v1::HostToController message;
+  const ioct::proto::ApprovalKey other_key = ioct::proto::ApprovalKey::FromHex(std::string(64, 'd'));
+  *message.mutable_fault_reset() = ioct::proto::SignFaultReset(challenge, other_key, "no key");
+  REQUIRE(connection.Send(message).ok());
+  REQUIRE(LinkRig::ReceiveUntil(connection, reject_of, &answer));
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  CHECK(answer.reject().fault_reset_challenge() == challenge);
+  CHECK(answer.reject().message().find("signature does not match") != std::string::npos);
+
+  *message.mutable_fault_reset() = ioct::proto::SignFaultReset(challenge, Key(), "operator");
+  REQUIRE(connection.Send(message).ok());
+  REQUIRE(rig.NextCommand(&command));
+  CHECK(command.kind == HostCommand::Kind::kFaultReset);
+  CHECK(command.fault_reset_challenge == challenge);
+
+  REQUIRE(connection.Send(message).ok());  // the same signed reset again
+  REQUIRE(LinkRig::ReceiveUntil(connection, reject_of, &answer));
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_REPLAY);
+  CHECK(answer.reject().message().find("stale or replayed") != std::string::npos);
+  CHECK_FALSE(rig.channels->commands.TryPop(&command));
+
+  // The cyclic thread's answer goes back to the host; the next state carries a new challenge.
+  ControllerEvent event;
+  event.kind = ControllerEvent::Kind::kFaultResetDone;
+  event.fault_reset_challenge = challenge;
+  REQUIRE(rig.channels->events.TryPush(event));
+  REQUIRE(rig.channels->states.TryPush(snapshot));
+  REQUIRE(LinkRig::ReceiveUntil(
+      connection, [](const auto& m) { return m.has_ack(); }, &answer));
+  CHECK(answer.ack().command() == ioct::v1::ACKED_COMMAND_FAULT_RESET);
+  CHECK(answer.ack().fault_reset_challenge() == challenge);
+  REQUIRE(LinkRig::ReceiveUntil(
+      connection, [](const auto& m) { return m.has_state(); }, &answer));
+  CHECK(answer.state().fault_reset_challenge() != challenge);
+}
+
+TEST_CASE("HostLink closes a connection that sends no Hello within a second, and serves the next host") {
+  LinkRig rig;
+  ioct::proto::Connection silent = rig.Connect();
+  const auto connected = std::chrono::steady_clock::now();
+  ioct::v1::ControllerToHost answer;
+  REQUIRE(LinkRig::ReceiveUntil(
+      silent, [](const auto& m) { return m.has_reject(); }, &answer, milliseconds(3000)));
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_PROTOCOL);
+  CHECK(std::chrono::steady_clock::now() - connected < milliseconds(1500));
+  ioct::proto::Connection host = rig.Connect();
+  LinkRig::SendHello(host);
+  HostCommand command;
+  REQUIRE(rig.NextCommand(&command));
+  CHECK(command.kind == HostCommand::Kind::kSessionStarted);
 }

@@ -35,16 +35,28 @@ struct Rig {
       while (channels->events.TryPop(&event)) events.push_back(event);
     }
   }
-  void Send(HostCommand::Kind kind) {
+  void Send(HostCommand::Kind kind, std::uint64_t fault_reset_challenge = 0) {
     HostCommand command;
     command.kind = kind;
+    command.aborts_before = channels->aborts.load();
+    command.fault_reset_challenge = fault_reset_challenge;
     REQUIRE(channels->commands.TryPush(command));
   }
   void SendPlan(const PlanSegments& plan) {
     HostCommand command;
     command.kind = HostCommand::Kind::kStartPlan;
+    command.aborts_before = channels->aborts.load();
     command.plan = plan;
     REQUIRE(channels->commands.TryPush(command));
+  }
+  // The operator's reset (HostLink verified its signature).
+  void Reset(std::uint64_t challenge) { Send(HostCommand::Kind::kFaultReset, challenge); }
+  void Abort() { channels->aborts.fetch_add(1); }
+  const ControllerEvent* Last(ControllerEvent::Kind kind) const {
+    for (auto e = events.rbegin(); e != events.rend(); ++e) {
+      if (e->kind == kind) return &*e;
+    }
+    return nullptr;
   }
   void Safety(bool estop, bool pedal, bool valid = true) {
     REQUIRE(channels->safety.TryPush(
@@ -195,25 +207,27 @@ TEST_CASE("The heartbeat watchdog starts a controlled stop within two periods of
   CHECK(rig.bus->last_power() == JointPower::kEnabled);  // holding, drives still enabled
 }
 
-TEST_CASE("A new host session clears the heartbeat fault and a plan can run again") {
+TEST_CASE("A new host session (Hello) never clears a latched heartbeat fault") {
   Rig rig;
   rig.Tick(3);
   rig.Send(HostCommand::Kind::kSessionStarted);
   rig.Tick(100);  // 200 ms without heartbeats
+  REQUIRE(rig.Reports(FaultCode::kHeartbeatLost));
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick();
   CHECK(rig.Reports(FaultCode::kHeartbeatLost));
+  CHECK(rig.controller->operating_state() == OperatingState::kFault);
   rig.SendPlan(rig.Line(10, 10.0));
   rig.Tick();
+  CHECK(rig.events.back().kind == ControllerEvent::Kind::kPlanRejected);
   CHECK(rig.events.back().reason == ControllerEvent::Reason::kNotEnabled);
-  rig.Send(HostCommand::Kind::kSessionStarted);
-  rig.Tick();
-  CHECK_FALSE(rig.Reports(FaultCode::kHeartbeatLost));
-  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
 }
 
 TEST_CASE("Each drive-side fault quick-stops every joint and is reported with its node id") {
   const FaultCode faults[] = {FaultCode::kDriveFault, FaultCode::kTpdoLost, FaultCode::kDriveSilent};
   for (FaultCode fault : faults) {
-    CAPTURE(FaultCodeName(fault));
+    CAPTURE(std::string(FaultCodeName(fault)));
     Rig rig;
     rig.Tick(3);
     rig.SendPlan(rig.Line(11, 3000.0));
@@ -231,26 +245,40 @@ TEST_CASE("Each drive-side fault quick-stops every joint and is reported with it
   }
 }
 
-TEST_CASE("A new host session clears a drive-side fault and the drives enable again") {
-  // The tick that handles the new session read its feedback before the reset: the fault in it was just
-  // cleared and must not be latched again (also end to end in tests/integration_controller).
-  Rig rig;
-  rig.Tick(3);
-  rig.Send(HostCommand::Kind::kSessionStarted);
-  rig.Tick();
-  rig.bus->InjectFault(0, FaultCode::kTpdoLost);  // persists in the mock until the next ResetFaults
-  rig.Tick(5);
-  REQUIRE(rig.Reports(FaultCode::kTpdoLost));
-  REQUIRE(rig.controller->operating_state() == OperatingState::kFault);
-  rig.Send(HostCommand::Kind::kSessionStarted);
-  rig.Tick();
-  CHECK_FALSE(rig.Reports(FaultCode::kTpdoLost));
-  rig.Tick(4);
-  CHECK_FALSE(rig.Reports(FaultCode::kTpdoLost));
-  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
-  rig.SendPlan(rig.Line(12, 10.0));
-  rig.Tick(200);
-  CHECK(rig.Saw(ControllerEvent::Kind::kPlanCompleted));
+TEST_CASE("A new host session (Hello) never clears a latched drive fault, bus-off or following error") {
+  // Issue 14: a client without the approval key connected, sent a bare Hello, and DRIVE_FAULT cleared.
+  const FaultCode faults[] = {FaultCode::kDriveFault, FaultCode::kTpdoLost, FaultCode::kDriveSilent,
+                              FaultCode::kBusOff, FaultCode::kFollowingError};
+  for (FaultCode fault : faults) {
+    CAPTURE(std::string(FaultCodeName(fault)));
+    Rig rig;
+    rig.Tick(3);
+    rig.Send(HostCommand::Kind::kSessionStarted);
+    rig.Tick();
+    if (fault == FaultCode::kBusOff) {
+      rig.bus->SetBusOff(true);
+    } else if (fault == FaultCode::kFollowingError) {
+      rig.bus->SetMeasuredOffset(0, 500.0);
+    } else {
+      rig.bus->InjectFault(0, fault);
+    }
+    rig.Tick(5);
+    REQUIRE(rig.Reports(fault));
+    REQUIRE(rig.controller->operating_state() == OperatingState::kFault);
+    // The cause goes away; then a new host says Hello and keeps the session alive.
+    rig.bus->SetBusOff(false);
+    rig.bus->SetMeasuredOffset(0, 0.0);
+    rig.bus->InjectFault(0, FaultCode::kNone);
+    rig.Send(HostCommand::Kind::kSessionStarted);
+    for (int i = 0; i < 25; ++i) {
+      rig.Send(HostCommand::Kind::kHeartbeat);
+      rig.Tick(10);
+    }
+    CHECK(rig.Reports(fault));
+    CHECK(rig.controller->operating_state() == OperatingState::kFault);
+    CHECK(rig.bus->last_power() == JointPower::kQuickStop);
+    CHECK(rig.bus->reset_count() == 0);
+  }
 }
 
 TEST_CASE("Bus-off quick-stops every joint and is reported") {
@@ -281,7 +309,8 @@ TEST_CASE("A following error above the limit latches a fault naming the joint an
   CHECK(rig.bus->last_power() == JointPower::kQuickStop);
 }
 
-TEST_CASE("The E-stop disables the drives in the same tick and re-enables when released") {
+TEST_CASE("The E-stop disables the drives in the same tick and stays latched after it is released") {
+  // ISO 13850: releasing the E-stop device does not restart anything; only a deliberate reset does.
   Rig rig(/*safety_io=*/true);
   rig.Safety(false, true);
   rig.Tick(3);
@@ -295,9 +324,11 @@ TEST_CASE("The E-stop disables the drives in the same tick and re-enables when r
   CHECK(rig.Reports(FaultCode::kEmergencyStop));
   CHECK_FALSE(rig.controller->busy());
   rig.Safety(false, true);
-  rig.Tick(3);
-  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
-  CHECK_FALSE(rig.Reports(FaultCode::kEmergencyStop));
+  rig.Tick(500);  // one second after the release
+  CHECK(rig.controller->operating_state() == OperatingState::kDisabled);
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
+  CHECK(rig.Reports(FaultCode::kEmergencyStop));
+  CHECK_FALSE(rig.controller->busy());
 }
 
 TEST_CASE("A silent safety I/O module counts as an E-stop") {
@@ -306,6 +337,21 @@ TEST_CASE("A silent safety I/O module counts as an E-stop") {
   rig.Tick(3);
   CHECK(rig.Reports(FaultCode::kIoLost));
   CHECK(rig.bus->last_power() == JointPower::kDisabled);
+}
+
+TEST_CASE("Safety I/O lost after it answered stays latched when it answers again") {
+  Rig rig(/*safety_io=*/true);
+  rig.Safety(false, true);
+  rig.Tick(3);
+  REQUIRE(rig.controller->operating_state() == OperatingState::kEnabled);
+  rig.Safety(false, true, /*valid=*/false);
+  rig.Tick();
+  REQUIRE(rig.Reports(FaultCode::kIoLost));
+  rig.Safety(false, true);
+  rig.Tick(100);
+  CHECK(rig.Reports(FaultCode::kIoLost));
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
+  CHECK(rig.controller->operating_state() == OperatingState::kDisabled);
 }
 
 TEST_CASE("Releasing the pedal pauses the motion and pressing it resumes to the end point") {
@@ -356,12 +402,139 @@ TEST_CASE("Abort stops under control and drops the plan without a fault") {
   rig.Tick(3);
   rig.SendPlan(rig.Line(16, 3000.0));
   rig.Tick(200);
-  rig.Send(HostCommand::Kind::kAbort);
+  rig.Abort();
   const int ticks = rig.RunUntilIdle(1000);
   CHECK(ticks <= 60);
   CHECK(rig.Saw(ControllerEvent::Kind::kPlanAborted));
   CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
   CHECK(rig.controller->snapshot().fault_count == 0);
+}
+
+TEST_CASE("An Abort acts between the commands queued before and after it, never on a later plan") {
+  Rig rig;
+  rig.Tick(3);
+  rig.SendPlan(rig.Line(17, 3000.0));
+  rig.Abort();  // after plan 17: stops it
+  CHECK(rig.RunUntilIdle(100) < 100);
+  REQUIRE(rig.Last(ControllerEvent::Kind::kPlanAborted) != nullptr);
+  CHECK(rig.Last(ControllerEvent::Kind::kPlanAborted)->plan_id == 17);
+  rig.SendPlan(rig.Line(18, 100.0));  // queued after the Abort: runs to its end
+  rig.Tick();
+  rig.RunUntilIdle();
+  REQUIRE(rig.Last(ControllerEvent::Kind::kPlanCompleted) != nullptr);
+  CHECK(rig.Last(ControllerEvent::Kind::kPlanCompleted)->plan_id == 18);
+}
+
+TEST_CASE("A fault reset clears a latched drive fault and enables the drives, but never restarts the plan") {
+  Rig rig;
+  rig.Tick(3);
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.SendPlan(rig.Line(19, 3000.0));
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick(50);
+  REQUIRE(rig.controller->busy());
+  rig.bus->InjectFault(1, FaultCode::kDriveFault);
+  rig.Tick();
+  REQUIRE(rig.Reports(FaultCode::kDriveFault));
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick(20);
+  CHECK(rig.bus->reset_count() == 0);
+  rig.Reset(0xfeed);
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick();
+  CHECK(rig.bus->reset_count() == 1);  // CiA 402 fault reset, once, on the command
+  const ControllerEvent* done = rig.Last(ControllerEvent::Kind::kFaultResetDone);
+  REQUIRE(done != nullptr);
+  CHECK(done->fault_reset_challenge == 0xfeed);
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick(5);
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+  CHECK(rig.controller->snapshot().fault_count == 0);
+  CHECK_FALSE(rig.controller->busy());  // ENABLED and idle: the stopped plan is gone
+  const Vec3 held = rig.controller->setpoint_R_um();
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick(50);
+  CHECK(rig.controller->setpoint_R_um() == held);
+  rig.SendPlan(rig.Line(20, 10.0));  // a new approved plan runs
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick(100);
+  REQUIRE(rig.Last(ControllerEvent::Kind::kPlanCompleted) != nullptr);
+  CHECK(rig.Last(ControllerEvent::Kind::kPlanCompleted)->plan_id == 20);
+}
+
+TEST_CASE("A fault reset while the E-stop is pressed is refused; after its release a reset enables") {
+  Rig rig(/*safety_io=*/true);
+  rig.Safety(false, true);
+  rig.Tick(3);
+  rig.Safety(true, true);
+  rig.Tick();
+  rig.Reset(1);
+  rig.Tick(5);
+  const ControllerEvent* refused = rig.Last(ControllerEvent::Kind::kFaultResetRefused);
+  REQUIRE(refused != nullptr);
+  CHECK(refused->reason == ControllerEvent::Reason::kEmergencyStopActive);
+  CHECK(refused->fault_reset_challenge == 1);
+  CHECK(rig.bus->reset_count() == 0);
+  rig.Safety(false, true);
+  rig.Tick(5);
+  CHECK(rig.Reports(FaultCode::kEmergencyStop));
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
+  rig.Reset(2);
+  rig.Tick(5);
+  CHECK(rig.Last(ControllerEvent::Kind::kFaultResetDone) != nullptr);
+  CHECK_FALSE(rig.Reports(FaultCode::kEmergencyStop));
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+  CHECK_FALSE(rig.controller->busy());
+}
+
+TEST_CASE("A drive not enabled within fault_reset_timeout of a reset latches FAULT_RESET_FAILED") {
+  Rig rig;
+  rig.Tick(3);
+  rig.bus->InjectFault(2, FaultCode::kDriveFault);
+  rig.bus->SetStuckInFault(2, true);
+  rig.Tick();
+  REQUIRE(rig.Reports(FaultCode::kDriveFault));
+  rig.Reset(3);
+  const TimePoint reset_at = rig.now + rig.config.period;
+  TimePoint latched_at{};
+  for (int i = 0; i < 400 && latched_at == TimePoint{}; ++i) {
+    rig.Tick();
+    if (rig.Reports(FaultCode::kFaultResetFailed)) latched_at = rig.now;
+    if (latched_at == TimePoint{}) CHECK(rig.controller->operating_state() == OperatingState::kDisabled);
+  }
+  REQUIRE(latched_at != TimePoint{});
+  CHECK(latched_at - reset_at >= rig.config.fault_reset_timeout);
+  CHECK(latched_at - reset_at <= rig.config.fault_reset_timeout + rig.config.period);
+  const FaultRecord& record = rig.controller->snapshot().faults[0];
+  CHECK(record.node_id == 3);
+  CHECK(record.limit == doctest::Approx(500.0));
+  rig.Tick();
+  CHECK(rig.controller->operating_state() == OperatingState::kFault);
+  CHECK(rig.bus->last_power() == JointPower::kQuickStop);
+  rig.Tick(500);
+  CHECK(rig.bus->reset_count() == 1);  // no further reset without a new command
+}
+
+TEST_CASE("The host's session ending during a plan stops it under control and latches SESSION_ENDED") {
+  Rig rig;
+  rig.Tick(3);
+  rig.Send(HostCommand::Kind::kSessionStarted);
+  rig.SendPlan(rig.Line(21, 3000.0));
+  for (int i = 0; i < 10; ++i) {
+    rig.Send(HostCommand::Kind::kHeartbeat);
+    rig.Tick(10);
+  }
+  REQUIRE(rig.controller->busy());
+  rig.Send(HostCommand::Kind::kSessionEnded);
+  const int ticks = rig.RunUntilIdle(1000);
+  CHECK(ticks <= 60);  // 500 um/s at 10000 um/s^2: 50 ms
+  CHECK(rig.Reports(FaultCode::kSessionEnded));
+  CHECK(rig.controller->operating_state() == OperatingState::kFault);
+  CHECK(rig.bus->last_power() == JointPower::kEnabled);  // holding, drives enabled
+  rig.Send(HostCommand::Kind::kSessionStarted);          // a new host's Hello does not clear it
+  rig.Send(HostCommand::Kind::kHeartbeat);
+  rig.Tick(10);
+  CHECK(rig.Reports(FaultCode::kSessionEnded));
 }
 
 TEST_CASE("MotionController publishes a state snapshot every state period") {

@@ -123,6 +123,10 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
     command->kind = kind;
     (void)channels->commands.TryPush(*command);
   };
+  auto reset = [&] {  // the operator's fault reset, with the heartbeat of a live session
+    send(HostCommand::Kind::kFaultReset);
+    send(HostCommand::Kind::kHeartbeat);
+  };
   const SafetyInputs safe{.valid = true, .estop_active = false, .pedal_pressed = true};
   const SafetyInputs pedal_up{.valid = true, .estop_active = false, .pedal_pressed = false};
   const SafetyInputs estop{.valid = true, .estop_active = true, .pedal_pressed = true};
@@ -149,7 +153,7 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
       tick(5);
     }
     tick(100);  // heartbeat lost: controlled stop, hold
-    send(HostCommand::Kind::kSessionStarted);
+    reset();
     command->plan = ThreeSegmentPlan(controller.setpoint_R_um());
     command->plan.plan_id = 2;
     command->kind = HostCommand::Kind::kStartPlan;
@@ -158,26 +162,48 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
     bus.SetContact(true);  // early contact during the approach
     tick(20);
     bus.SetContact(false);
-    send(HostCommand::Kind::kAbort);
+    channels->aborts.fetch_add(1);
     tick(60);
     bus.InjectFault(0, FaultCode::kDriveFault);
     tick(5);
-    send(HostCommand::Kind::kSessionStarted);
+    reset();
     bus.InjectFault(2, FaultCode::kTpdoLost);
     tick(5);
-    send(HostCommand::Kind::kSessionStarted);
+    reset();
     bus.SetBusOff(true);
     tick(5);
     bus.SetBusOff(false);
-    send(HostCommand::Kind::kSessionStarted);
+    reset();
     bus.SetMeasuredOffset(1, 500.0);
     tick(5);
     bus.SetMeasuredOffset(1, 0.0);
-    send(HostCommand::Kind::kSessionStarted);
+    reset();
     (void)channels->safety.TryPush(estop);
+    tick(5);
+    reset();  // refused: the E-stop is still pressed
     tick(5);
     (void)channels->safety.TryPush(safe);
     tick(5);
+    reset();
+    tick(5);
+    bus.InjectFault(1, FaultCode::kDriveFault);
+    bus.SetStuckInFault(1, true);
+    tick(5);
+    reset();
+    tick(300);  // FAULT_RESET_FAILED after 500 ms
+    bus.SetStuckInFault(1, false);
+    reset();
+    send(HostCommand::Kind::kSessionStarted);
+    command->plan = ThreeSegmentPlan(controller.setpoint_R_um());
+    command->plan.plan_id = 3;
+    command->kind = HostCommand::Kind::kStartPlan;
+    (void)channels->commands.TryPush(*command);
+    for (int i = 0; i < 10; ++i) {
+      send(HostCommand::Kind::kHeartbeat);
+      tick(5);
+    }
+    send(HostCommand::Kind::kSessionEnded);  // mid-plan: SESSION_ENDED, controlled stop
+    tick(60);
   }
   CHECK(guarded_allocations.load() == 0);
   CHECK(ticks > 3000);

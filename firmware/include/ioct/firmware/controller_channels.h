@@ -5,10 +5,16 @@
 /// cyclic path never allocates.
 ///
 ///   communication thread --HostCommand-->   cyclic thread --StateSnapshot-->   communication thread
-///   I/O thread          --SafetyInputs-->                 --ControllerEvent--> communication thread
+///   communication thread --aborts (atomic)->               --ControllerEvent--> communication thread
+///   I/O thread          --SafetyInputs-->
+///
+/// Abort has its own path, a counter the cyclic thread reads every tick, so a full command queue can never
+/// drop it. Each queued command carries the counter's value when it was queued, so the cyclic thread
+/// applies an Abort exactly between the commands that came before and after it.
 ///
 /// Frames and units: points in R, um; joint positions in Q, um.
 
+#include <atomic>
 #include <cstdint>
 
 #include "ioct/firmware/fault.h"
@@ -21,13 +27,15 @@ namespace ioct::firmware {
 struct HostCommand {
   enum class Kind : std::uint8_t {
     kStartPlan,       ///< run `plan` (accepted by PlanAcceptor)
-    kAbort,           ///< controlled stop, drop the plan
     kHeartbeat,       ///< the host is alive (feeds the watchdog)
-    kSessionStarted,  ///< a host completed Hello: arms the watchdog, clears latched faults
-    kSessionEnded,    ///< the host closed the connection
+    kSessionStarted,  ///< a host completed Hello: arms the watchdog (it resets nothing)
+    kSessionEnded,    ///< the session's connection closed: a running plan stops (SESSION_ENDED)
+    kFaultReset,      ///< the operator's reset, its signature verified by HostLink (fault_reset.h)
   };
   Kind kind = Kind::kHeartbeat;
-  PlanSegments plan;  ///< kStartPlan only
+  std::uint64_t aborts_before = 0;          ///< ControllerChannels::aborts when this command was queued
+  std::uint64_t fault_reset_challenge = 0;  ///< kFaultReset: the challenge it answered (for the answer)
+  PlanSegments plan;                        ///< kStartPlan only
 };
 
 /// I/O thread -> cyclic thread: the safety I/O module's last sample (ioct::drivers::IoModuleState).
@@ -71,12 +79,22 @@ struct ControllerEvent {
     kPlanCompleted,
     kPlanAborted,  ///< stopped by Abort, a fault or the E-stop before its end
     kFaultRaised,
+    kFaultResetDone,     ///< latched faults cleared, drives asked to reset and enable; no plan started
+    kFaultResetRefused,  ///< the cause persists (`reason`): nothing was reset
   };
-  enum class Reason : std::uint8_t { kNone, kBusy, kNotEnabled, kStartMismatch };
+  enum class Reason : std::uint8_t {
+    kNone,
+    kBusy,
+    kNotEnabled,
+    kStartMismatch,
+    kEmergencyStopActive,  ///< kFaultResetRefused: the E-stop chain is still open
+    kIoLost,               ///< kFaultResetRefused: the safety I/O module still does not answer
+  };
   Kind kind = Kind::kPlanStarted;
   Reason reason = Reason::kNone;
   std::uint64_t plan_id = 0;
-  FaultRecord fault;   ///< kFaultRaised; kPlanAborted: the cause (kNone for Abort)
+  std::uint64_t fault_reset_challenge = 0;  ///< kFaultResetDone / kFaultResetRefused
+  FaultRecord fault;                        ///< kFaultRaised; kPlanAborted: the cause (kNone for Abort)
   double value = 0.0;  ///< kStartMismatch: distance of the plan's start from the setpoint, um
   double limit = 0.0;  ///< kStartMismatch: plan_start_tolerance_um
 };
@@ -84,6 +102,9 @@ struct ControllerEvent {
 /// The queues of one controller. Large (plans are copied by value): allocate once, e.g. with
 /// std::make_unique, before the threads start.
 struct ControllerChannels {
+  /// Aborts requested so far: the communication thread increments it, the cyclic thread reads it.
+  std::atomic<std::uint64_t> aborts{0};
+  static_assert(std::atomic<std::uint64_t>::is_always_lock_free, "the cyclic thread never blocks");
   SpscQueue<HostCommand, 16> commands;
   SpscQueue<SafetyInputs, 16> safety;
   SpscQueue<StateSnapshot, 16> states;

@@ -63,6 +63,9 @@ struct ControllerConfig {
   std::chrono::milliseconds state_period{20};
   /// Drive heartbeat producer time (0x1017), 10..1000 ms; the consumer timeout is 3x that.
   std::chrono::milliseconds drive_heartbeat_period{50};
+  /// After an operator's fault reset every drive must be operation enabled within this time, 10..10000 ms;
+  /// otherwise FAULT_RESET_FAILED is latched naming the drive.
+  std::chrono::milliseconds fault_reset_timeout{500};
   /// TPDO1 must arrive within this many cycle periods, 2..100 (LOST_TPDO fault otherwise).
   int tpdo_timeout_cycles = 10;
   /// Hex key file shared with the host (ioct/proto/approval_token.h); relative paths are resolved

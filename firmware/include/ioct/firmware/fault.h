@@ -10,18 +10,21 @@ namespace ioct::firmware {
 /// Why the controller stopped or refuses to move.
 enum class FaultCode : std::uint8_t {
   kNone,
-  kHeartbeatLost,   ///< the host's heartbeats stopped: controlled stop, then hold
-  kFollowingError,  ///< |setpoint - measured| of a joint above the configured limit: quick stop
-  kDriveFault,      ///< a drive reported a fault (statusword fault bit, EMCY) or left operational
-  kDriveSilent,     ///< a drive's CANopen heartbeat stopped
-  kTpdoLost,        ///< a drive's TPDO1 did not arrive within the configured cycles
-  kBusOff,          ///< the CAN controller went bus-off
-  kEmergencyStop,   ///< the E-stop chain is open: drives disabled at once (reported while open)
-  kIoLost,          ///< the safety I/O module does not answer or is stale: treated as an E-stop
+  kHeartbeatLost,     ///< the host's heartbeats stopped: controlled stop, then hold
+  kFollowingError,    ///< |setpoint - measured| of a joint above the configured limit: quick stop
+  kDriveFault,        ///< a drive reported a fault (statusword fault bit, EMCY) or left operational
+  kDriveSilent,       ///< a drive's CANopen heartbeat stopped
+  kTpdoLost,          ///< a drive's TPDO1 did not arrive within the configured cycles
+  kBusOff,            ///< the CAN controller went bus-off
+  kEmergencyStop,     ///< the E-stop chain opened: drives disabled at once, latched (ISO 13850)
+  kIoLost,            ///< the safety I/O module stopped answering or went stale: treated as an E-stop
+  kSessionEnded,      ///< the host's session ended while a plan ran: controlled stop, then hold
+  kFaultResetFailed,  ///< a drive was not operation enabled within fault_reset_timeout of a reset
 };
 
 /// "HEARTBEAT_LOST", "FOLLOWING_ERROR", "DRIVE_FAULT", "DRIVE_SILENT", "TPDO_LOST", "BUS_OFF",
-/// "E_STOP", "IO_LOST" (the stable codes of ioct.v1.Fault.code), "NONE".
+/// "E_STOP", "IO_LOST", "SESSION_ENDED", "FAULT_RESET_FAILED" (the stable codes of ioct.v1.Fault.code),
+/// "NONE".
 const char* FaultCodeName(FaultCode code);
 
 /// One active fault with the numbers the operator message needs. Plain value, no heap.

@@ -6,9 +6,17 @@
 /// heartbeats and aborts to the cyclic thread through the command queue; sends every StateSnapshot the
 /// cyclic thread publishes as ControllerState and every refusal as a Reject. A second host that connects
 /// meanwhile gets a Reject (BUSY) and is closed. Bad bytes or a protocol violation get a Reject and a
-/// closed connection; the controller keeps serving the next host.
+/// closed connection; the controller keeps serving the next host. A connection that has not completed
+/// its Hello within kHelloDeadline is closed, so a silent client cannot lock the real host out.
+///
+/// Abort takes its own path (ControllerChannels::aborts, never dropped) and is answered with an Ack. A
+/// FaultReset is verified here (ioct/proto/fault_reset.h: the current challenge, signed with the approval
+/// key); a stale or replayed one gets Reject REPLAY, a bad signature Reject NOT_APPROVED, both naming the
+/// reason; a valid one retires the challenge and goes to the cyclic thread, whose answer (Ack, or Reject
+/// FAULT when the E-stop is still pressed) is forwarded. Every ControllerState carries the challenge.
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <string>
 
@@ -16,10 +24,14 @@
 #include "ioct/firmware/controller_config.h"
 #include "ioct/firmware/plan_acceptance.h"
 #include "ioct/proto/connection.h"
+#include "ioct/proto/fault_reset.h"
 #include "ioct/proto/motion_validation.h"
 #include "ioct/v1/motion.pb.h"
 
 namespace ioct::firmware {
+
+/// How long a new connection may take to complete its Hello.
+inline constexpr std::chrono::milliseconds kHelloDeadline{1000};
 
 /// Thread safety: Run() on one thread (the communication thread); the channels are the only state it
 /// shares with the cyclic thread.
@@ -43,12 +55,17 @@ class HostLink {
   bool Forward(ioct::proto::Connection* connection);
   void SendReject(ioct::proto::Connection& connection, ioct::v1::RejectCode code, const std::string& message,
                   std::uint64_t plan_id = 0);
+  /// Queues command_ as `kind`, stamped with the aborts counted so far.
   bool PushCommand(HostCommand::Kind kind);
+  void HandleAbort(ioct::proto::Connection& connection, const ioct::v1::Abort& abort);
+  void HandleFaultReset(ioct::proto::Connection& connection, const ioct::v1::FaultReset& reset);
   void RefuseExtraHosts();
 
   ioct::proto::Listener listener_;
   ControllerConfig config_;
+  ioct::proto::ApprovalKey key_;
   PlanAcceptor acceptor_;
+  ioct::proto::FaultResetChallenges challenges_;
   ControllerChannels& channels_;
   HostCommand command_;  // reused: large (a whole plan)
   bool hello_seen_ = false;

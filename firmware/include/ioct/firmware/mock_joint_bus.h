@@ -27,6 +27,9 @@ class MockJointBus final : public JointBus {
   void InjectFault(std::size_t joint, FaultCode fault) { fault_[joint] = fault; }
   void SetBusOff(bool bus_off) { bus_off_ = bus_off; }
   void SetContact(bool contact) { contact_ = contact; }
+  /// A drive whose fault reset does not take: after ResetFaults() it reports no latched fault but never
+  /// reaches operation enabled (a CiA 402 drive that stays in Fault).
+  void SetStuckInFault(std::size_t joint, bool stuck) { stuck_[joint] = stuck; }
   /// Adds `offset_um` to joint's measured position (simulates a stalled axis).
   void SetMeasuredOffset(std::size_t joint, double offset_um) { offset_um_[joint] = offset_um; }
 
@@ -46,6 +49,7 @@ class MockJointBus final : public JointBus {
   std::array<double, kMaxJoints> offset_um_{};
   std::array<FaultCode, kMaxJoints> fault_{};
   std::array<bool, kMaxJoints> enabled_{};
+  std::array<bool, kMaxJoints> stuck_{};
   std::array<std::array<double, kMaxJoints>, kMaxLag> history_{};  // setpoints of the last ticks
   std::size_t history_head_ = 0;
   JointPower power_ = JointPower::kDisabled;

@@ -5,15 +5,21 @@
 /// joint setpoints. Publishes a StateSnapshot every state period. No heap allocation, no blocking, no
 /// unbounded loop: every queue is drained at most its capacity per tick.
 ///
-/// State machine and fault reactions (docs/controller.md has the diagram):
-///   E-stop chain open or I/O lost   -> DISABLED at once: power off, plan dropped (E_STOP / IO_LOST
-///                                      reported while it lasts); re-enables when the chain closes.
-///   bus-off, drive fault, drive silent, lost TPDO, following error
+/// State machine and fault reactions (docs/controller.md has the diagram, docs/safety.md the rules):
+///   E-stop chain open or I/O lost   -> DISABLED at once: power off, plan dropped, E_STOP / IO_LOST
+///                                      latched (IO_LOST once the module has answered at least once).
+///   bus-off, drive fault, drive silent, lost TPDO, following error, FAULT_RESET_FAILED
 ///                                   -> FAULT: every joint quick-stopped, plan dropped, fault latched.
-///   host heartbeat lost             -> FAULT: controlled stop at stop_decel_um_per_s2 beginning in the
+///   host heartbeat lost, or the host's session ended during a plan (SESSION_ENDED)
+///                                   -> FAULT: controlled stop at stop_decel_um_per_s2 beginning in the
 ///                                      tick that detects it, then hold position (drives stay enabled).
 ///   pedal released while moving     -> PAUSED: controlled stop, hold; pedal pressed again -> resume.
-///   Latched faults clear when a host starts a new session (Hello); a persisting cause latches again.
+///   Abort (its own atomic path)     -> controlled stop, plan dropped, no fault.
+/// Every latched fault stays, across sessions and reconnects, until the operator's authenticated fault
+/// reset (HostCommand::kFaultReset, verified by HostLink). A reset is refused while the E-stop chain is
+/// open or the I/O module silent; otherwise it clears the latch, resets the drives (CiA 402 fault reset)
+/// and lets them enable: ENABLED and idle, never restarting a plan. A drive not operation enabled within
+/// fault_reset_timeout latches FAULT_RESET_FAILED. A new session (Hello) resets nothing.
 ///
 /// Frames and units: tip setpoint p_R = q + tip_offset_R_um (R, um); joint positions q in Q, um.
 
@@ -50,12 +56,22 @@ class MotionController {
 
  private:
   void DrainCommands(TimePoint now);
+  /// Applies the Aborts counted up to `aborts` (ControllerChannels::aborts) not applied yet.
+  void ApplyAborts(std::uint64_t aborts);
+  /// The operator's authenticated reset answering `challenge` (see the file comment).
+  void ResetFaults(TimePoint now, std::uint64_t challenge);
+  /// The faults that stop under control and hold with the drives enabled (heartbeat lost, session ended).
+  static bool IsControlledStop(FaultCode code);
+  /// The first latched fault that is not a controlled stop (quick stop or power off); kNone if none.
+  FaultCode FirstHardFault() const;
   void DrainSafety();
   void StartPlan(const PlanSegments& plan);
   void DropPlan(FaultCode cause);
   void Latch(FaultCode code, std::uint8_t node_id, double value, double limit);
   bool HasLatched(FaultCode code) const;
   void Supervise(TimePoint now);
+  /// After a fault reset: latches FAULT_RESET_FAILED for each drive not enabled within the timeout.
+  void SuperviseReset(TimePoint now, bool all_enabled);
   void Emit(const ControllerEvent& event);
   void AdvanceMotion();
   /// Updates the snapshot; pushes it to the communication thread when `send`.
@@ -86,12 +102,17 @@ class MotionController {
   bool aborting_ = false;  ///< stopping because of Abort or heartbeat loss; drop when stopped
   FaultCode abort_cause_ = FaultCode::kNone;
 
-  // Latched faults (cleared on a new session) and the non-latched E-stop / I/O conditions.
+  std::uint64_t aborts_applied_ = 0;  ///< ControllerChannels::aborts already acted on
+
+  // Latched faults (cleared only by the operator's fault reset) and the current E-stop / I/O inputs.
   FaultRecord latched_[kMaxFaults];
   std::size_t latched_count_ = 0;
   bool estop_ = false;
   bool io_lost_ = false;
+  bool io_answered_ = false;  ///< the I/O module gave a valid sample once: losing it now latches IO_LOST
   bool was_enabled_ = false;
+  bool reset_pending_ = false;  ///< a fault reset waits for every drive to be operation enabled
+  TimePoint reset_time_{};
 
   StateSnapshot snapshot_;
   std::uint64_t plans_completed_ = 0;

@@ -21,6 +21,10 @@ std::string FaultMessage(const FaultRecord& fault);
 /// The Reject for a kPlanRejected event: BUSY, FAULT or OUT_OF_LIMITS with a message naming the values.
 ioct::v1::Reject ToReject(const ControllerEvent& event);
 
+/// The answer to the operator's fault reset: an Ack (ACKED_COMMAND_FAULT_RESET) for kFaultResetDone, a
+/// Reject (FAULT, naming the persisting cause) for kFaultResetRefused; both carry the reset's challenge.
+ioct::v1::ControllerToHost FaultResetAnswer(const ControllerEvent& event);
+
 /// One log line for an event, e.g. "plan 7 completed".
 std::string DescribeEvent(const ControllerEvent& event);
 
