@@ -177,6 +177,25 @@ struct System {
     return client->last_state().measured_cp_r_um().z_um();
   }
 
+  // The operator's authenticated fault reset; waits for the controller's answer (Ack or Reject).
+  // Returns the Reject's code, or REJECT_CODE_UNSPECIFIED for the Ack.
+  ioct::v1::RejectCode ResetFaults(const ioct::proto::ApprovalKey& key) {
+    const std::uint64_t challenge = client->last_state().fault_reset_challenge();
+    REQUIRE(client->SendFaultReset(key, "integration test").ok());
+    const auto deadline = std::chrono::steady_clock::now() + milliseconds(3000);
+    while (std::chrono::steady_clock::now() < deadline) {
+      const ioct::proto::LinkStatus status = client->Receive(&message, milliseconds(50));
+      if (status.code() == ioct::proto::LinkCode::kTimeout) continue;
+      REQUIRE(status.ok());
+      if (message.has_ack() && message.ack().fault_reset_challenge() == challenge)
+        return ioct::v1::REJECT_CODE_UNSPECIFIED;
+      if (message.has_reject() && message.reject().fault_reset_challenge() == challenge)
+        return message.reject().code();
+    }
+    FAIL("no answer to the fault reset");
+    return ioct::v1::REJECT_CODE_UNSPECIFIED;
+  }
+
   // Receives everything for `duration` (the states queue up in the socket otherwise).
   void Drain(milliseconds duration) {
     const auto until = std::chrono::steady_clock::now() + duration;
@@ -260,7 +279,7 @@ TEST_CASE("A drive fault stops every joint and is reported with the drive's node
   system.CheckStoppedShortOfEnd();
 }
 
-TEST_CASE("After lost drive feedback a new host session clears the faults and the next plan runs") {
+TEST_CASE("After lost drive feedback only the authenticated fault reset clears it, and the next plan runs") {
   System system;
   (void)system.StartAndMove(system.LongPlan(20));
   system.drives->Send("silent 0 on");
@@ -269,7 +288,16 @@ TEST_CASE("After lost drive feedback a new host session clears the faults and th
                   system.controller->Log());
   system.drives->Send("silent 0 off");
   system.Drain(milliseconds(300));
+  // Issue 14: a new session (a bare Hello, no key) cleared the faults. It must not.
   system.Connect();
+  system.Drain(milliseconds(500));
+  CHECK(HasFault(system.client->last_state(), "TPDO_LOST"));
+  CHECK(system.client->last_state().operating_state() == ioct::v1::OPERATING_STATE_FAULT);
+  // A reset signed with another key is refused; the controller's key resets.
+  CHECK(system.ResetFaults(ioct::proto::ApprovalKey::FromHex(std::string(64, 'e'))) ==
+        ioct::v1::REJECT_CODE_NOT_APPROVED);
+  CHECK(HasFault(system.client->last_state(), "TPDO_LOST"));
+  CHECK(system.ResetFaults(ioct::proto::ApprovalKey::FromHex(kKeyHex)) == ioct::v1::REJECT_CODE_UNSPECIFIED);
   REQUIRE_MESSAGE(system.WaitFor(
                       [](const ioct::v1::ControllerState& s) {
                         return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED &&
@@ -302,20 +330,32 @@ TEST_CASE("Bus-off stops every joint and is reported as BUS_OFF") {
   system.CheckStoppedShortOfEnd();
 }
 
-TEST_CASE("The E-stop disables the drives, stops the motion and is reported as E_STOP") {
+TEST_CASE("The E-stop disables the drives, stops the motion and stays latched until the operator resets") {
   System system;
+  const ioct::proto::ApprovalKey key = ioct::proto::ApprovalKey::FromHex(kKeyHex);
   (void)system.StartAndMove(system.LongPlan(40));
   system.io->Send("estop 1");
   REQUIRE(system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "E_STOP"); },
                          milliseconds(3000)));
   CHECK(system.client->last_state().operating_state() == ioct::v1::OPERATING_STATE_DISABLED);
   system.CheckStoppedShortOfEnd();
+  CHECK(system.ResetFaults(key) == ioct::v1::REJECT_CODE_FAULT);  // still pressed
   system.io->Send("estop 0");
+  // Released: nothing restarts by itself (issue 14: the drives re-enabled 37 ms after the release).
+  CHECK_FALSE(system.WaitFor(
+      [](const ioct::v1::ControllerState& s) {
+        return s.operating_state() != ioct::v1::OPERATING_STATE_DISABLED || !HasFault(s, "E_STOP");
+      },
+      milliseconds(1500)));
+  system.Drain(milliseconds(100));
+  CHECK(system.ResetFaults(key) == ioct::v1::REJECT_CODE_UNSPECIFIED);
   CHECK(system.WaitFor(
       [](const ioct::v1::ControllerState& s) {
-        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
+        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && s.faults_size() == 0;
       },
       milliseconds(5000)));
+  system.Drain(milliseconds(300));
+  CHECK_FALSE(system.client->last_state().is_busy());  // the stopped plan did not restart
 }
 
 TEST_CASE("ioct-motion-client exchanges Hello, a Plan, Heartbeats and ControllerState with the controller") {

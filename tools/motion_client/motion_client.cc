@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "ioct/proto/fault_reset.h"
 #include "ioct/proto/frame_codec.h"
 #include "ioct/proto/motion_validation.h"
 #include "ioct/proto/protocol_version.h"
@@ -58,6 +59,13 @@ proto::LinkStatus MotionClient::SendPlan(const ioct::v1::Plan& plan) {
 proto::LinkStatus MotionClient::SendAbort(const std::string& reason) {
   ioct::v1::HostToController message;
   message.mutable_abort()->set_reason(reason);
+  return connection_.Send(message);
+}
+
+proto::LinkStatus MotionClient::SendFaultReset(const proto::ApprovalKey& key, const std::string& reason) {
+  if (!has_state_) return {proto::LinkCode::kProtocol, "no ControllerState yet: no fault reset challenge"};
+  ioct::v1::HostToController message;
+  *message.mutable_fault_reset() = proto::SignFaultReset(last_state_.fault_reset_challenge(), key, reason);
   return connection_.Send(message);
 }
 

@@ -1,8 +1,8 @@
 #pragma once
 /// @file MotionClient: the host side of the host <-> controller link, as small as it can be: connects,
-/// exchanges Hello (role HOST), sends signed Plans, Aborts and Heartbeats at a fixed period, and
-/// receives ControllerState / Reject. Used by ioct-motion-client and the controller integration test.
-/// PlanFromJson builds a Plan from the JSON the tool reads (docs/controller.md, "Motion client").
+/// exchanges Hello (role HOST), sends signed Plans, Aborts, fault resets and Heartbeats at a fixed period,
+/// and receives ControllerState / Reject / Ack. Used by ioct-motion-client and the controller integration
+/// test. PlanFromJson builds a Plan from the JSON the tool reads (docs/controller.md, "Motion client").
 ///
 /// Frames and units: points p_R (robot frame R), um; speeds um/s; accelerations um/s^2.
 
@@ -29,6 +29,10 @@ class MotionClient {
 
   proto::LinkStatus SendPlan(const ioct::v1::Plan& plan);
   proto::LinkStatus SendAbort(const std::string& reason);
+  /// The operator's fault reset: the last state's fault_reset_challenge signed with `key`
+  /// (ioct/proto/fault_reset.h). The controller answers with an Ack or a Reject carrying that challenge.
+  /// kProtocol before the first state (no challenge to answer).
+  proto::LinkStatus SendFaultReset(const proto::ApprovalKey& key, const std::string& reason);
   /// Waits up to `timeout` for the next message, sending heartbeats meanwhile when they are due (and
   /// enabled). kTimeout when none came.
   proto::LinkStatus Receive(ioct::v1::ControllerToHost* message, std::chrono::milliseconds timeout);
