@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "ioct/proto/fault_reset.h"
 #include "ioct/proto/frame_codec.h"
 #include "ioct/proto/motion_validation.h"
 #include "ioct/proto/protocol_version.h"
@@ -91,6 +92,41 @@ LinkStatus ControllerClient::SendAbort(const std::string& reason) {
   return SendLocked(message);
 }
 
+LinkStatus ControllerClient::ResetFaults(const proto::ApprovalKey& key, const std::string& reason,
+                                         std::chrono::milliseconds timeout) {
+  const auto deadline = Clock::now() + timeout;
+  std::unique_lock lock(mutex_);
+  if (!state_) {
+    return LinkStatus(LinkCode::kProtocol,
+                      "no ControllerState received yet: no fault reset challenge to answer");
+  }
+  const std::uint64_t challenge = state_->fault_reset_challenge();
+  ioct::v1::HostToController message;
+  *message.mutable_fault_reset() = proto::SignFaultReset(challenge, key, reason);
+  const std::size_t acks_before = acks_.size();
+  const std::size_t rejects_before = rejects_.size();
+  if (LinkStatus sent = SendLocked(message); !sent.ok()) return sent;
+  for (;;) {
+    for (std::size_t i = acks_before; i < acks_.size(); ++i) {
+      if (acks_[i].command() == ioct::v1::ACKED_COMMAND_FAULT_RESET &&
+          acks_[i].fault_reset_challenge() == challenge)
+        return LinkStatus::Ok();
+    }
+    for (std::size_t i = rejects_before; i < rejects_.size(); ++i) {
+      if (rejects_[i].fault_reset_challenge() == challenge) {
+        return LinkStatus(LinkCode::kInvalid, "controller refused the fault reset (" +
+                                                  ioct::v1::RejectCode_Name(rejects_[i].code()) +
+                                                  "): " + rejects_[i].message());
+      }
+    }
+    if (!link_status_.ok()) return link_status_;
+    if (changed_.wait_until(lock, deadline) == std::cv_status::timeout) {
+      return LinkStatus(LinkCode::kTimeout,
+                        "no answer to the fault reset within " + std::to_string(timeout.count()) + " ms");
+    }
+  }
+}
+
 void ControllerClient::Run() {
   proto::HeartbeatSender heartbeats(options_.heartbeat_period);
   ioct::v1::ControllerToHost incoming;
@@ -118,6 +154,8 @@ void ControllerClient::Run() {
       ++states_received_;
     } else if (incoming.has_reject()) {
       rejects_.push_back(incoming.reject());
+    } else if (incoming.has_ack()) {
+      acks_.push_back(incoming.ack());
     }
     changed_.notify_all();
   }
@@ -138,6 +176,11 @@ std::vector<ioct::v1::Reject> ControllerClient::rejects() const {
   return rejects_;
 }
 
+std::vector<ioct::v1::Ack> ControllerClient::acks() const {
+  std::lock_guard lock(mutex_);
+  return acks_;
+}
+
 LinkStatus ControllerClient::link_status() const {
   std::lock_guard lock(mutex_);
   return link_status_;
@@ -151,9 +194,10 @@ LinkStatus ControllerClient::WaitForState(
   const std::uint64_t states_before = states_received_;
   for (;;) {
     // Every reject for this plan id counts, also one that arrived before this call (between SendPlan and
-    // here): plan ids are unique per plan, so an earlier reject cannot belong to another plan.
+    // here): plan ids are unique per plan, so an earlier reject cannot belong to another plan. A refused
+    // fault reset (plan id 0) is ResetFaults' answer, not a plan's.
     for (std::size_t i = 0; i < rejects_.size(); ++i) {
-      if (rejects_[i].plan_id() == plan_id) {
+      if (rejects_[i].plan_id() == plan_id && rejects_[i].fault_reset_challenge() == 0) {
         return LinkStatus(LinkCode::kInvalid, "controller rejected plan " + std::to_string(plan_id) + ": " +
                                                   rejects_[i].message());
       }

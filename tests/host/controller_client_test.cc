@@ -5,6 +5,7 @@
 #include <atomic>
 #include <thread>
 
+#include "ioct/proto/fault_reset.h"
 #include "ioct/proto/frame_codec.h"
 #include "ioct/proto/protocol_version.h"
 
@@ -13,8 +14,14 @@ namespace {
 
 using namespace std::chrono_literals;
 
-// A minimal controller peer: Hello, then counts heartbeats, rejects unsigned plans and reports a
-// signed one as completed.
+const proto::ApprovalKey& Key() {
+  static const proto::ApprovalKey key = proto::ApprovalKey::FromHex(std::string(64, 'a'));
+  return key;
+}
+
+// A minimal controller peer: Hello and a state with a fault reset challenge, then counts heartbeats,
+// rejects unsigned plans, reports a signed one as completed, and checks fault resets as the controller
+// does (ioct::proto::VerifyFaultReset against Key()): an Ack and a new challenge, or a Reject.
 class FakeController {
  public:
   FakeController() {
@@ -46,6 +53,10 @@ class FakeController {
     hello.mutable_hello()->set_role(ioct::v1::ROLE_CONTROLLER);
     hello.mutable_hello()->set_name("fake-controller");
     if (!link.Send(hello).ok()) return;
+    std::uint64_t challenge = 1234;
+    ioct::v1::ControllerToHost first_state;
+    first_state.mutable_state()->set_fault_reset_challenge(challenge);
+    if (!link.Send(first_state).ok()) return;
     while (!stop_) {
       const proto::LinkStatus got = link.Receive(&in, 20ms);
       if (got.code() == proto::LinkCode::kTimeout) continue;
@@ -57,6 +68,21 @@ class FakeController {
       }
       if (in.has_abort()) {
         ++aborts;
+        continue;
+      }
+      if (in.has_fault_reset()) {
+        const proto::LinkStatus valid = proto::VerifyFaultReset(in.fault_reset(), challenge, Key());
+        if (valid.ok()) {
+          out.mutable_ack()->set_command(ioct::v1::ACKED_COMMAND_FAULT_RESET);
+          out.mutable_ack()->set_fault_reset_challenge(challenge);
+          if (!link.Send(out).ok()) return;
+          out.mutable_state()->set_fault_reset_challenge(++challenge);
+        } else {
+          out.mutable_reject()->set_code(ioct::v1::REJECT_CODE_NOT_APPROVED);
+          out.mutable_reject()->set_message(valid.message());
+          out.mutable_reject()->set_fault_reset_challenge(in.fault_reset().challenge());
+        }
+        if (!link.Send(out).ok()) return;
         continue;
       }
       if (!in.has_plan()) continue;
@@ -79,6 +105,15 @@ class FakeController {
   std::thread thread_;
 };
 
+// A client of `controller` with the default options.
+std::unique_ptr<ControllerClient> ConnectTo(const FakeController& controller) {
+  ControllerClientOptions options;
+  options.endpoint = controller.endpoint();
+  auto client = ControllerClient::Connect(options);
+  REQUIRE_MESSAGE(client.ok(), client.status().ToString());
+  return std::move(client.value());
+}
+
 TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed plan completed") {
   FakeController controller;
   ControllerClientOptions options;
@@ -92,8 +127,8 @@ TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed pla
   // Counted against the time that really passed (a loaded machine oversleeps): never faster than the
   // period, and at least a third of the periods (a missing or stalled sender sends none).
   const int heartbeats = controller.heartbeats.load();
-  const double periods =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - connect_start) / options.heartbeat_period;
+  const double periods = std::chrono::duration<double>(std::chrono::steady_clock::now() - connect_start) /
+                         options.heartbeat_period;
   CHECK_MESSAGE(heartbeats >= periods / 3.0, heartbeats, " heartbeats in ", periods, " periods");
   CHECK_MESSAGE(heartbeats <= periods + 2.0, heartbeats, " heartbeats in ", periods, " periods");
   ioct::v1::Plan plan;
@@ -114,18 +149,36 @@ TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed pla
 
 TEST_CASE("ControllerClient reports the controller's reject of an unapproved plan") {
   FakeController controller;
-  ControllerClientOptions options;
-  options.endpoint = controller.endpoint();
-  auto client = ControllerClient::Connect(options);
-  REQUIRE(client.ok());
+  const std::unique_ptr<ControllerClient> client = ConnectTo(controller);
   ioct::v1::Plan plan;
   plan.set_plan_id(43);
-  REQUIRE(client.value()->SendPlan(plan).ok());
+  REQUIRE(client->SendPlan(plan).ok());
   const proto::LinkStatus status =
-      client.value()->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 43, 2000ms);
+      client->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 43, 2000ms);
   CHECK(status.code() == proto::LinkCode::kInvalid);
   CHECK(status.message().find("missing approval token") != std::string::npos);
-  CHECK(client.value()->rejects().size() == 1);
+  CHECK(client->rejects().size() == 1);
+}
+
+TEST_CASE("ControllerClient signs the controller's challenge for a fault reset and reports a refusal") {
+  FakeController controller;
+  const std::unique_ptr<ControllerClient> client = ConnectTo(controller);
+  ControllerClient& c = *client;
+  const auto deadline = std::chrono::steady_clock::now() + 2s;
+  while (!c.latest_state() && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(5ms);
+  REQUIRE(c.latest_state());
+  const proto::LinkStatus reset = c.ResetFaults(Key(), "operator checked the drives", 2000ms);
+  CHECK_MESSAGE(reset.ok(), reset.ToString());
+  REQUIRE(c.acks().size() == 1);
+  CHECK(c.acks()[0].fault_reset_challenge() == 1234);
+  REQUIRE(c.WaitForState([](const auto& s) { return s.fault_reset_challenge() == 1235; }, 0, 2000ms).ok());
+  const proto::LinkStatus forged =
+      c.ResetFaults(proto::ApprovalKey::FromHex(std::string(64, 'b')), "no key", 2000ms);
+  CHECK(forged.code() == proto::LinkCode::kInvalid);
+  CHECK(forged.message().find("NOT_APPROVED") != std::string::npos);
+  CHECK(forged.message().find("does not match") != std::string::npos);
+  // The refused reset (plan id 0) is not a reject of a plan: waiting for a state still works.
+  CHECK(c.WaitForState([](const auto&) { return true; }, 0, 200ms).code() != proto::LinkCode::kInvalid);
 }
 
 TEST_CASE("ControllerClient fails to connect where no controller listens") {

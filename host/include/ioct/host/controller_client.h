@@ -1,7 +1,8 @@
 #pragma once
 /// @file Host side of the motion link (proto/ioct/v1/motion.proto, docs/protocol.md): connects to the
 /// controller, exchanges Hello (role HOST), sends heartbeats at a fixed period from its own thread,
-/// keeps the latest ControllerState and the Rejects it received, and sends Plans and Aborts.
+/// keeps the latest ControllerState and the Rejects and Acks it received, sends Plans and Aborts, and the
+/// operator's authenticated fault reset (ioct/proto/fault_reset.h, docs/safety.md).
 ///
 /// Frames and units: as motion.proto (robot frame R, um). Time: std::chrono.
 
@@ -16,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "ioct/proto/approval_token.h"
 #include "ioct/proto/connection.h"
 #include "ioct/proto/heartbeat.h"
 #include "ioct/proto/status.h"
@@ -45,8 +47,15 @@ class ControllerClient {
 
   /// Sends a plan (approval token already set).
   proto::LinkStatus SendPlan(const ioct::v1::Plan& plan);
-  /// Sends an Abort with `reason`.
+  /// Sends an Abort with `reason` (the controller answers with an Ack; see acks()).
   proto::LinkStatus SendAbort(const std::string& reason);
+  /// The operator's deliberate fault reset: signs the latest state's fault_reset_challenge with `key`,
+  /// sends it and waits for the controller's answer. Ok on its Ack: the latched faults are cleared and the
+  /// drives are enabling; no plan restarts (wait for ENABLED before sending a new one). kInvalid with the
+  /// controller's reason on a Reject (wrong key, stale challenge, E-stop still pressed, queue full);
+  /// kProtocol when no state (so no challenge) has arrived yet; kTimeout after `timeout`.
+  proto::LinkStatus ResetFaults(const proto::ApprovalKey& key, const std::string& reason,
+                                std::chrono::milliseconds timeout);
 
   /// The latest ControllerState, if any arrived.
   std::optional<ioct::v1::ControllerState> latest_state() const;
@@ -54,8 +63,10 @@ class ControllerClient {
   std::uint64_t states_received() const;
   /// Rejects received so far (oldest first).
   std::vector<ioct::v1::Reject> rejects() const;
+  /// Acks (answers to Abort and FaultReset) received so far (oldest first).
+  std::vector<ioct::v1::Ack> acks() const;
 
-  /// Waits until `predicate(state)` holds for a received state, a Reject for `plan_id` has arrived (also
+  /// Waits until `predicate(state)` holds for a received state, a Reject of plan `plan_id` has arrived (also
   /// before this call, e.g. between SendPlan and here; returned
   /// as kInvalid with its text), the link fails, or `timeout` passes (kTimeout).
   proto::LinkStatus WaitForState(const std::function<bool(const ioct::v1::ControllerState&)>& predicate,
@@ -78,6 +89,7 @@ class ControllerClient {
   std::optional<ioct::v1::ControllerState> state_;
   std::uint64_t states_received_ = 0;
   std::vector<ioct::v1::Reject> rejects_;
+  std::vector<ioct::v1::Ack> acks_;
   proto::LinkStatus link_status_;
   bool stop_ = false;
   std::thread thread_;
