@@ -142,16 +142,8 @@ TEST_CASE("HostLink starts a session, forwards heartbeats and accepted plans, an
   REQUIRE(rig.NextCommand(&command));
   CHECK(command.kind == HostCommand::Kind::kHeartbeat);
 
+  message = SignedPlan(77);
   ioct::v1::Plan* plan = message.mutable_plan();
-  plan->set_plan_id(77);
-  ioct::v1::TrajectorySegment* segment = plan->add_segments();
-  segment->set_sequence_number(1);
-  segment->set_phase(ioct::v1::PHASE_FREE_SPACE);
-  segment->mutable_start_r_um()->set_x_um(0);
-  segment->mutable_end_r_um()->set_x_um(100);
-  segment->set_max_speed_um_per_s(100);
-  segment->set_max_accel_um_per_s2(1000);
-  segment->set_contact_arc_length_um(-1);
   plan->set_approval_token(std::string(32, 'z'));
   REQUIRE(connection.Send(message).ok());
   ioct::v1::ControllerToHost answer;
