@@ -152,6 +152,7 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
   }
   controller_endpoint_ = "tcp:127.0.0.1:" + std::to_string(controller_port);
   ConnectToController();
+  WaitUntilEnabled();
   ioct::host::MicroscopeReceiverOptions receiver_options;
   receiver_options.endpoint = "tcp:127.0.0.1:0";
   receiver_options.assembler.volume_timeout = milliseconds(3000);
@@ -186,9 +187,12 @@ void ProcessBench::ConnectToController() {
                              connected.status().ToString() + Tail(*controller_));
   }
   client_ = std::move(connected.value());
+}
+
+void ProcessBench::WaitUntilEnabled() {
   const ioct::proto::LinkStatus enabled = client_->WaitForState(
       [](const ioct::v1::ControllerState& s) {
-        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
+        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && s.faults_size() == 0;
       },
       0, milliseconds(20000));
   if (!enabled.ok()) {
@@ -201,7 +205,19 @@ std::string ProcessBench::AcknowledgeFaults() {
   const ioct::v1::ControllerState state = LatestState();
   if (state.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && state.faults_size() == 0) return "";
   const std::string faults = state.faults_size() > 0 ? Faults(state) : "controller not enabled";
-  ConnectToController();
+  // A new session resets nothing (docs/safety.md): reconnect only when the link itself is gone, then
+  // reset deliberately, signed with the approval key.
+  if (!client_->link_status().ok()) ConnectToController();
+  if (!client_->latest_state()) {
+    (void)client_->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 0, milliseconds(5000));
+  }
+  const ioct::proto::LinkStatus reset = client_->ResetFaults(
+      SimulatorApprovalKey(), "demo operator acknowledged: " + faults, milliseconds(5000));
+  if (!reset.ok()) {
+    throw std::runtime_error("ProcessBench: the fault reset failed: " + reset.ToString() +
+                             Tail(*controller_));
+  }
+  WaitUntilEnabled();
   return faults;
 }
 

@@ -60,10 +60,11 @@ class ProcessBench : public Bench {
   Eigen::Vector3d TrueTip_R() override;
   Eigen::Vector3d TrueTip_V() override { return mount_.X_VR * TrueTip_R(); }
 
-  /// When the controller has latched a fault: the operator acknowledges it. The host service starts a new
-  /// session (the controller clears latched faults on a new Hello) and waits until the drives are enabled
-  /// again. Returns the faults acknowledged ("" when there were none); throws std::runtime_error when the
-  /// controller does not enable again.
+  /// When the controller has latched a fault: the operator acknowledges it with the authenticated fault
+  /// reset (ControllerClient::ResetFaults, signed with the simulator's approval key; a new session would
+  /// reset nothing) and waits until the drives are enabled with no fault. Returns the faults acknowledged
+  /// ("" when there were none); throws std::runtime_error when the reset is refused or the controller does
+  /// not enable again.
   std::string AcknowledgeFaults();
 
   const std::string& run_dir() const { return options_.run_dir; }
@@ -72,6 +73,8 @@ class ProcessBench : public Bench {
  private:
   std::string Tail(const ioct::tools::ChildProcess& process) const;
   void ConnectToController();
+  /// Waits until the controller is ENABLED without faults; throws std::runtime_error otherwise.
+  void WaitUntilEnabled();
 
   ProcessBenchOptions options_;
   std::string truth_file_;
