@@ -56,6 +56,15 @@ struct LinkRig {
     hello.mutable_hello()->set_role(ioct::v1::ROLE_HOST);
     REQUIRE(connection.Send(hello).ok());
   }
+  // Connects, says Hello and takes the session's kSessionStarted from the queue.
+  ioct::proto::Connection StartSession() {
+    ioct::proto::Connection connection = Connect();
+    SendHello(connection);
+    HostCommand command;
+    REQUIRE(NextCommand(&command));
+    CHECK(command.kind == HostCommand::Kind::kSessionStarted);
+    return connection;
+  }
   // Waits until the command queue holds `count` commands (the cyclic thread is not taking them).
   bool WaitForQueued(std::size_t count) {
     for (int i = 0; i < 400; ++i) {
@@ -162,10 +171,7 @@ TEST_CASE("HostLink starts a session, forwards heartbeats and accepted plans, an
 
 TEST_CASE("HostLink sends the cyclic thread's snapshots as ControllerState and its refusals as Reject") {
   LinkRig rig;
-  ioct::proto::Connection connection = rig.Connect();
-  LinkRig::SendHello(connection);
-  HostCommand command;
-  REQUIRE(rig.NextCommand(&command));
+  ioct::proto::Connection connection = rig.StartSession();
   StateSnapshot snapshot;
   snapshot.operating_state = OperatingState::kFault;
   snapshot.joint_count = 3;
@@ -246,10 +252,8 @@ TEST_CASE("HostLink never drops an Abort: with the command queue full the runnin
 
 TEST_CASE("HostLink refuses a fault reset with a bad signature or a used challenge and queues a valid one") {
   LinkRig rig;
-  ioct::proto::Connection connection = rig.Connect();
-  LinkRig::SendHello(connection);
+  ioct::proto::Connection connection = rig.StartSession();
   HostCommand command;
-  REQUIRE(rig.NextCommand(&command));
   StateSnapshot snapshot;
   REQUIRE(rig.channels->states.TryPush(snapshot));
   ioct::v1::ControllerToHost answer;
@@ -304,9 +308,5 @@ TEST_CASE("HostLink closes a connection that sends no Hello within a second, and
       silent, [](const auto& m) { return m.has_reject(); }, &answer, milliseconds(3000)));
   CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_PROTOCOL);
   CHECK(std::chrono::steady_clock::now() - connected < milliseconds(1500));
-  ioct::proto::Connection host = rig.Connect();
-  LinkRig::SendHello(host);
-  HostCommand command;
-  REQUIRE(rig.NextCommand(&command));
-  CHECK(command.kind == HostCommand::Kind::kSessionStarted);
+  const ioct::proto::Connection host = rig.StartSession();  // the real host's session starts
 }
