@@ -180,6 +180,7 @@ void Cia402Drive::Latch(DriveFault fault) {
 void Cia402Drive::RequestFaultReset() {
   fault_ = DriveFault::kNone;
   fault_reset_pending_ = true;
+  fault_reset_edge_sent_ = false;
   restart_supervision_ = supervising_;
   heartbeat_.ClearRestarted();
 }
@@ -214,7 +215,11 @@ const hal::CanFrame& Cia402Drive::PrepareRpdo() {
   const PowerState state = power_state();
   if (state != PowerState::kFault) fault_reset_pending_ = false;
   const PowerTarget target = faulted() ? PowerTarget::kQuickStop : power_target_;
-  controlword_ = NextControlword(state, target, fault_reset_pending_, controlword_);
+  // CiA 402 resets on the rising edge of bit 7: one edge per RequestFaultReset, however long the drive
+  // stays in Fault (whoever asked for the reset supervises whether it took).
+  controlword_ =
+      NextControlword(state, target, fault_reset_pending_ && !fault_reset_edge_sent_, controlword_);
+  if (controlword_ & controlword::kFaultReset) fault_reset_edge_sent_ = true;
   if (state != PowerState::kOperationEnabled) {
     target_counts_ = position_actual_counts_;
     target_written_ = false;

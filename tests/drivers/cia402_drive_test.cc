@@ -125,6 +125,27 @@ TEST_CASE("Cia402Drive latches a drive fault and an EMCY and quick-stops until r
   CHECK(ReadU16(&drive.PrepareRpdo().data[0]) == 0x0006);
 }
 
+TEST_CASE("Cia402Drive sends one fault-reset edge per request to a drive that stays in fault") {
+  Cia402Drive drive(Config(2));
+  drive.RequestPower(PowerTarget::kEnabled);
+  (void)drive.OnFrame(Tpdo(2, 0x0218, 0, kStart));  // statusword: Fault
+  REQUIRE(drive.faulted());
+  drive.RequestFaultReset();
+  // RPDO1 of node 2 (COB-ID 0x202): controlword 0x0080 (bit 7 rising edge), target 0 counts.
+  const CanFrame& first = drive.PrepareRpdo();
+  CHECK(first.id == 0x202);
+  CHECK(first.dlc == 6);
+  const std::uint8_t edge[6] = {0x80, 0x00, 0x00, 0x00, 0x00, 0x00};
+  for (int i = 0; i < 6; ++i) CHECK(first.data[i] == edge[i]);
+  for (int cycle = 0; cycle < 10; ++cycle) {
+    (void)drive.OnFrame(Tpdo(2, 0x0218, 0, kStart));  // still Fault
+    CAPTURE(cycle);
+    CHECK(ReadU16(&drive.PrepareRpdo().data[0]) == 0x0000);  // no second edge without a new request
+  }
+  drive.RequestFaultReset();
+  CHECK(ReadU16(&drive.PrepareRpdo().data[0]) == 0x0080);
+}
+
 TEST_CASE("Cia402Drive latches a statusword fault and a following error") {
   Cia402Drive faulty(Config(2));
   (void)faulty.OnFrame(Tpdo(2, 0x0218, 0, kStart));

@@ -85,7 +85,8 @@ class Cia402Drive {
   void StartSupervision(hal::TimePoint now);
   /// Where the power state machine should go; PrepareRpdo() takes one step per cycle.
   void RequestPower(PowerTarget target) { power_target_ = target; }
-  /// Clears the latched fault and, if the drive is in fault, sends the fault-reset rising edge.
+  /// Clears the latched fault and, if the drive is in fault, sends the fault-reset rising edge (controlword
+  /// bit 7) once: a drive that stays in Fault gets no further edge until the next call.
   void RequestFaultReset();
   /// Sets the CSP target for the next RPDO, um in joint space. kInvalidArgument for a non-finite value
   /// or one outside [min_position_um, max_position_um] or int32 counts; kFault while a fault is latched;
@@ -135,6 +136,7 @@ class Cia402Drive {
   bool supervising_ = false;
   bool restart_supervision_ = false;  ///< set by RequestFaultReset: the next Update re-arms the timeouts
   bool fault_reset_pending_ = false;
+  bool fault_reset_edge_sent_ = false;  ///< the edge of the pending reset went out
   std::uint64_t tpdo_count_ = 0;
   hal::TimePoint last_tpdo_{};
   hal::TimePoint supervision_start_{};
