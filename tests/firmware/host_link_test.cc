@@ -1,6 +1,7 @@
 #include "ioct/firmware/host_link.h"
 
 #include <doctest/doctest.h>
+#include <unistd.h>
 
 #include <memory>
 #include <thread>
@@ -299,7 +300,7 @@ TEST_CASE("HostLink refuses a fault reset with a bad signature or a used challen
   CHECK(answer.state().fault_reset_challenge() != challenge);
 }
 
-TEST_CASE("HostLink closes a connection that sends no Hello within a second, and serves the next host") {
+TEST_CASE("HostLink closes a connection that completes no Hello within a second, and serves the next host") {
   LinkRig rig;
   ioct::proto::Connection silent = rig.Connect();
   const auto connected = std::chrono::steady_clock::now();
@@ -308,5 +309,14 @@ TEST_CASE("HostLink closes a connection that sends no Hello within a second, and
       silent, [](const auto& m) { return m.has_reject(); }, &answer, milliseconds(3000)));
   CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_PROTOCOL);
   CHECK(std::chrono::steady_clock::now() - connected < milliseconds(1500));
+  // One that sends 3 bytes of a frame (a size prefix of 100 bytes and two of them), then nothing.
+  ioct::proto::Connection partial = rig.Connect();
+  const auto partial_since = std::chrono::steady_clock::now();
+  const unsigned char three_bytes[3] = {100, 0x0a, 0x02};
+  REQUIRE(::write(partial.fd(), three_bytes, sizeof three_bytes) == 3);
+  REQUIRE(LinkRig::ReceiveUntil(
+      partial, [](const auto& m) { return m.has_reject(); }, &answer, milliseconds(3000)));
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_PROTOCOL);
+  CHECK(std::chrono::steady_clock::now() - partial_since < milliseconds(1500));
   const ioct::proto::Connection host = rig.StartSession();  // the real host's session starts
 }
