@@ -358,8 +358,12 @@ TEST_CASE("The E-stop disables the drives, stops the motion and stays latched un
   CHECK_FALSE(system.client->last_state().is_busy());  // the stopped plan did not restart
 }
 
-TEST_CASE("ioct-motion-client exchanges Hello, a Plan, Heartbeats and ControllerState with the controller") {
+TEST_CASE(
+    "ioct-motion-client resets a latched fault, then exchanges a Plan, Heartbeats and ControllerState") {
   System system;
+  system.drives->Send("fault 2");
+  REQUIRE(system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "DRIVE_FAULT", 2); },
+                         milliseconds(3000)));
   system.client.reset();  // one host at a time: make room for the tool
   std::ofstream(system.dir + "/plan.json") << R"({"plan_id": 50, "segments": [
     {"phase": "FREE_SPACE", "end_R_um": [200, -100, 0], "max_speed_um_per_s": 1000, "max_accel_um_per_s2": 5000},
@@ -368,12 +372,15 @@ TEST_CASE("ioct-motion-client exchanges Hello, a Plan, Heartbeats and Controller
   ChildProcess tool(kBin + "ioct-motion-client",
                     {"--connect", "tcp:127.0.0.1:" + std::to_string(system.listen_port), "--plan",
                      system.dir + "/plan.json", "--key", system.dir + "/approval.key", "--print-every", "10",
-                     "--timeout-s", "20"},
+                     "--timeout-s", "20", "--reset-faults", "bring-up: drive 2 checked"},
                     system.dir + "/motion_client.log");
   REQUIRE_MESSAGE(tool.WaitForLog("completed:", milliseconds(25000)), tool.Log());
   CHECK(tool.Stop() == 0);
   const std::string log = tool.Log();
   CHECK(log.find("Hello exchanged") != std::string::npos);
+  CHECK(log.find("fault reset: fault reset: latched faults cleared") != std::string::npos);
+  CHECK(system.controller->Log().find("fault reset requested: bring-up: drive 2 checked") !=
+        std::string::npos);
   CHECK(log.find("\"operating_state\":\"OPERATING_STATE_ENABLED\"") != std::string::npos);
   CHECK(log.find("\"setpoint_cp_R_um\":[200.0,-100.0,0.0]") != std::string::npos);
 }

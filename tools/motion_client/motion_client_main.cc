@@ -25,6 +25,9 @@ constexpr const char* kUsage =
   --timeout-s S                 give up after S seconds (default 60)
   --stop-heartbeats-after-s S   stop sending heartbeats S seconds after the plan was sent (tests)
   --abort-after-s S             send Abort S seconds after the plan was sent
+  --reset-faults TEXT           first send the operator's fault reset, signed with --key (TEXT goes to
+                                the controller's log), and wait until ENABLED without faults; exit 3
+                                when the controller refuses it (docs/safety.md, "Latching and reset")
   --print-every N               print every Nth ControllerState (default 5; 0: none)
 )";
 
@@ -63,7 +66,7 @@ std::string StateLine(const ioct::v1::ControllerState& s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string connect, plan_path, key_path;
+  std::string connect, plan_path, key_path, reset_reason;
   double heartbeat_ms = 20, timeout_s = 60, stop_heartbeats_s = -1, abort_s = -1, print_every = 5;
   for (int i = 1; i < argc; ++i) {
     const std::string flag = argv[i];
@@ -87,6 +90,8 @@ int main(int argc, char** argv) {
       stop_heartbeats_s = Number(flag, value);
     else if (flag == "--abort-after-s")
       abort_s = Number(flag, value);
+    else if (flag == "--reset-faults")
+      reset_reason = value;
     else if (flag == "--print-every")
       print_every = Number(flag, value);
     else
@@ -123,6 +128,34 @@ int main(int argc, char** argv) {
         return 1;
       }
       if (elapsed_s() > timeout_s) return 5;
+    }
+    if (!reset_reason.empty()) {
+      const std::uint64_t challenge = client.last_state().fault_reset_challenge();
+      if (auto sent = client.SendFaultReset(key, reset_reason); !sent.ok()) {
+        std::cerr << "ioct-motion-client: sending the fault reset: " << sent.ToString() << "\n";
+        return 1;
+      }
+      bool acknowledged = false, ready = false;
+      while (!ready && elapsed_s() < timeout_s) {
+        const ioct::proto::LinkStatus status = client.Receive(&message, std::chrono::milliseconds(50));
+        if (status.code() == ioct::proto::LinkCode::kTimeout) continue;
+        if (!status.ok()) {
+          std::cerr << "ioct-motion-client: " << status.ToString() << "\n";
+          return 1;
+        }
+        if (message.has_reject() && message.reject().fault_reset_challenge() == challenge) {
+          std::cout << "REJECT " << ioct::v1::RejectCode_Name(message.reject().code()) << ": "
+                    << message.reject().message() << "\n";
+          return 3;
+        }
+        if (message.has_ack() && message.ack().fault_reset_challenge() == challenge) {
+          acknowledged = true;
+          std::cout << "fault reset: " << message.ack().message() << "\n";
+        }
+        ready = acknowledged && message.has_state() && message.state().faults_size() == 0 &&
+                message.state().operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
+      }
+      if (!ready) return 5;
     }
     ioct::v1::Plan plan = ioct::tools::PlanFromJson(plan_json, client.last_state().setpoint_cp_r_um());
     ioct::tools::SignPlan(&plan, key);
