@@ -105,6 +105,18 @@ class FakeController {
   std::thread thread_;
 };
 
+// Waits until the client's latest state satisfies `predicate` (held already or arriving within 2 s):
+// WaitForState waits for a state newer than its call, and the fake's states may arrive before it.
+template <typename Predicate>
+bool LatestStateBecomes(const ControllerClient& client, Predicate predicate) {
+  const auto deadline = std::chrono::steady_clock::now() + 2s;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (const auto state = client.latest_state(); state && predicate(*state)) return true;
+    std::this_thread::sleep_for(5ms);
+  }
+  return false;
+}
+
 // A client of `controller` with the default options.
 std::unique_ptr<ControllerClient> ConnectTo(const FakeController& controller) {
   ControllerClientOptions options;
@@ -150,6 +162,9 @@ TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed pla
 TEST_CASE("ControllerClient reports the controller's reject of an unapproved plan") {
   FakeController controller;
   const std::unique_ptr<ControllerClient> client = ConnectTo(controller);
+  // The fake's first state (sent after Hello) is in before the plan goes out: no later state satisfies
+  // the wait below, only the reject answers it.
+  REQUIRE(LatestStateBecomes(*client, [](const auto&) { return true; }));
   ioct::v1::Plan plan;
   plan.set_plan_id(43);
   REQUIRE(client->SendPlan(plan).ok());
@@ -164,14 +179,12 @@ TEST_CASE("ControllerClient signs the controller's challenge for a fault reset a
   FakeController controller;
   const std::unique_ptr<ControllerClient> client = ConnectTo(controller);
   ControllerClient& c = *client;
-  const auto deadline = std::chrono::steady_clock::now() + 2s;
-  while (!c.latest_state() && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(5ms);
-  REQUIRE(c.latest_state());
+  REQUIRE(LatestStateBecomes(c, [](const auto& s) { return s.fault_reset_challenge() == 1234; }));
   const proto::LinkStatus reset = c.ResetFaults(Key(), "operator checked the drives", 2000ms);
   CHECK_MESSAGE(reset.ok(), reset.ToString());
   REQUIRE(c.acks().size() == 1);
   CHECK(c.acks()[0].fault_reset_challenge() == 1234);
-  REQUIRE(c.WaitForState([](const auto& s) { return s.fault_reset_challenge() == 1235; }, 0, 2000ms).ok());
+  REQUIRE(LatestStateBecomes(c, [](const auto& s) { return s.fault_reset_challenge() == 1235; }));
   const proto::LinkStatus forged =
       c.ResetFaults(proto::ApprovalKey::FromHex(std::string(64, 'b')), "no key", 2000ms);
   CHECK(forged.code() == proto::LinkCode::kInvalid);

@@ -60,8 +60,9 @@ def main():
     drive_log = os.path.join(work, "run_load", "drive_sim.log")
     if os.path.exists(drive_log):
         with open(drive_log) as f:
-            first = f.readline().strip()
-        print("drive simulator:", first)
+            for line in f:
+                if "SCHED_FIFO" in line or "warning" in line:
+                    print("drive simulator:", line.strip())
     for failure in failures:
         print("FAIL:", failure)
     return 1 if failures else 0

@@ -57,6 +57,12 @@ class Simulator {
   }
 
   int Run() {
+    start_ = now_ = Clock::now();
+    for (auto& drive : drives_) drive->Boot(now_);
+    std::cout << "ioct-drive-sim: serving nodes";
+    for (int node : options_.nodes) std::cout << ' ' << node;
+    std::cout << " on " << bus_->Name() << std::endl;
+    // After the "serving" line, which peers wait for as the first line.
     if (options_.rt_priority > 0) {
       // The drives' step loop at real-time priority: real drives keep their feedback going whatever the
       // host does; a simulated one starved by other work makes the controller latch TPDO_LOST.
@@ -68,12 +74,8 @@ class Simulator {
         std::cerr << "ioct-drive-sim: warning: " << realtime.warning
                   << " (feedback may be late when the machine is loaded)" << std::endl;
       }
+      now_ = Clock::now();  // locking the memory took a moment
     }
-    start_ = now_ = Clock::now();
-    for (auto& drive : drives_) drive->Boot(now_);
-    std::cout << "ioct-drive-sim: serving nodes";
-    for (int node : options_.nodes) std::cout << ' ' << node;
-    std::cout << " on " << bus_->Name() << std::endl;
     const auto step = std::chrono::microseconds(options_.step_us);
     const auto truth_period =
         std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / options_.truth_hz));
