@@ -8,15 +8,15 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
-#include <thread>
-#include <mutex>
 #include <condition_variable>
+#include <fstream>
 #include <iostream>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "drive_sim_options.h"
@@ -180,7 +180,22 @@ class Simulator {
         if (stop_ && !have_) return;
       }
     }
-    void Write(const std::string& text) const;
+    // Atomically: PATH.tmp, then rename.
+    void Write(const std::string& text) const {
+      const std::string temporary = path_ + ".tmp";
+      {
+        std::ofstream out(temporary, std::ios::trunc);
+        out << text << '\n';
+        if (!out) {
+          std::cerr << "ioct-drive-sim: cannot write " << temporary << std::endl;
+          return;
+        }
+      }
+      if (std::rename(temporary.c_str(), path_.c_str()) != 0) {
+        std::cerr << "ioct-drive-sim: rename to " << path_ << ": " << std::strerror(errno)
+                  << std::endl;
+      }
+    }
     std::string path_;
     std::mutex mutex_;
     std::condition_variable changed_;
@@ -189,22 +204,6 @@ class Simulator {
     bool stop_ = false;
     std::thread thread_;
   };
-
-  static void WriteTruthFile(const std::string& path, const std::string& text) {
-    const std::string temporary = path + ".tmp";
-    {
-      std::ofstream out(temporary, std::ios::trunc);
-      out << text << '\n';
-      if (!out) {
-        std::cerr << "ioct-drive-sim: cannot write " << temporary << std::endl;
-        return;
-      }
-    }
-    if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-      std::cerr << "ioct-drive-sim: rename to " << path << ": " << std::strerror(errno)
-                << std::endl;
-    }
-  }
 
   void RunTimedEvents() {
     const double elapsed_s = std::chrono::duration<double>(now_ - start_).count();
@@ -327,8 +326,6 @@ class Simulator {
   std::string stdin_buffer_;
   TruthWriter truth_writer_{options_.truth_file};
 };
-
-void Simulator::TruthWriter::Write(const std::string& text) const { Simulator::WriteTruthFile(path_, text); }
 
 }  // namespace
 
