@@ -68,12 +68,12 @@ void BScanAssembler::Start(const ioct::v1::BScan& bscan, const VolumeGeometry& g
 }
 
 void BScanAssembler::Restart() {
-  filling_ = false;
-  ready_ = false;
-  any_volume_ = false;
-  filling_info_ = AssembledVolumeInfo{};
-  ready_info_ = AssembledVolumeInfo{};
-  dropped_volumes_ = 0;
+  // A fresh assembler's state, derived rather than listed, with this one's buffers moved in.
+  Slot fill = std::move(fill_slot_);
+  Slot ready = std::move(ready_slot_);
+  *this = BScanAssembler(options_);
+  fill_slot_ = std::move(fill);
+  ready_slot_ = std::move(ready);
 }
 
 void BScanAssembler::HandOut(Clock::time_point now) {
