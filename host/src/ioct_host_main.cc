@@ -186,14 +186,7 @@ json PoseJson(const NeedlePose& pose) {
                     {"tip_fit_footprint_ascans", s.tip_fit_footprint_ascans},
                     {"tip_fit_suppressed_rows", s.tip_fit_suppressed_rows},
                     {"virtual_bscan_columns", s.virtual_bscan_columns}};
-  const ioct::host::PoseTiming& t = pose.timing;
-  out["timing_ms"] = {{"projection", t.projection_ms},
-                      {"projection_network", t.projection_network_ms},
-                      {"projection_fit", t.projection_fit_ms},
-                      {"virtual_bscan", t.virtual_bscan_ms},
-                      {"bscan_network", t.bscan_network_ms},
-                      {"bscan_fit", t.bscan_fit_ms},
-                      {"total", t.total_ms}};
+  for (const auto& [stage, ms] : pose.timing.Named()) out["timing_ms"][stage] = ms;
   return out;
 }
 

@@ -13,6 +13,7 @@
 #include <numeric>
 #include <random>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "closed_loop.h"
@@ -192,6 +193,15 @@ Eigen::Isometry3d HiddenX_VR(double theta_z, const Eigen::Vector3d& p_V0, const 
   return X_VR;
 }
 
+// The first pose's stages, named as ioct-host estimate names them; the total is timing_ms.pose.
+nlohmann::json PoseStagesJson(const ioct::host::PoseTiming& timing) {
+  nlohmann::json stages = nlohmann::json::object();
+  for (const auto& [stage, ms] : timing.Named()) {
+    if (std::string_view(stage) != "total") stages[stage] = ms;
+  }
+  return stages;
+}
+
 nlohmann::json ToJson(const TrialRecord& r) {
   auto number_or_null = [](double v) { return v < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(v); };
   return {{"experiment", r.experiment},
@@ -218,13 +228,7 @@ nlohmann::json ToJson(const TrialRecord& r) {
             {"verify", r.timing.verify_ms},
             {"replan", r.timing.replan_ms},
             {"acquire", r.timing.acquire_ms},
-            {"pose_stages",
-             {{"projection", r.timing.pose_stages.projection_ms},
-              {"projection_network", r.timing.pose_stages.projection_network_ms},
-              {"projection_fit", r.timing.pose_stages.projection_fit_ms},
-              {"virtual_bscan", r.timing.pose_stages.virtual_bscan_ms},
-              {"bscan_network", r.timing.pose_stages.bscan_network_ms},
-              {"bscan_fit", r.timing.pose_stages.bscan_fit_ms}}},
+            {"pose_stages", PoseStagesJson(r.timing.pose_stages)},
             {"planning_parts",
              {{"layers", r.timing.planning_layers_ms},
               {"plan", r.timing.planning_plan_ms},

@@ -21,9 +21,11 @@
 ///         below the ILM found in the virtual B-scan (refraction.h; unchanged when no ILM is found).
 
 #include <Eigen/Core>
+#include <array>
 #include <chrono>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ioct/host/axial_projection.h"
@@ -133,6 +135,17 @@ struct PoseTiming {
   double bscan_network_ms = 0.0;
   double bscan_fit_ms = 0.0;
   double total_ms = 0.0;
+  /// The stages by name, as the JSON of `ioct-host estimate` (timing_ms) and `ioct-demo`
+  /// (timing_ms.pose_stages) write them, the total last.
+  std::array<std::pair<const char*, double>, 7> Named() const {
+    return {{{"projection", projection_ms},
+             {"projection_network", projection_network_ms},
+             {"projection_fit", projection_fit_ms},
+             {"virtual_bscan", virtual_bscan_ms},
+             {"bscan_network", bscan_network_ms},
+             {"bscan_fit", bscan_fit_ms},
+             {"total", total_ms}}};
+  }
 };
 
 /// What each stage did (STYLE.md: results with a summary).
