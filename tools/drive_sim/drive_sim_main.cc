@@ -57,24 +57,24 @@ class Simulator {
   }
 
   int Run() {
+    // Real-time priority and locked memory before the drives answer anyone: mlockall and the stack's
+    // pre-faulting take a moment, which must not fall inside a master's configuration or enabling.
+    // The drives' step loop at real-time priority: real drives keep their feedback going whatever the
+    // host does; a simulated one starved by other work makes the controller latch TPDO_LOST.
+    ioct::hal::RealtimeStatus realtime;
+    if (options_.rt_priority > 0) realtime = ioct::hal::EnableRealtime(options_.rt_priority);
     start_ = now_ = Clock::now();
     for (auto& drive : drives_) drive->Boot(now_);
     std::cout << "ioct-drive-sim: serving nodes";
     for (int node : options_.nodes) std::cout << ' ' << node;
     std::cout << " on " << bus_->Name() << std::endl;
-    // After the "serving" line, which peers wait for as the first line.
-    if (options_.rt_priority > 0) {
-      // The drives' step loop at real-time priority: real drives keep their feedback going whatever the
-      // host does; a simulated one starved by other work makes the controller latch TPDO_LOST.
-      const ioct::hal::RealtimeStatus realtime = ioct::hal::EnableRealtime(options_.rt_priority);
-      if (realtime.warning.empty()) {
-        std::cout << "ioct-drive-sim: step loop at SCHED_FIFO priority " << options_.rt_priority
-                  << ", memory locked" << std::endl;
-      } else {
-        std::cerr << "ioct-drive-sim: warning: " << realtime.warning
-                  << " (feedback may be late when the machine is loaded)" << std::endl;
-      }
-      now_ = Clock::now();  // locking the memory took a moment
+    // Reported after the "serving" line, which peers wait for as the first line.
+    if (options_.rt_priority > 0 && realtime.warning.empty()) {
+      std::cout << "ioct-drive-sim: step loop at SCHED_FIFO priority " << options_.rt_priority
+                << ", memory locked" << std::endl;
+    } else if (options_.rt_priority > 0) {
+      std::cerr << "ioct-drive-sim: warning: " << realtime.warning
+                << " (feedback may be late when the machine is loaded)" << std::endl;
     }
     const auto step = std::chrono::microseconds(options_.step_us);
     const auto truth_period =
