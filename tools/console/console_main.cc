@@ -21,6 +21,7 @@
 #include "../demo/in_process_bench.h"
 #include "console_view.h"
 #include "ioct/host/allocator_tuning.h"
+#include "ioct/host/correction_decision.h"
 #include "ioct/host/operator_script.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/tissue_model.h"
@@ -39,8 +40,9 @@ constexpr const char* kUsage = R"(usage: ioct-console [options]
   --no-window               draw without a window (for scripts without a display)
   --bscan-model M           FILE.onnx or 'classical' (default), as ioct-demo
   --tip-calibration N       volumes of the needle-tip offset calibration, as ioct-demo (default 6)
-  --threshold-um X          after a motion, an estimated tip-to-target error above X um asks for a
-                            corrective step (default 5, as ioct-demo)
+  --threshold-um X          after a motion, an estimated tip-to-target error above X um, and above
+                            the tip's own uncertainty, asks for a corrective step (default 5, as
+                            ioct-demo; host/correction_decision.h)
 )";
 
 struct Arguments {
@@ -290,16 +292,14 @@ int main(int argc, char** argv) {
       (void)machine.Handle(executed.ok ? WorkflowEvent::kExecutionDone : WorkflowEvent::kExecutionFailed);
       if (executed.ok && loop.AcquireAndEstimate(&bench, &pose, &timing)) {
         const ioct::host::RefractionCorrection correction(layers, options.planner.refraction);
-        const double estimated = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
-        robot_text += ", estimated tip-to-target error " + std::to_string(estimated) + " um";
-        if (estimated <= arguments.threshold_um) {
-          (void)machine.Handle(WorkflowEvent::kWithinTolerance, 0,
-                               "estimated error " + std::to_string(estimated) + " um");
-        } else {
-          robot_text += " > " + std::to_string(arguments.threshold_um) + " um: correction needed";
-          (void)machine.Handle(WorkflowEvent::kCorrectionNeeded, next_plan_id,
-                               "estimated error " + std::to_string(estimated) + " um");
-        }
+        ioct::host::CorrectionOptions correction_options;
+        correction_options.threshold_um = arguments.threshold_um;
+        const ioct::host::CorrectionDecision decision =
+            ioct::host::DecideCorrection(correction.GeometricFromOptical(pose.p_VN_um), pose.tip_covariance_um2,
+                                         planned.p_GT, -1.0, correction_options);
+        robot_text += ", " + decision.message;
+        (void)machine.Handle(decision.step() ? WorkflowEvent::kCorrectionNeeded : WorkflowEvent::kWithinTolerance,
+                             decision.step() ? next_plan_id : 0, decision.message);
       }
       return executed.ok;
     };

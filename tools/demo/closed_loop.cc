@@ -411,38 +411,51 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   PlanningContext verify_context;
   layers_for(pose, p_VT, &verify_context);
   const ioct::host::RefractionCorrection correction(verify_context.layers, options_.planner.refraction);
+  double consistency_chi2 = -1.0;  // no carried estimate: no consistency test
   if (options_.fuse_odometry && last_stop_T_RG) {
     // Two independent measurements of the same tip: the verification's estimate, and the last stop's
     // estimate carried here by the robot's measured motion (its covariance plus the robot's own error),
     // weighted by their covariances, in geometric G (the optical covariances are used for G: they
-    // overstate the depth part below the ILM by up to the refractive index).
+    // overstate the depth part below the ILM by up to the refractive index). Fused only when they agree:
+    // when they do not, one of them is wrong and their weighted mean is no better than either.
     const Eigen::Vector3d predicted_G = last_stop_T_RG->inverse() * bench->MeasuredTip_R();
     const Eigen::Matrix3d carried_um2 = last_stop_covariance_um2 + options_.robot_motion_sigma_um *
                                                                        options_.robot_motion_sigma_um *
                                                                        Eigen::Matrix3d::Identity();
+    const Eigen::Vector3d measured_G = correction.GeometricFromOptical(pose.p_VN_um);
+    consistency_chi2 = ioct::host::InnovationChi2(measured_G, pose.tip_covariance_um2, predicted_G, carried_um2);
     Eigen::Vector3d fused_G;
     Eigen::Matrix3d fused_um2;
-    if (ioct::host::FuseByCovariance(predicted_G, carried_um2, correction.GeometricFromOptical(pose.p_VN_um),
-                                     pose.tip_covariance_um2, &fused_G, &fused_um2)) {
+    if (consistency_chi2 <= options_.correction.consistency_chi2 &&
+        ioct::host::FuseByCovariance(predicted_G, carried_um2, measured_G, pose.tip_covariance_um2, &fused_G,
+                                     &fused_um2)) {
       pose.p_VN_um = correction.OpticalFromGeometric(fused_G);
       pose.tip_covariance_um2 = fused_um2;
     }
   }
   request_for(pose, p_VT, correction_id, &verify_context);
-  record.estimated_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - planned.p_GT).norm();
+  const ioct::host::CorrectionDecision decision =
+      ioct::host::DecideCorrection(correction.GeometricFromOptical(pose.p_VN_um), pose.tip_covariance_um2,
+                                   planned.p_GT, consistency_chi2, options_.correction);
+  record.estimated_error_um = decision.estimated_error_um;
+  record.correction_verdict = ioct::host::CorrectionVerdictName(decision.verdict);
+  record.correction_significance_chi2 = decision.significance_chi2;
+  record.correction_consistency_chi2 = consistency_chi2;
 
   record.error_after_correction_um = record.error_um;
   record.verify_tip_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - bench->TrueTip_V()).norm();
   record.target_error_um = (planned.p_GT - target_true_V_um).norm();
   record.verify_tip_sigma_um =
       std::sqrt(std::max(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(pose.tip_covariance_um2).eigenvalues().maxCoeff(), 0.0));
-  if (record.estimated_error_um <= options_.correction_threshold_um) {
-    handle(WorkflowEvent::kWithinTolerance, 0,
-           "estimated error " + std::to_string(record.estimated_error_um) + " um");
+  if (decision.verdict == ioct::host::CorrectionVerdict::kWithinTolerance ||
+      decision.verdict == ioct::host::CorrectionVerdict::kNotSignificant) {
+    handle(WorkflowEvent::kWithinTolerance, 0, decision.message);
   } else {
-    handle(WorkflowEvent::kCorrectionNeeded, correction_id,
-           "estimated error " + std::to_string(record.estimated_error_um) + " um");
-    if (machine.state() == ioct::host::WorkflowState::kCorrect) {
+    handle(WorkflowEvent::kCorrectionNeeded, correction_id, decision.message);
+    if (decision.verdict == ioct::host::CorrectionVerdict::kInconsistent) {
+      if (machine.state() == ioct::host::WorkflowState::kCorrect)
+        handle(WorkflowEvent::kPlanRefused, 0, "verification inconsistent with the robot's motion");
+    } else if (machine.state() == ioct::host::WorkflowState::kCorrect) {
       const ioct::host::PlanningResult step =
           ioct::host::PlanCorrection(verify_context.request, options_.planner);
       const ioct::host::SafetyVerdict step_verdict =

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "bench.h"
+#include "ioct/host/correction_decision.h"
 #include "ioct/host/layer_probe.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/plan_safety.h"
@@ -59,6 +60,9 @@ struct TrialRecord {
   double error_um = -1.0;  ///< true tip-to-target error after the plan, geometric
   double error_after_correction_um = -1.0;
   double estimated_error_um = -1.0;  ///< what the host measured before deciding on the correction
+  std::string correction_verdict;    ///< CorrectionVerdictName of that decision ("" before verification)
+  double correction_significance_chi2 = -1.0;  ///< CorrectionDecision::significance_chi2
+  double correction_consistency_chi2 = -1.0;   ///< verification vs carried estimate; < 0: not tested
   /// Scoring only (the simulator's truth, never used in the loop): at verification, the estimated tip's
   /// distance from the true tip, and the planned target's from the true target, geometric um.
   double verify_tip_error_um = -1.0;
@@ -81,7 +85,8 @@ struct TrialRecord {
 struct ClosedLoopOptions {
   ioct::host::PlannerOptions planner;
   ioct::host::PlanSafetyOptions safety;
-  double correction_threshold_um = 5.0;  ///< correct when the estimated error is above this
+  /// When a corrective step is taken (tolerance, significance, consistency with the robot's motion).
+  ioct::host::CorrectionOptions correction;
   int max_corrections = 1;
   int pose_retries = 2;  ///< extra volumes when the pose fails
   /// Staged execution: stop after the free-space part t_A, re-acquire at J (the needle above the

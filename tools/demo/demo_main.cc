@@ -34,7 +34,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --json FILE       per-trial records (scene, error_um, error_after_correction_um, timing_ms, ...)
   --plot FILE       PNG of the error distributions (default ioct-demo-errors.png)
   --experiments L   comma-separated subset of accuracy,air,tissue (default all)
-  --threshold-um X  corrective step when the estimated error is above X (default 5)
+  --threshold-um X  corrective step when the estimated error is above X (default 5) and above the tip's
+                    uncertainty, and the verification agrees with the robot's motion
+                    (host/correction_decision.h)
   --volumes-at-rest N  volumes fused into one tip estimate at each stop and at verification (default 3;
                     1..9)
   --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A and
@@ -213,6 +215,9 @@ nlohmann::json ToJson(const TrialRecord& r) {
           {"error_um", number_or_null(r.error_um)},
           {"error_after_correction_um", number_or_null(r.error_after_correction_um)},
           {"estimated_error_um", number_or_null(r.estimated_error_um)},
+          {"correction_verdict", r.correction_verdict},
+          {"correction_significance_chi2", number_or_null(r.correction_significance_chi2)},
+          {"correction_consistency_chi2", number_or_null(r.correction_consistency_chi2)},
           {"verify_tip_error_um", number_or_null(r.verify_tip_error_um)},
           {"target_error_um", number_or_null(r.target_error_um)},
           {"verify_tip_sigma_um", number_or_null(r.verify_tip_sigma_um)},
@@ -262,7 +267,7 @@ int main(int argc, char** argv) {
       ioct::demo::ClosedLoopOptions options;
       options.planner.refraction = {1.0, 1.38};  // open sky: air above the ILM, tissue below
       options.safety.require_subretinal_target = tissue;
-      options.correction_threshold_um = arguments.threshold_um;
+      options.correction.threshold_um = arguments.threshold_um;
       options.staged = arguments.staged;
       options.stop_before_contact = arguments.stop_before_contact;
       options.fuse_odometry = arguments.fuse_odometry;
