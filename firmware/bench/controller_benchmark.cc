@@ -106,10 +106,10 @@ void BM_PlanAcceptance64Segments(benchmark::State& state) {
   for (auto _ : state) {
     state.PauseTiming();
     plan.set_plan_id(++id);
-    plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key));
-    PlanAcceptor acceptor(DefaultControllerConfig(), key);
+    ioct::proto::SignPlan(&plan, {1, 10'000'000'000}, key);
+    PlanAcceptor acceptor(DefaultControllerConfig(), key, 1);
     state.ResumeTiming();
-    benchmark::DoNotOptimize(acceptor.Accept(plan, out.get()));
+    benchmark::DoNotOptimize(acceptor.Accept(plan, TimePoint{std::chrono::seconds(1)}, out.get()));
   }
 }
 BENCHMARK(BM_PlanAcceptance64Segments);

@@ -35,7 +35,7 @@ HostLink::HostLink(ioct::proto::Listener listener, const ControllerConfig& confi
     : listener_(std::move(listener)),
       config_(config),
       key_(std::move(key)),
-      acceptor_(config, key_),
+      acceptor_(config, key_, ioct::proto::DrawApprovalNonce()),
       channels_(channels) {}
 
 void HostLink::Run(const std::atomic<bool>& stop) {
@@ -162,7 +162,7 @@ bool HostLink::Handle(ioct::proto::Connection& connection, const ioct::v1::HostT
       return true;
     case ioct::v1::HostToController::kPlan: {
       const ioct::v1::Plan& plan = message.plan();
-      const PlanVerdict verdict = acceptor_.Accept(plan, &command_.plan);
+      const PlanVerdict verdict = acceptor_.Accept(plan, latest_state_time_, &command_.plan);
       if (!verdict.accepted()) {
         SendReject(connection, verdict.code, verdict.message, plan.plan_id());
         return true;
@@ -231,6 +231,7 @@ bool HostLink::Forward(ioct::proto::Connection* connection) {
   StateSnapshot snapshot;
   ioct::v1::ControllerToHost out;
   while (channels_.states.TryPop(&snapshot)) {
+    latest_state_time_ = snapshot.time;
     if (!logged_any_state_ || snapshot.operating_state != last_logged_state_) {
       Log("info", std::string("operating state ") +
                       ioct::v1::OperatingState_Name(ToProtoOperatingState(snapshot.operating_state)));
@@ -240,6 +241,7 @@ bool HostLink::Forward(ioct::proto::Connection* connection) {
     if (connection == nullptr) continue;
     ToControllerState(snapshot, config_, out.mutable_state());
     out.mutable_state()->set_fault_reset_challenge(challenges_.current());
+    out.mutable_state()->set_approval_nonce(acceptor_.nonce());
     const ioct::proto::LinkStatus sent = connection->Send(out, kSendTimeout);
     if (!sent.ok()) {
       Log("warning", "sending ControllerState: " + sent.ToString());

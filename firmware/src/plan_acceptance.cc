@@ -1,6 +1,7 @@
 #include "ioct/firmware/plan_acceptance.h"
 
 #include <sstream>
+#include <stdexcept>
 
 #include "ioct/proto/check.h"
 #include "ioct/proto/motion_validation.h"
@@ -78,8 +79,10 @@ Segment ToSegment(const ioct::v1::TrajectorySegment& s) {
   return segment;
 }
 
-PlanAcceptor::PlanAcceptor(const ControllerConfig& config, ioct::proto::ApprovalKey key)
-    : config_(config), key_(std::move(key)) {}
+PlanAcceptor::PlanAcceptor(const ControllerConfig& config, ioct::proto::ApprovalKey key, std::uint64_t nonce)
+    : config_(config), key_(std::move(key)), nonce_(nonce) {
+  if (nonce == 0) throw std::invalid_argument("PlanAcceptor: nonce 0 (the value of a plan that carries none)");
+}
 
 PlanVerdict PlanAcceptor::CheckLimits(const Segment& s) const {
   const std::string where =
@@ -129,7 +132,7 @@ PlanVerdict PlanAcceptor::CheckLimits(const Segment& s) const {
   return {};
 }
 
-PlanVerdict PlanAcceptor::Accept(const ioct::v1::Plan& plan, PlanSegments* out) {
+PlanVerdict PlanAcceptor::Accept(const ioct::v1::Plan& plan, TimePoint now, PlanSegments* out) {
   const std::string id = "plan " + std::to_string(plan.plan_id()) + ": ";
   if (plan.approval_token().empty()) {
     return Reject(ioct::v1::REJECT_CODE_NOT_APPROVED,
@@ -140,6 +143,30 @@ PlanVerdict PlanAcceptor::Accept(const ioct::v1::Plan& plan, PlanSegments* out) 
   }
   if (const ioct::proto::LinkStatus approved = ioct::proto::VerifyApprovalToken(plan, key_); !approved.ok()) {
     return Reject(ioct::v1::REJECT_CODE_NOT_APPROVED, approved.message());
+  }
+  if (plan.approval_nonce() != nonce_) {
+    return Reject(ioct::v1::REJECT_CODE_REPLAY,
+                  id + "approved for another controller start (nonce " + std::to_string(plan.approval_nonce()) +
+                      ", this start's is " + std::to_string(nonce_) +
+                      " in ControllerState.approval_nonce); the surgeon must approve it again");
+  }
+  const std::int64_t now_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
+  const std::int64_t expires_ns = plan.approval_expires_controller_ns();
+  if (expires_ns < now_ns) {  // compared, not subtracted: any int64 on the wire
+    return Reject(ioct::v1::REJECT_CODE_NOT_APPROVED,
+                  id + "the approval expired " +
+                      Num(1e-6 * (static_cast<double>(now_ns) - static_cast<double>(expires_ns))) +
+                      " ms ago (controller time " + std::to_string(now_ns) +
+                      " ns); the surgeon must approve it again");
+  }
+  const double left_ns = static_cast<double>(expires_ns) - static_cast<double>(now_ns);
+  if (left_ns > static_cast<double>(
+                    std::chrono::duration_cast<std::chrono::nanoseconds>(config_.max_approval_validity).count())) {
+    return Reject(ioct::v1::REJECT_CODE_NOT_APPROVED,
+                  id + "the approval is valid for another " + Num(1e-6 * left_ns) +
+                      " ms, more than max_approval_validity_ms = " +
+                      std::to_string(config_.max_approval_validity.count()));
   }
   if (used_plan_ids_.contains(plan.plan_id())) {
     return Reject(ioct::v1::REJECT_CODE_REPLAY,

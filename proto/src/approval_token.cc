@@ -5,6 +5,7 @@
 #include <cctype>
 #include <cstring>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 
@@ -224,8 +225,10 @@ ApprovalKey ApprovalKey::FromBytes(std::vector<std::uint8_t> bytes) {
 
 std::string CanonicalPlanEncoding(const ioct::v1::Plan& plan) {
   std::string out = "ioct.v1.approval";
-  out.reserve(16 + 12 + static_cast<std::size_t>(plan.segments_size()) * 120);
+  out.reserve(16 + 28 + static_cast<std::size_t>(plan.segments_size()) * 120);
   AppendU64(plan.plan_id(), &out);
+  AppendU64(plan.approval_nonce(), &out);
+  AppendU64(static_cast<std::uint64_t>(plan.approval_expires_controller_ns()), &out);  // two's complement
   AppendU32(static_cast<std::uint32_t>(plan.segments_size()), &out);
   for (const ioct::v1::TrajectorySegment& segment : plan.segments()) {
     AppendU32(segment.sequence_number(), &out);
@@ -246,6 +249,23 @@ std::string ComputeApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& 
   return std::string(reinterpret_cast<const char*>(mac.data()), mac.size());
 }
 
+std::uint64_t DrawApprovalNonce() {
+  std::random_device device;
+  std::uint64_t nonce = 0;
+  while (nonce == 0) nonce = (static_cast<std::uint64_t>(device()) << 32) | device();
+  return nonce;
+}
+
+ApprovalScope ScopeFromState(const ioct::v1::ControllerState& state, std::chrono::nanoseconds validity) {
+  return {state.approval_nonce(), state.controller_time_ns() + validity.count()};
+}
+
+void SignPlan(ioct::v1::Plan* plan, const ApprovalScope& scope, const ApprovalKey& key) {
+  plan->set_approval_nonce(scope.nonce);
+  plan->set_approval_expires_controller_ns(scope.expires_controller_ns);
+  plan->set_approval_token(ComputeApprovalToken(*plan, key));
+}
+
 LinkStatus VerifyApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& key) {
   const std::string& token = plan.approval_token();
   if (token.empty()) {
@@ -258,7 +278,8 @@ LinkStatus VerifyApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& ke
   }
   if (!ConstantTimeEqual(AsBytes(token), AsBytes(ComputeApprovalToken(plan, key)))) {
     return {LinkCode::kInvalid, "plan " + std::to_string(plan.plan_id()) +
-                                    ": approval token does not match this plan id and these segments"};
+                                    ": approval token does not match this plan id, nonce, expiry and these "
+                                    "segments"};
   }
   return LinkStatus::Ok();
 }

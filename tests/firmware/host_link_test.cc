@@ -84,6 +84,14 @@ struct LinkRig {
     }
     return false;
   }
+  // Receives until a ControllerState arrives: the scope of an approval given now (its nonce, valid 10 s
+  // from its time).
+  static ioct::proto::ApprovalScope ScopeFromNextState(ioct::proto::Connection& connection) {
+    ioct::v1::ControllerToHost state;
+    REQUIRE(ReceiveUntil(connection, [](const ioct::v1::ControllerToHost& m) { return m.has_state(); }, &state));
+    CHECK(state.state().approval_nonce() != 0);
+    return ioct::proto::ScopeFromState(state.state(), std::chrono::seconds(10));
+  }
   // Waits for the next command the link queues for the cyclic thread.
   bool NextCommand(HostCommand* command) {
     for (int i = 0; i < 200; ++i) {
@@ -95,7 +103,7 @@ struct LinkRig {
 };
 
 // A signed one-segment plan from the origin along +x: 100 um at 100 um/s (about a second).
-ioct::v1::HostToController SignedPlan(std::uint64_t plan_id) {
+ioct::v1::HostToController SignedPlan(std::uint64_t plan_id, const ioct::proto::ApprovalScope& scope) {
   ioct::v1::HostToController message;
   ioct::v1::Plan* plan = message.mutable_plan();
   plan->set_plan_id(plan_id);
@@ -107,7 +115,7 @@ ioct::v1::HostToController SignedPlan(std::uint64_t plan_id) {
   segment->set_max_speed_um_per_s(100);
   segment->set_max_accel_um_per_s2(1000);
   segment->set_contact_arc_length_um(-1);
-  plan->set_approval_token(ioct::proto::ComputeApprovalToken(*plan, Key()));
+  ioct::proto::SignPlan(plan, scope, Key());
   return message;
 }
 
@@ -152,8 +160,14 @@ TEST_CASE("HostLink starts a session, forwards heartbeats and accepted plans, an
   REQUIRE(rig.NextCommand(&command));
   CHECK(command.kind == HostCommand::Kind::kHeartbeat);
 
-  message = SignedPlan(77);
+  StateSnapshot snapshot;
+  snapshot.time = TimePoint{} + std::chrono::seconds(5);
+  REQUIRE(rig.channels->states.TryPush(snapshot));
+  const ioct::proto::ApprovalScope scope = LinkRig::ScopeFromNextState(connection);
+  CHECK(scope.expires_controller_ns == 15'000'000'000);
+  message = SignedPlan(77, scope);
   ioct::v1::Plan* plan = message.mutable_plan();
+  const std::string token = plan->approval_token();
   plan->set_approval_token(std::string(32, 'z'));
   REQUIRE(connection.Send(message).ok());
   ioct::v1::ControllerToHost answer;
@@ -162,12 +176,39 @@ TEST_CASE("HostLink starts a session, forwards heartbeats and accepted plans, an
   CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_NOT_APPROVED);
   CHECK(answer.reject().plan_id() == 77);
 
-  plan->set_approval_token(ioct::proto::ComputeApprovalToken(*plan, Key()));
+  plan->set_approval_token(token);
   REQUIRE(connection.Send(message).ok());
   REQUIRE(rig.NextCommand(&command));
   CHECK(command.kind == HostCommand::Kind::kStartPlan);
   CHECK(command.plan.plan_id == 77);
   CHECK(command.plan.segments[0].end_R_um.x() == 100.0);
+}
+
+TEST_CASE("HostLink refuses a plan approved for another controller start, and one whose approval expired") {
+  LinkRig rig;
+  ioct::proto::Connection connection = rig.StartSession();
+  StateSnapshot snapshot;
+  snapshot.time = TimePoint{} + std::chrono::seconds(5);
+  REQUIRE(rig.channels->states.TryPush(snapshot));
+  const ioct::proto::ApprovalScope scope = LinkRig::ScopeFromNextState(connection);
+  ioct::v1::ControllerToHost answer;
+  auto reject_of = [&](std::uint64_t plan_id) {
+    return [plan_id](const ioct::v1::ControllerToHost& m) { return m.has_reject() && m.reject().plan_id() == plan_id; };
+  };
+  // Signed for another start: what a plan recorded before a restart carries.
+  REQUIRE(connection.Send(SignedPlan(90, {scope.nonce + 1, scope.expires_controller_ns})).ok());
+  REQUIRE(LinkRig::ReceiveUntil(connection, reject_of(90), &answer));
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_REPLAY);
+  // Expired by the time it arrives: the controller's clock has moved on 11 s.
+  snapshot.time += std::chrono::seconds(11);
+  REQUIRE(rig.channels->states.TryPush(snapshot));
+  (void)LinkRig::ScopeFromNextState(connection);
+  REQUIRE(connection.Send(SignedPlan(91, scope)).ok());
+  REQUIRE(LinkRig::ReceiveUntil(connection, reject_of(91), &answer));
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  CHECK(answer.reject().message().find("expired") != std::string::npos);
+  HostCommand command;
+  CHECK_FALSE(rig.channels->commands.TryPop(&command));
 }
 
 TEST_CASE("HostLink sends the cyclic thread's snapshots as ControllerState and its refusals as Reject") {
@@ -225,8 +266,11 @@ TEST_CASE("HostLink never drops an Abort: with the command queue full the runnin
   REQUIRE(controller.operating_state() == OperatingState::kEnabled);
   ioct::proto::Connection connection = rig.Connect();
   LinkRig::SendHello(connection);
-  REQUIRE(connection.Send(SignedPlan(81)).ok());
-  REQUIRE(rig.WaitForQueued(2));
+  REQUIRE(rig.WaitForQueued(1));  // the session's start
+  tick(10);                       // takes it; one state period: a ControllerState with the nonce to sign for
+  const ioct::proto::ApprovalScope scope = LinkRig::ScopeFromNextState(connection);
+  REQUIRE(connection.Send(SignedPlan(81, scope)).ok());
+  REQUIRE(rig.WaitForQueued(1));
   tick(10);
   REQUIRE(controller.busy());
   // The cyclic thread stalls; the host keeps sending heartbeats until the queue is full, then aborts.

@@ -2,7 +2,10 @@
 
 #include <doctest/doctest.h>
 
+#include <chrono>
+#include <limits>
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 using namespace ioct::firmware;
@@ -13,6 +16,10 @@ const ioct::proto::ApprovalKey& Key() {
   static const ioct::proto::ApprovalKey key = ioct::proto::ApprovalKey::FromHex(std::string(64, 'a'));
   return key;
 }
+
+constexpr std::uint64_t kNonce = 0x5eed5eed12345678;  // "this controller start"
+const TimePoint kNow{std::chrono::seconds(100)};        // the controller's clock at arrival
+constexpr std::int64_t kNowNs = 100'000'000'000;
 
 void SetPoint(ioct::v1::Point3Um* p, double x, double y, double z) {
   p->set_x_um(x);
@@ -41,18 +48,21 @@ ioct::v1::Plan ValidPlan(std::uint64_t id) {
   approach->set_max_accel_um_per_s2(4000);
   approach->set_contact_arc_length_um(300);
   approach->set_contact_speed_um_per_s(50);
-  plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, Key()));
+  ioct::proto::SignPlan(&plan, {kNonce, kNowNs + 10'000'000'000}, Key());  // valid for 10 s
   return plan;
 }
 
+// Signs again what the plan now says (its nonce and expiry included).
 void Resign(ioct::v1::Plan* plan) {
-  plan->set_approval_token(ioct::proto::ComputeApprovalToken(*plan, Key()));
+  ioct::proto::SignPlan(plan, {plan->approval_nonce(), plan->approval_expires_controller_ns()}, Key());
 }
 
 struct Acceptance {
-  PlanAcceptor acceptor{DefaultControllerConfig(), Key()};
+  PlanAcceptor acceptor{DefaultControllerConfig(), Key(), kNonce};
   std::unique_ptr<PlanSegments> out = std::make_unique<PlanSegments>();
-  PlanVerdict Accept(const ioct::v1::Plan& plan) { return acceptor.Accept(plan, out.get()); }
+  PlanVerdict Accept(const ioct::v1::Plan& plan, TimePoint now = kNow) {
+    return acceptor.Accept(plan, now, out.get());
+  }
 };
 
 }  // namespace
@@ -68,6 +78,54 @@ TEST_CASE("PlanAcceptor accepts an approved plan within limits and converts ever
   CHECK(a.out->segments[1].end_R_um == Vec3(400, 300, 500));
   CHECK(a.out->segments[1].contact_arc_length_um == 300.0);
   CHECK(a.out->segments[1].contact_speed_um_per_s == 50.0);
+}
+
+TEST_CASE("PlanAcceptor refuses a plan approved for another controller start as REPLAY") {
+  // What a restart looks like to a recorded plan: the new start drew another nonce.
+  Acceptance a;
+  ioct::v1::Plan plan = ValidPlan(20);
+  plan.set_approval_nonce(kNonce + 1);
+  Resign(&plan);
+  PlanVerdict verdict = a.Accept(plan);
+  CHECK(verdict.code == ioct::v1::REJECT_CODE_REPLAY);
+  CHECK(verdict.message.find("another controller start") != std::string::npos);
+  plan.set_approval_nonce(0);  // a plan that carries no nonce
+  Resign(&plan);
+  CHECK(a.Accept(plan).code == ioct::v1::REJECT_CODE_REPLAY);
+  // The same recorded plan, accepted by the start it was approved for, is refused by the next one.
+  const ioct::v1::Plan recorded = ValidPlan(21);
+  REQUIRE(a.Accept(recorded).accepted());
+  PlanAcceptor restarted(DefaultControllerConfig(), Key(), kNonce ^ 0xffff);
+  auto out = std::make_unique<PlanSegments>();
+  CHECK(restarted.Accept(recorded, kNow, out.get()).code == ioct::v1::REJECT_CODE_REPLAY);
+  CHECK_THROWS_AS(PlanAcceptor(DefaultControllerConfig(), Key(), 0), std::invalid_argument);
+}
+
+TEST_CASE("PlanAcceptor refuses an expired approval and one that lasts longer than allowed") {
+  Acceptance a;
+  const ioct::v1::Plan plan = ValidPlan(30);  // expires at 110 s
+  PlanVerdict verdict = a.Accept(plan, kNow + std::chrono::seconds(11));
+  CHECK(verdict.code == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  CHECK(verdict.message.find("expired 1000 ms ago") != std::string::npos);
+  ioct::v1::Plan forever = ValidPlan(31);
+  forever.set_approval_expires_controller_ns(kNowNs + 61'000'000'000);  // 61 s > 60 s default
+  Resign(&forever);
+  verdict = a.Accept(forever);
+  CHECK(verdict.code == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  CHECK(verdict.message.find("max_approval_validity_ms = 60000") != std::string::npos);
+  forever.set_approval_expires_controller_ns(std::numeric_limits<std::int64_t>::max());
+  Resign(&forever);
+  CHECK(a.Accept(forever).code == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  ioct::v1::Plan past = ValidPlan(32);
+  past.set_approval_expires_controller_ns(std::numeric_limits<std::int64_t>::min());
+  Resign(&past);
+  CHECK(a.Accept(past).code == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  // Moving the expiry or the nonce after signing breaks the token.
+  ioct::v1::Plan extended = ValidPlan(33);
+  extended.set_approval_expires_controller_ns(extended.approval_expires_controller_ns() + 1);
+  CHECK(a.Accept(extended).code == ioct::v1::REJECT_CODE_NOT_APPROVED);
+  // Within its validity, at its last nanosecond, it runs.
+  CHECK(a.Accept(ValidPlan(34), kNow + std::chrono::seconds(10)).accepted());
 }
 
 TEST_CASE("PlanAcceptor rejects an unapproved plan as NOT_APPROVED") {
@@ -119,9 +177,9 @@ TEST_CASE("PlanAcceptor rejects a point outside the workspace and names axis, va
 TEST_CASE("PlanAcceptor rejects a point beyond a joint limit and names the joint") {
   ControllerConfig config = DefaultControllerConfig();
   config.joints[1].max_position_um = 200.0;  // y stage shorter than the workspace
-  PlanAcceptor acceptor(config, Key());
+  PlanAcceptor acceptor(config, Key(), kNonce);
   auto out = std::make_unique<PlanSegments>();
-  const PlanVerdict verdict = acceptor.Accept(ValidPlan(6), out.get());
+  const PlanVerdict verdict = acceptor.Accept(ValidPlan(6), kNow, out.get());
   CHECK(verdict.code == ioct::v1::REJECT_CODE_OUT_OF_LIMITS);
   CHECK(verdict.message.find("joint y (node 2) at 300 um, outside its limits [-10000, 200]") !=
         std::string::npos);

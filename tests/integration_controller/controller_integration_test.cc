@@ -154,7 +154,8 @@ struct System {
 
   ioct::v1::Plan SignedPlan(const nlohmann::json& json) {
     ioct::v1::Plan plan = ioct::tools::PlanFromJson(json, client->last_state().setpoint_cp_r_um());
-    ioct::tools::SignPlan(&plan, ioct::proto::ApprovalKey::FromHex(kKeyHex));
+    ioct::proto::SignPlan(&plan, ioct::proto::ScopeFromState(client->last_state(), std::chrono::seconds(10)),
+                          ioct::proto::ApprovalKey::FromHex(kKeyHex));
     return plan;
   }
 

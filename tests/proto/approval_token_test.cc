@@ -2,6 +2,7 @@
 
 #include <doctest/doctest.h>
 
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -154,6 +155,14 @@ TEST_CASE("An approval token verifies for its plan and fails for any change of a
   const ApprovalKey other_key = ApprovalKey::FromHex(std::string(64, '7'));
   CHECK_FALSE(ioct::proto::VerifyApprovalToken(plan, other_key).ok());
 
+  // The nonce (the controller start) and the expiry are signed.
+  ioct::v1::Plan other_start = plan;
+  other_start.set_approval_nonce(plan.approval_nonce() + 1);
+  CHECK_FALSE(ioct::proto::VerifyApprovalToken(other_start, key).ok());
+  ioct::v1::Plan later = plan;
+  later.set_approval_expires_controller_ns(plan.approval_expires_controller_ns() + 1);
+  CHECK_FALSE(ioct::proto::VerifyApprovalToken(later, key).ok());
+
   // The target is for logs and checks only and is not signed.
   ioct::v1::Plan target = plan;
   target.mutable_target_r_um()->set_x_um(5.0);
@@ -170,10 +179,40 @@ TEST_CASE("VerifyApprovalToken says whether the token is missing or has the wron
   CHECK(ioct::proto::VerifyApprovalToken(plan, key).message().find("5 bytes") != std::string::npos);
 }
 
+TEST_CASE("The canonical encoding carries the nonce and the expiry big-endian after the plan id") {
+  ioct::v1::Plan plan = TwoSegmentPlan();
+  plan.set_plan_id(0x0102030405060708);
+  plan.set_approval_nonce(0x1112131415161718);
+  plan.set_approval_expires_controller_ns(-2);  // two's complement
+  const std::string encoding = ioct::proto::CanonicalPlanEncoding(plan);
+  CHECK(encoding.substr(0, 16) == "ioct.v1.approval");
+  CHECK(encoding.substr(16, 8) == std::string("\x01\x02\x03\x04\x05\x06\x07\x08", 8));
+  CHECK(encoding.substr(24, 8) == std::string("\x11\x12\x13\x14\x15\x16\x17\x18", 8));
+  CHECK(encoding.substr(32, 8) == std::string("\xff\xff\xff\xff\xff\xff\xff\xfe", 8));
+  CHECK(encoding.substr(40, 4) == std::string("\x00\x00\x00\x02", 4));
+}
+
+TEST_CASE("SignPlan binds the plan to the scope, and ScopeFromState reads it from the controller's state") {
+  const ApprovalKey key = ApprovalKey::FromHex(kKeyHex);
+  ioct::v1::ControllerState state;
+  state.set_approval_nonce(99);
+  state.set_controller_time_ns(5'000'000'000);
+  const ioct::proto::ApprovalScope scope = ioct::proto::ScopeFromState(state, std::chrono::seconds(10));
+  CHECK(scope.nonce == 99);
+  CHECK(scope.expires_controller_ns == 15'000'000'000);
+  ioct::v1::Plan plan = TwoSegmentPlan();
+  ioct::proto::SignPlan(&plan, scope, key);
+  CHECK(plan.approval_nonce() == 99);
+  CHECK(plan.approval_expires_controller_ns() == 15'000'000'000);
+  CHECK(ioct::proto::VerifyApprovalToken(plan, key).ok());
+  CHECK(ioct::proto::DrawApprovalNonce() != 0);
+  CHECK(ioct::proto::DrawApprovalNonce() != ioct::proto::DrawApprovalNonce());
+}
+
 TEST_CASE("The canonical encoding treats -0.0 like +0.0 and has a fixed size per segment") {
   ioct::v1::Plan plan = TwoSegmentPlan();
   const std::string encoding = ioct::proto::CanonicalPlanEncoding(plan);
-  CHECK(encoding.size() == 16 + 8 + 4 + 2 * (4 + 4 + 6 * 8 + 4 * 8 + 4));
+  CHECK(encoding.size() == 16 + 8 + 8 + 8 + 4 + 2 * (4 + 4 + 6 * 8 + 4 * 8 + 4));
   plan.mutable_segments(0)->mutable_start_r_um()->set_y_um(-0.0);
   CHECK(ioct::proto::CanonicalPlanEncoding(plan) == encoding);
 }

@@ -283,7 +283,7 @@ int main(int argc, char** argv) {
     auto approve = [&]() {
       if (machine.state() != ioct::host::WorkflowState::kWaitForApproval) return false;
       ioct::v1::Plan signed_plan = planned.plan;
-      signed_plan.set_approval_token(ioct::proto::ComputeApprovalToken(signed_plan, key));
+      ioct::proto::SignPlan(&signed_plan, robot.ApprovalScopeFor(ioct::demo::kApprovalValidity), key);
       (void)machine.Handle(WorkflowEvent::kApproved, signed_plan.plan_id(), "token bound to plan");
       const auto executed = robot.Execute(signed_plan);
       robot_text = executed.ok ? "robot executed plan " + std::to_string(signed_plan.plan_id()) + " in " +

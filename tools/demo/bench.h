@@ -9,13 +9,19 @@
 /// volumes; the truth is geometric). um, s.
 
 #include <Eigen/Core>
+#include <chrono>
 #include <string>
 
 #include "ioct/host/axial_projection.h"
 #include "ioct/host/volume.h"
+#include "ioct/proto/approval_token.h"
 #include "ioct/v1/motion.pb.h"
 
 namespace ioct::demo {
+
+/// How long an approval given by the demo's or the console's operator lasts: the plan is sent at once, so
+/// this only has to cover the link (the controller refuses more than its max_approval_validity_ms).
+inline constexpr std::chrono::seconds kApprovalValidity{10};
 
 /// Outcome of executing a plan.
 struct ExecutionResult {
@@ -33,6 +39,9 @@ class Bench {
                        std::string* why) = 0;
   /// Where the robot says the tip is (encoders), R.
   virtual Eigen::Vector3d MeasuredTip_R() = 0;
+  /// What an approval given now is bound to (ioct/proto/approval_token.h): the robot's current start and an
+  /// expiry `validity` from now on its clock.
+  virtual ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) = 0;
   /// Executes an approved plan and waits for its end.
   virtual ExecutionResult Execute(const ioct::v1::Plan& plan) = 0;
   /// Truth for the scoring: the tip in R and in V (geometric), where it really is.

@@ -258,7 +258,7 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
       handle(WorkflowEvent::kRejected, 0, "operator did not approve");
       return false;
     }
-    plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key_));
+    ioct::proto::SignPlan(&plan, bench->ApprovalScopeFor(kApprovalValidity), key_);
     handle(WorkflowEvent::kApproved, plan.plan_id(),
            "approval token bound to plan " + std::to_string(plan.plan_id()));
     const ExecutionResult executed = bench->Execute(plan);

@@ -312,7 +312,7 @@ int main(int argc, char** argv) {
       ioct::v1::Plan plan = ioct::demo::StraightPlan(loop->NewPlanId(), phase, bench.MeasuredTip_R(),
                                                      waypoints, 1000.0, 5000.0);
       if (plan.segments_size() == 0) return ioct::demo::ExecutionResult{true, "", 0.0};
-      plan.set_approval_token(ioct::proto::ComputeApprovalToken(plan, key));
+      ioct::proto::SignPlan(&plan, bench.ApprovalScopeFor(ioct::demo::kApprovalValidity), key);
       return bench.Execute(plan);
     };
 

@@ -18,6 +18,9 @@ class InProcessBench : public Bench {
   bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
                std::string* why) override;
   Eigen::Vector3d MeasuredTip_R() override { return robot_->measured_cp_R(); }
+  ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) override {
+    return robot_->ApprovalScopeFor(validity);
+  }
   ExecutionResult Execute(const ioct::v1::Plan& plan) override { return robot_->Execute(plan); }
   Eigen::Vector3d TrueTip_R() override { return robot_->X_VR().inverse() * robot_->TrueTip_V(); }
   Eigen::Vector3d TrueTip_V() override { return robot_->TrueTip_V(); }

@@ -276,6 +276,10 @@ Eigen::Vector3d ProcessBench::MeasuredTip_R() {
   return ioct::host::FromPoint3Um(LatestState().measured_cp_r_um());
 }
 
+ioct::proto::ApprovalScope ProcessBench::ApprovalScopeFor(std::chrono::nanoseconds validity) {
+  return ioct::proto::ScopeFromState(LatestState(), validity);
+}
+
 ExecutionResult ProcessBench::Execute(const ioct::v1::Plan& plan) {
   ExecutionResult result;
   const std::uint64_t completed_before = LatestState().plans_completed();

@@ -56,6 +56,8 @@ class ProcessBench : public Bench {
   bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
                std::string* why) override;
   Eigen::Vector3d MeasuredTip_R() override;
+  /// From the controller's latest ControllerState (its approval_nonce and controller_time_ns).
+  ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) override;
   ExecutionResult Execute(const ioct::v1::Plan& plan) override;
   Eigen::Vector3d TrueTip_R() override;
   Eigen::Vector3d TrueTip_V() override { return mount_.X_VR * TrueTip_R(); }

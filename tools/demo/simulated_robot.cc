@@ -1,5 +1,6 @@
 #include "simulated_robot.h"
 
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 
@@ -16,6 +17,13 @@ double ProfileTime(double length, double speed, double accel) {
   if (length >= speed * speed / accel) return length / speed + speed / accel;
   return 2.0 * std::sqrt(length / accel);
 }
+
+std::int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+constexpr double kMaxValidityNs = 60e9;  // the controller's default max_approval_validity_ms
 
 }  // namespace
 
@@ -37,7 +45,8 @@ SimulatedRobot::SimulatedRobot(const Eigen::Isometry3d& X_VR, const Eigen::Vecto
       needle_direction_R_(needle_direction_R.normalized()),
       key_(key),
       options_(options),
-      rng_(seed) {
+      rng_(seed),
+      nonce_(ioct::proto::DrawApprovalNonce()) {
   options_.Validate();
 }
 
@@ -59,6 +68,10 @@ void SimulatedRobot::MoveTo(const Eigen::Vector3d& p_RN) {
   true_R_ = p_RN + Error();
 }
 
+ioct::proto::ApprovalScope SimulatedRobot::ApprovalScopeFor(std::chrono::nanoseconds validity) const {
+  return {nonce_, NowNs() + validity.count()};
+}
+
 ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
   ExecutionResult result;
   if (const auto valid = ioct::proto::ValidatePlan(plan); !valid.ok()) {
@@ -67,6 +80,17 @@ ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
   }
   if (const auto approved = ioct::proto::VerifyApprovalToken(plan, key_); !approved.ok()) {
     result.message = "not approved: " + approved.ToString();
+    return result;
+  }
+  if (plan.approval_nonce() != nonce_) {
+    result.message = "replay: plan " + std::to_string(plan.plan_id()) + " was approved for another robot start";
+    return result;
+  }
+  const std::int64_t now_ns = NowNs();
+  if (plan.approval_expires_controller_ns() < now_ns ||
+      static_cast<double>(plan.approval_expires_controller_ns()) - static_cast<double>(now_ns) > kMaxValidityNs) {
+    result.message = "not approved: plan " + std::to_string(plan.plan_id()) +
+                     "'s approval expired or lasts longer than 60 s";
     return result;
   }
   if (executed_plans_.count(plan.plan_id()) != 0) {

@@ -41,8 +41,13 @@ class SimulatedRobot {
   void Home(const Eigen::Vector3d& p_RN);
   /// Moves to p_RN with the unseen error (a jog, e.g. for the accuracy experiment).
   void MoveTo(const Eigen::Vector3d& p_RN);
-  /// Executes a plan like the controller: token must verify, plan id must be new, segments must start
-  /// at the commanded position (within 1 um). The tip ends at the last segment's end plus the error.
+  /// This robot's approval nonce (drawn at construction, like a controller start) and an expiry
+  /// `validity` from now on the steady clock.
+  ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) const;
+  /// Executes a plan like the controller: token must verify, nonce must be this robot's, the approval
+  /// must not have expired (nor last more than 60 s, the controller's default), plan id must be new,
+  /// segments must start at the commanded position (within 1 um). The tip ends at the last segment's end
+  /// plus the error.
   ExecutionResult Execute(const ioct::v1::Plan& plan);
 
   /// What the encoders report (the commanded position: the error is unseen), um in R.
@@ -64,6 +69,7 @@ class SimulatedRobot {
   Eigen::Vector3d commanded_R_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d true_R_ = Eigen::Vector3d::Zero();
   std::set<std::uint64_t> executed_plans_;
+  std::uint64_t nonce_;
 };
 
 }  // namespace ioct::demo

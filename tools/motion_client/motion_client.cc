@@ -133,8 +133,4 @@ ioct::v1::Plan PlanFromJson(const nlohmann::json& json, const ioct::v1::Point3Um
   return plan;
 }
 
-void SignPlan(ioct::v1::Plan* plan, const proto::ApprovalKey& key) {
-  plan->set_approval_token(proto::ComputeApprovalToken(*plan, key));
-}
-
 }  // namespace ioct::tools

@@ -61,7 +61,4 @@ class MotionClient {
 /// Sequence numbers 1, 2, ... Throws std::invalid_argument naming the key when malformed.
 ioct::v1::Plan PlanFromJson(const nlohmann::json& json, const ioct::v1::Point3Um& current_R_um);
 
-/// Signs `plan` in place with the approval key (what the host does after the surgeon approves).
-void SignPlan(ioct::v1::Plan* plan, const proto::ApprovalKey& key);
-
 }  // namespace ioct::tools

@@ -158,7 +158,8 @@ int main(int argc, char** argv) {
       if (!ready) return 5;
     }
     ioct::v1::Plan plan = ioct::tools::PlanFromJson(plan_json, client.last_state().setpoint_cp_r_um());
-    ioct::tools::SignPlan(&plan, key);
+    // Signed for this controller start (its approval_nonce), valid for 10 s on its clock.
+    ioct::proto::SignPlan(&plan, ioct::proto::ScopeFromState(client.last_state(), std::chrono::seconds(10)), key);
     const std::uint64_t completed_before = client.last_state().plans_completed();
     if (auto sent = client.SendPlan(plan); !sent.ok()) {
       std::cerr << "ioct-motion-client: sending the plan: " << sent.ToString() << "\n";

@@ -68,6 +68,9 @@ struct ControllerConfig {
   std::chrono::milliseconds fault_reset_timeout{500};
   /// TPDO1 must arrive within this many cycle periods, 2..100 (LOST_TPDO fault otherwise).
   int tpdo_timeout_cycles = 10;
+  /// Longest an approval may be valid for when the controller receives the plan (its expiry minus the
+  /// controller's time), 100..600000 ms; a plan whose approval expires later is refused.
+  std::chrono::milliseconds max_approval_validity{60'000};
   /// Hex key file shared with the host (ioct/proto/approval_token.h); relative paths are resolved
   /// against the configuration file's folder by LoadControllerConfig.
   std::string approval_key_file;

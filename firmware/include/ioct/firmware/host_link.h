@@ -68,6 +68,9 @@ class HostLink {
   ioct::proto::FaultResetChallenges challenges_;
   ControllerChannels& channels_;
   HostCommand command_;  // reused: large (a whole plan)
+  /// The cyclic loop's time of the latest state forwarded: plans' approval expiry is checked against it,
+  /// the clock the host saw in ControllerState.controller_time_ns.
+  TimePoint latest_state_time_{};
   bool hello_seen_ = false;
   ioct::proto::HeartbeatSequence heartbeats_;
   std::uint64_t plans_accepted_ = 0;

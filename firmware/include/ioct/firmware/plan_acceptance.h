@@ -5,8 +5,12 @@
 ///   2. message-level validity, ioct::proto::ValidatePlan     -> REJECT_CODE_INVALID_MESSAGE
 ///      (finite numbers, known phases, increasing sequence numbers, contiguous segments)
 ///   3. the token is the HMAC of this plan under the key     -> REJECT_CODE_NOT_APPROVED
-///   4. neither the plan id nor the token was accepted before -> REJECT_CODE_REPLAY
-///   5. robot limits: every point inside the workspace box and the joint limits, speeds and accelerations
+///   4. the approval is for this controller start: the plan's approval_nonce is the acceptor's (drawn at
+///      every start, published in ControllerState.approval_nonce) -> REJECT_CODE_REPLAY
+///   5. the approval has not expired and expires no later than max_approval_validity after now, on the
+///      controller's clock                                    -> REJECT_CODE_NOT_APPROVED
+///   6. neither the plan id nor the token was accepted before -> REJECT_CODE_REPLAY
+///   7. robot limits: every point inside the workspace box and the joint limits, speeds and accelerations
 ///      within the configured maxima of the segment's phase, contact speed within its maximum
 ///                                                            -> REJECT_CODE_OUT_OF_LIMITS
 /// A plan that passes is converted into PlanSegments and its id and token are consumed: they are never
@@ -39,21 +43,24 @@ struct [[nodiscard]] PlanVerdict {
 /// cyclic path).
 class PlanAcceptor {
  public:
-  /// `config` must be Validate()d; it is copied.
-  PlanAcceptor(const ControllerConfig& config, ioct::proto::ApprovalKey key);
+  /// `config` must be Validate()d; it is copied. `nonce` is this controller start's (never 0: a plan that
+  /// carries none is never accepted).
+  PlanAcceptor(const ControllerConfig& config, ioct::proto::ApprovalKey key, std::uint64_t nonce);
 
-  /// Runs the checks above. On acceptance fills `*out` (all segments, converted) and consumes the plan
-  /// id and token.
-  PlanVerdict Accept(const ioct::v1::Plan& plan, PlanSegments* out);
+  /// Runs the checks above at `now` (the controller's clock, the one ControllerState.controller_time_ns
+  /// reports). On acceptance fills `*out` (all segments, converted) and consumes the plan id and token.
+  PlanVerdict Accept(const ioct::v1::Plan& plan, TimePoint now, PlanSegments* out);
 
-  /// Checks one converted segment against the workspace, joint and phase limits (check 5).
+  /// Checks one converted segment against the workspace, joint and phase limits (check 7).
   PlanVerdict CheckLimits(const Segment& segment) const;
 
   std::size_t accepted_plan_count() const { return used_plan_ids_.size(); }
+  std::uint64_t nonce() const { return nonce_; }
 
  private:
   ControllerConfig config_;
   ioct::proto::ApprovalKey key_;
+  std::uint64_t nonce_;
   std::unordered_set<std::uint64_t> used_plan_ids_;
   std::set<std::string> used_tokens_;
 };

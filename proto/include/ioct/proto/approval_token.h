@@ -4,20 +4,26 @@
 /// of every segment. The host computes it after the surgeon approves the plan; the controller recomputes
 /// it and refuses a plan whose token does not match. A token therefore binds the approval to exactly the
 /// motion that was shown to the surgeon: any change of a segment, of their order or of the plan id
-/// invalidates it. Replay (the same plan id or token twice) is refused by the controller, not here.
+/// invalidates it. It also binds the approval to one start of the controller (the nonce the controller
+/// draws at start and publishes in ControllerState.approval_nonce) and to an expiry on the controller's
+/// clock: a plan recorded before a restart, or approved and held back, is refused. Replay (the same plan
+/// id or token twice), the nonce and the expiry are checked by the controller (plan_acceptance.h), not
+/// here.
 ///
 /// SHA-256 is implemented here (FIPS 180-4, formerly 180-2) so the controller needs no crypto library;
 /// it is tested against the FIPS 180-2 and RFC 4231 vectors (tests/proto/approval_token_test.cc).
 ///
 /// Canonical encoding (all integers big-endian, doubles as their IEEE-754 binary64 bit pattern
 /// big-endian, -0.0 written as +0.0):
-///   "ioct.v1.approval" (16 ASCII bytes), plan_id (u64), segment count (u32), then per segment:
+///   "ioct.v1.approval" (16 ASCII bytes), plan_id (u64), approval_nonce (u64),
+///   approval_expires_controller_ns (i64, two's complement), segment count (u32), then per segment:
 ///   sequence_number (u32), phase (u32), start_R_um x,y,z (f64), end_R_um x,y,z (f64),
 ///   max_speed_um_per_s, max_accel_um_per_s2, contact_arc_length_um, contact_speed_um_per_s (f64),
 ///   hold_duration_ms (u32).
 /// The approval_token and target_R_um fields are not part of it (the target is for logs only).
 
 #include <array>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -27,6 +33,7 @@
 #include "ioct/proto/status.h"
 
 namespace ioct::v1 {
+class ControllerState;
 class Plan;
 }
 
@@ -98,6 +105,24 @@ std::string CanonicalPlanEncoding(const ioct::v1::Plan& plan);
 /// The token for `plan` under `key`: kApprovalTokenBytes raw bytes for Plan.approval_token.
 /// plan.approval_token itself is ignored, so a plan can be signed in place.
 std::string ComputeApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& key);
+
+/// What an approval is bound to besides the motion: the controller start it is meant for and its expiry.
+struct ApprovalScope {
+  std::uint64_t nonce = 0;                 ///< ControllerState.approval_nonce of the controller that runs it
+  std::int64_t expires_controller_ns = 0;  ///< on the controller's clock (ControllerState.controller_time_ns)
+};
+
+/// The scope for the controller whose latest state is `state`: its nonce, expiring `validity` after that
+/// state's time (the state is a few milliseconds old, so the approval lasts a little less than `validity`;
+/// the controller refuses more than its ControllerConfig::max_approval_validity).
+ApprovalScope ScopeFromState(const ioct::v1::ControllerState& state, std::chrono::nanoseconds validity);
+
+/// A fresh random nonce for one controller start (std::random_device), never 0.
+std::uint64_t DrawApprovalNonce();
+
+/// The surgeon's approval of `plan`: sets its approval_nonce and approval_expires_controller_ns from `scope`,
+/// then its approval_token (ComputeApprovalToken over all of it).
+void SignPlan(ioct::v1::Plan* plan, const ApprovalScope& scope, const ApprovalKey& key);
 
 /// Ok when plan.approval_token equals ComputeApprovalToken(plan, key) (constant-time comparison).
 /// kInvalid otherwise, saying whether the token is missing, has the wrong length or does not match.
