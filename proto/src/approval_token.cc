@@ -1,8 +1,14 @@
 #include "ioct/proto/approval_token.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <bit>
 #include <cctype>
+#include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <random>
@@ -203,6 +209,20 @@ ApprovalKey ApprovalKey::FromHex(const std::string& hex) {
 }
 
 ApprovalKey ApprovalKey::FromFile(const std::string& path) {
+  struct stat status {};
+  if (::stat(path.c_str(), &status) != 0) {
+    throw std::runtime_error("ApprovalKey::FromFile: cannot read the approval key file '" + path +
+                             "': " + std::strerror(errno));
+  }
+  if (!S_ISREG(status.st_mode))
+    throw std::runtime_error("ApprovalKey::FromFile: '" + path + "' is not a regular file");
+  if ((status.st_mode & (S_IRWXG | S_IRWXO)) != 0) {
+    char mode[8];
+    std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(status.st_mode & 07777));
+    throw std::runtime_error("ApprovalKey::FromFile: the approval key file '" + path + "' has mode " + mode +
+                             ": group or others may read or write it, so it is no secret; expected 0600 "
+                             "or stricter (chmod 600 '" + path + "')");
+  }
   std::ifstream in(path);
   if (!in)
     throw std::runtime_error("ApprovalKey::FromFile: cannot read the approval key file '" + path + "'");
@@ -212,6 +232,40 @@ ApprovalKey ApprovalKey::FromFile(const std::string& path) {
     return FromHex(text.str());
   } catch (const std::invalid_argument& error) {
     throw std::invalid_argument("ApprovalKey::FromFile('" + path + "'): " + error.what());
+  }
+}
+
+ApprovalKey ApprovalKey::Generate() {
+  std::random_device device;
+  std::vector<std::uint8_t> bytes(kMinApprovalKeyBytes);
+  for (std::uint8_t& byte : bytes) byte = static_cast<std::uint8_t>(device() & 0xff);
+  return ApprovalKey(std::move(bytes));
+}
+
+void ApprovalKey::WriteKeyFile(const std::string& path) const {
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string text;
+  for (const std::uint8_t byte : bytes_) {
+    text.push_back(kDigits[byte >> 4]);
+    text.push_back(kDigits[byte & 0xf]);
+  }
+  text.push_back('\n');
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  if (fd < 0) {
+    throw std::runtime_error("ApprovalKey::WriteKeyFile: cannot create '" + path + "': " + std::strerror(errno));
+  }
+  // An existing file keeps its mode through O_CREAT: set it.
+  bool ok = ::fchmod(fd, 0600) == 0;
+  for (std::size_t written = 0; ok && written < text.size();) {
+    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    ok = n > 0;
+    if (ok) written += static_cast<std::size_t>(n);
+  }
+  const int error = errno;
+  ok = (::close(fd) == 0) && ok;
+  if (!ok) {
+    throw std::runtime_error("ApprovalKey::WriteKeyFile: cannot write '" + path + "': " + std::strerror(error));
   }
 }
 

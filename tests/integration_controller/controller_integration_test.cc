@@ -54,7 +54,7 @@ struct System {
     dir = std::string(IOCT_BINARY_DIR) + "/tests/integration_controller_" + std::to_string(::getpid()) + "_" +
           std::to_string(n);
     REQUIRE(std::system(("mkdir -p " + dir).c_str()) == 0);
-    std::ofstream(dir + "/approval.key") << kKeyHex << "\n";
+    ioct::proto::ApprovalKey::FromHex(kKeyHex).WriteKeyFile(dir + "/approval.key");  // mode 0600
     const nlohmann::json config = {
         {"joints",
          {{{"name", "x"},

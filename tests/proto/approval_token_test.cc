@@ -1,7 +1,9 @@
 #include "ioct/proto/approval_token.h"
 
 #include <doctest/doctest.h>
+#include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -119,10 +121,46 @@ TEST_CASE("ApprovalKey refuses short, odd-length and non-hex keys and names the 
 TEST_CASE("ApprovalKey reads a hex key file") {
   const std::string path = std::string(IOCT_BINARY_DIR) + "/approval_token_test.key";
   std::ofstream(path) << kKeyHex << "\n";
+  REQUIRE(::chmod(path.c_str(), 0600) == 0);
   const ApprovalKey key = ApprovalKey::FromFile(path);
   CHECK(key.bytes()[0] == 0x00);
   CHECK(key.bytes()[31] == 0xff);
+  REQUIRE(::chmod(path.c_str(), 0400) == 0);  // read-only for its owner: fine
+  CHECK(ApprovalKey::FromFile(path).bytes()[31] == 0xff);
   std::remove(path.c_str());
+}
+
+TEST_CASE("ApprovalKey refuses a key file that group or others may read or write, naming the mode and the fix") {
+  const std::string path = std::string(IOCT_BINARY_DIR) + "/approval_token_test_open.key";
+  std::ofstream(path) << kKeyHex << "\n";
+  for (const mode_t mode : {0644, 0640, 0604, 0620, 0602}) {
+    REQUIRE(::chmod(path.c_str(), mode) == 0);
+    CHECK_THROWS_WITH_AS(ApprovalKey::FromFile(path), doctest::Contains("chmod 600"), std::runtime_error);
+  }
+  REQUIRE(::chmod(path.c_str(), 0644) == 0);
+  CHECK_THROWS_WITH_AS(ApprovalKey::FromFile(path), doctest::Contains("mode 0644"), std::runtime_error);
+  std::remove(path.c_str());
+  CHECK_THROWS_WITH_AS(ApprovalKey::FromFile(std::string(IOCT_BINARY_DIR)), doctest::Contains("not a regular file"),
+                       std::runtime_error);
+}
+
+TEST_CASE("A generated key is random, and its key file has mode 0600 and reads back as the same key") {
+  const std::string path = std::string(IOCT_BINARY_DIR) + "/approval_token_test_generated.key";
+  std::ofstream(path) << "old content, world readable\n";
+  REQUIRE(::chmod(path.c_str(), 0666) == 0);
+  const ApprovalKey key = ApprovalKey::Generate();
+  CHECK(key.bytes().size() == ioct::proto::kMinApprovalKeyBytes);
+  const ApprovalKey other = ApprovalKey::Generate();
+  CHECK_FALSE(std::equal(key.bytes().begin(), key.bytes().end(), other.bytes().begin()));
+  key.WriteKeyFile(path);
+  struct stat status {};
+  REQUIRE(::stat(path.c_str(), &status) == 0);
+  CHECK((status.st_mode & 0777) == 0600);
+  const ApprovalKey read = ApprovalKey::FromFile(path);
+  CHECK(std::equal(key.bytes().begin(), key.bytes().end(), read.bytes().begin(), read.bytes().end()));
+  std::remove(path.c_str());
+  CHECK_THROWS_WITH_AS(key.WriteKeyFile("/nonexistent/ioct/key"), doctest::Contains("/nonexistent/ioct/key"),
+                       std::runtime_error);
 }
 
 TEST_CASE("An approval token verifies for its plan and fails for any change of a segment or plan id") {

@@ -155,7 +155,7 @@ int main(int argc, char** argv) {
     ioct::sim::SceneParameters scene;
     scene.kind = tissue ? ioct::sim::SceneKind::kTissue : ioct::sim::SceneKind::kAir;
     scene.seed = arguments.seed;
-    const auto key = ioct::demo::SimulatorApprovalKey();
+    const auto key = ioct::proto::ApprovalKey::Generate();  // this session's, shared with the stand-in robot
     ioct::host::SegmenterOptions projection_network;
     projection_network.model_path = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
     auto bscan_network = [&] { return ioct::demo::MakeBScanClasses(arguments.bscan_model); };

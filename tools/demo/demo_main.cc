@@ -251,7 +251,7 @@ int main(int argc, char** argv) {
     std::mt19937_64 rng(arguments.seed);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
     auto uniform = [&](double low, double high) { return low + (high - low) * unit(rng); };
-    const auto key = ioct::demo::SimulatorApprovalKey();
+    const auto key = ioct::proto::ApprovalKey::Generate();  // this run's: host and controller share it
 
     Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
     std::uint64_t next_plan_id = 1;  // unique over the controller session: it refuses replays
@@ -296,7 +296,7 @@ int main(int argc, char** argv) {
     std::printf("starting ioct-drive-sim, ioct-modbus-sim and ioct-controller (logs in %s/)\n",
                 arguments.run_dir.c_str());
     std::fflush(stdout);
-    ioct::demo::ProcessBench bench(bench_options);
+    ioct::demo::ProcessBench bench(bench_options, key);
     std::printf("controller enabled the drives; the microscope (ioct-sim microscope) starts per scene\n");
     std::fflush(stdout);
     // The eye is placed under the needle wherever the robot is: X_VR puts the robot's true tip at start_V.

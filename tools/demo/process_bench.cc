@@ -70,7 +70,8 @@ std::string ProcessBench::Tail(const ioct::tools::ChildProcess& process) const {
          (log.size() > keep ? log.substr(log.size() - keep) : log);
 }
 
-ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(options) {
+ProcessBench::ProcessBench(const ProcessBenchOptions& options, const ioct::proto::ApprovalKey& key)
+    : options_(options), key_(key) {
   options_.Validate();
   std::error_code error;
   std::filesystem::create_directories(options_.run_dir, error);
@@ -85,7 +86,7 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
   const std::string& bin = options_.bin_dir + "/";
   truth_file_ = dir + "/robot_truth.json";
   std::remove(truth_file_.c_str());
-  WriteFile(dir + "/approval.key", SimulatorApprovalKeyHex() + "\n");
+  key_.WriteKeyFile(dir + "/approval.key");
   nlohmann::json joints = nlohmann::json::array();
   for (int axis = 0; axis < 3; ++axis) {
     const std::string name(1, "xyz"[axis]);
@@ -212,7 +213,7 @@ std::string ProcessBench::AcknowledgeFaults() {
     (void)client_->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 0, milliseconds(5000));
   }
   const ioct::proto::LinkStatus reset = client_->ResetFaults(
-      SimulatorApprovalKey(), "demo operator acknowledged: " + faults, milliseconds(5000));
+      key_, "demo operator acknowledged: " + faults, milliseconds(5000));
   if (!reset.ok()) {
     throw std::runtime_error("ProcessBench: the fault reset failed: " + reset.ToString() +
                              Tail(*controller_));

@@ -47,7 +47,9 @@ class ProcessBench : public Bench {
   /// Starts the drive simulator, the Modbus simulator and the controller, connects to the controller and
   /// waits until it has enabled the drives. Throws std::runtime_error saying which process failed, with
   /// the tail of its log.
-  explicit ProcessBench(const ProcessBenchOptions& options);
+  /// `key` is the approval key the host signs with; the controller reads it from the run directory's
+  /// approval.key, written with mode 0600.
+  ProcessBench(const ProcessBenchOptions& options, const ioct::proto::ApprovalKey& key);
   ~ProcessBench() override;
 
   /// (Re)starts the microscope on `scene` with the needle hung on the robot by `mount`.
@@ -79,6 +81,7 @@ class ProcessBench : public Bench {
   void WaitUntilEnabled();
 
   ProcessBenchOptions options_;
+  ioct::proto::ApprovalKey key_;
   std::string truth_file_;
   std::unique_ptr<ioct::tools::ChildProcess> drives_;
   std::unique_ptr<ioct::tools::ChildProcess> io_;

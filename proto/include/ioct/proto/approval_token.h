@@ -86,12 +86,19 @@ class ApprovalKey {
   /// From hexadecimal text: at least 2 * kMinApprovalKeyBytes hex digits (an even number), surrounding
   /// whitespace ignored. Example: the output of `openssl rand -hex 32`.
   static ApprovalKey FromHex(const std::string& hex);
-  /// Reads a key file holding the hexadecimal text described in FromHex.
+  /// Reads a key file holding the hexadecimal text described in FromHex. The file must be a regular file
+  /// that neither group nor others may read or write (mode 0600 or stricter): a key others can read is
+  /// no secret; refused with the mode found and the chmod that fixes it.
   static ApprovalKey FromFile(const std::string& path);
+  /// A fresh random key of kMinApprovalKeyBytes (std::random_device), e.g. for one simulated session.
+  static ApprovalKey Generate();
   /// From raw bytes; at least kMinApprovalKeyBytes.
   static ApprovalKey FromBytes(std::vector<std::uint8_t> bytes);
 
   std::span<const std::uint8_t> bytes() const { return bytes_; }
+  /// Writes the key as a key file FromFile reads: hex text, created or truncated with mode 0600.
+  /// Throws std::runtime_error naming the path and the system's reason.
+  void WriteKeyFile(const std::string& path) const;
 
  private:
   explicit ApprovalKey(std::vector<std::uint8_t> bytes) : bytes_(std::move(bytes)) {}
