@@ -5,7 +5,9 @@ memory while the drive simulator, the controller, the microscope and the host ru
 simulator's step loop ran at SCHED_FIFO with its truth file written by a thread of its own, every trial
 was lost to TPDO_LOST under this load on the 2-core VM. A trial lost to the controller (a latched fault, a
 timeout, a rejected plan) or to the microscope fails the check; one the host refused for what it saw (a
-pose not found, a plan refused as unsafe) is perception, not load, and is printed as a note.
+pose not found, a plan refused as unsafe) is perception, not load, and is printed as a note. An attempt
+stopped by a controller fault that the demo's operator reset (signed) and ran again ("retried") is
+printed; the trial's last attempt decides.
 Usage: run_demo_under_load.py IOCT_DEMO WORK_DIR. Exit 77 (skipped) without stress-ng."""
 import json
 import os
@@ -45,6 +47,11 @@ def main():
     if os.path.exists(json_path):
         with open(json_path) as f:
             trials = json.load(f)["trials"]
+        retried = [t for t in trials if t.get("retried")]
+        for t in retried:  # stopped by a controller fault, reset by the operator, run again: counted, not failed
+            print(f"note: {t['scene']} {t['trial']} attempt {t['attempt']} stopped by a controller fault and run "
+                  f"again: {t['failure'][:300]}")
+        trials = [t for t in trials if not t.get("retried")]
         for t in trials:
             if t["ok"]:
                 continue

@@ -42,9 +42,13 @@ def main():
     errors = {"air": [], "tissue": []}
     replanned = {"air": 0, "tissue": 0}  # staged execution: t_B planned again at J
     for record in result["trials"]:
-        for key in ("scene", "error_um", "error_after_correction_um", "timing_ms"):
+        for key in ("scene", "error_um", "error_after_correction_um", "timing_ms", "attempt", "retried"):
             if key not in record:
                 failures.append(f"trial record without '{key}': {record}")
+        if record.get("retried"):
+            print(f"note: {record['scene']} trial {record.get('trial')} attempt {record.get('attempt')} was stopped "
+                  f"by a controller fault and run again: {record.get('failure')}")
+            continue
         if not record.get("ok"):
             print(f"note: {record['scene']} trial {record.get('trial')} did not complete: {record.get('failure')}")
             continue

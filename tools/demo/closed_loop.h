@@ -54,6 +54,8 @@ struct TrialRecord {
   std::string experiment;
   std::string scene;
   int trial = 0;
+  int attempt = 0;       ///< 0 first; the demo runs a navigation again after a controller fault
+  bool retried = false;  ///< this attempt was stopped by a controller fault and run again (next attempt)
   std::uint64_t seed = 0;
   bool ok = false;
   std::string failure;     ///< why the trial did not complete

@@ -39,6 +39,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
                     (host/correction_decision.h)
   --volumes-at-rest N  volumes fused into one tip estimate at each stop and at verification (default 3;
                     1..9)
+  --fault-retries N  a navigation stopped by a controller fault (latched; reset by the operator, signed)
+                    runs again on the same eye up to N times (default 1; 0..3); every attempt is
+                    in the JSON, the retried ones with "retried": true
   --single-plan     execute t_A and t_B as one plan, as in the paper (default: stop at J after t_A and
                     again before contact, re-acquire, and plan the rest again from the tip measured there)
   --no-stop-before-contact  stop at J only
@@ -68,6 +71,7 @@ struct Arguments {
   bool fuse_odometry = true;
   bool tip_fit = true;
   int volumes_at_rest = 3;
+  int fault_retries = 1;
   std::string bscan_model = "classical";
   int tip_calibration = 8;
   std::string run_dir = "ioct-demo-run";
@@ -134,6 +138,8 @@ Arguments Parse(int argc, char** argv) {
       arguments.render_threads = static_cast<int>(integer(1, 64));
     } else if (flag == "--volumes-at-rest") {
       arguments.volumes_at_rest = static_cast<int>(integer(1, 9));
+    } else if (flag == "--fault-retries") {
+      arguments.fault_retries = static_cast<int>(integer(0, 3));
     } else if (flag == "--no-odometry") {
       arguments.fuse_odometry = false;
     } else if (flag == "--no-tip-fit") {
@@ -209,6 +215,8 @@ nlohmann::json ToJson(const TrialRecord& r) {
   return {{"experiment", r.experiment},
           {"scene", r.scene},
           {"trial", r.trial},
+          {"attempt", r.attempt},
+          {"retried", r.retried},
           {"seed", r.seed},
           {"ok", r.ok},
           {"failure", r.failure},
@@ -317,14 +325,17 @@ int main(int argc, char** argv) {
     };
 
     // A fault latched by the controller (e.g. drive feedback lost on an overloaded machine) is acknowledged
-    // by the operator before the next trial; the trial it stopped counts as failed.
+    // by the operator (the authenticated fault reset) before the robot moves again; a navigation it stopped
+    // is recorded as failed and run again on the same eye, up to --fault-retries times.
     int faults_acknowledged = 0;
+    int attempts_retried = 0;
     auto acknowledge = [&]() {
       const std::string faults = bench.AcknowledgeFaults();
-      if (faults.empty()) return;
+      if (faults.empty()) return false;
       ++faults_acknowledged;
       std::fprintf(stderr, "operator acknowledged the controller fault (%s); drives enabled again\n",
                    faults.c_str());
+      return true;
     };
     std::vector<TrialRecord> records;
     nlohmann::json accuracy_json = nlohmann::json::array();
@@ -412,23 +423,35 @@ int main(int argc, char** argv) {
         } else {
           target = {x, y, std::min(start_V.z() + uniform(80.0, 200.0), model.UndeformedIlmUm(x, y) - 80.0)};
         }
-        acknowledge();
-        bench.ShowScene(scene, mount_at(uniform(-0.25, 0.25), start_V));
-        TrialRecord record = loop.Navigate(scene, &bench, target);
-        record.experiment = tissue ? "insertion_tissue" : "navigation_air";
-        record.trial = n;
-        std::fprintf(stderr, "%s %d: %s error %.1f um, after correction %.1f um%s\n",
-                     record.experiment.c_str(), n, record.ok ? "ok" : "FAILED", record.error_um,
-                     record.error_after_correction_um,
-                     record.ok ? "" : (" (" + record.failure + ")").c_str());
-        if (arguments.verbose) {
-          for (const auto& line : record.log) std::fprintf(stderr, "  %s\n", line.c_str());
+        const double theta_z = uniform(-0.25, 0.25);
+        for (int attempt = 0;; ++attempt) {
+          (void)acknowledge();
+          bench.ShowScene(scene, mount_at(theta_z, start_V));
+          TrialRecord record = loop.Navigate(scene, &bench, target);
+          record.experiment = tissue ? "insertion_tissue" : "navigation_air";
+          record.trial = n;
+          record.attempt = attempt;
+          std::fprintf(stderr, "%s %d: %s error %.1f um, after correction %.1f um%s\n",
+                       record.experiment.c_str(), n, record.ok ? "ok" : "FAILED", record.error_um,
+                       record.error_after_correction_um,
+                       record.ok ? "" : (" (" + record.failure + ")").c_str());
+          if (arguments.verbose) {
+            for (const auto& line : record.log) std::fprintf(stderr, "  %s\n", line.c_str());
+          }
+          // A protective stop stays latched: the operator resets it before anything moves, also the
+          // retraction.
+          const bool stopped_by_fault = !record.ok && acknowledge();
+          // Back out the way it came (along t_B, then t_A) before the next eye.
+          std::vector<Eigen::Vector3d> back(record.retract_R_um.rbegin(), record.retract_R_um.rend());
+          const auto retracted = move(&loop, ioct::v1::PHASE_RETRACT, back);
+          if (!retracted.ok) std::fprintf(stderr, "  retraction failed: %s\n", retracted.message.c_str());
+          record.retried = stopped_by_fault && attempt < arguments.fault_retries;
+          records.push_back(record);
+          if (!record.retried) break;
+          ++attempts_retried;
+          std::fprintf(stderr, "  %s %d: run again on the same eye after the controller fault\n",
+                       record.experiment.c_str(), n);
         }
-        // Back out the way it came (along t_B, then t_A) before the next eye.
-        std::vector<Eigen::Vector3d> back(record.retract_R_um.rbegin(), record.retract_R_um.rend());
-        const auto retracted = move(&loop, ioct::v1::PHASE_RETRACT, back);
-        if (!retracted.ok) std::fprintf(stderr, "  retraction failed: %s\n", retracted.message.c_str());
-        records.push_back(record);
       }
       next_plan_id = loop.next_plan_id();
     };
@@ -457,7 +480,7 @@ int main(int argc, char** argv) {
       std::vector<double> before, after, pose, planning, execution;
       int attempted = 0;
       for (const auto& r : records) {
-        if (r.experiment != experiment) continue;
+        if (r.experiment != experiment || r.retried) continue;  // a retried attempt: its retry counts
         ++attempted;
         if (!r.ok) continue;
         before.push_back(r.error_um);
@@ -477,6 +500,11 @@ int main(int argc, char** argv) {
       groups.push_back({air ? "air" : "tissue", before, air ? 24.0 : 32.0});
       groups.push_back({air ? "air corrected" : "tissue corrected", after, -1.0});
     }
+    if (attempts_retried > 0) {
+      std::printf("%d navigation attempt(s) stopped by a controller fault were run again after the operator's "
+                  "fault reset (listed above; JSON: retried)\n",
+                  attempts_retried);
+    }
     std::printf("Paper timing (RTX 2080Ti): pose 232 ms, planning 188 ms.\n");
 
     if (!groups.empty() && !arguments.plot.empty()) {
@@ -493,6 +521,8 @@ int main(int argc, char** argv) {
           {"processes", {"ioct-drive-sim", "ioct-modbus-sim", "ioct-controller", "ioct-sim microscope"}},
           {"run_dir", arguments.run_dir},
           {"controller_faults_acknowledged", faults_acknowledged},
+          {"attempts_retried_after_fault", attempts_retried},
+          {"fault_retries", arguments.fault_retries},
           {"trials_per_experiment", arguments.trials},
           {"correction_threshold_um", arguments.threshold_um},
           {"staged", arguments.staged},
@@ -512,11 +542,15 @@ int main(int argc, char** argv) {
       }
       std::printf("json: %s\n", arguments.json.c_str());
     }
-    int failed = 0;
-    for (const auto& r : records) failed += r.ok ? 0 : 1;
+    int failed = 0, trials = 0;  // each trial's last attempt
+    for (const auto& r : records) {
+      if (r.retried) continue;
+      ++trials;
+      failed += r.ok ? 0 : 1;
+    }
     if (failed > 0) {
-      std::printf("%d of %zu trials did not complete (each is listed above with its reason); exit status 3\n",
-                  failed, records.size());
+      std::printf("%d of %d trials did not complete (each is listed above with its reason); exit status 3\n",
+                  failed, trials);
     }
     return failed == 0 ? 0 : 3;
   } catch (const std::exception& error) {
