@@ -149,6 +149,11 @@ void ControllerConfig::Validate() const {
   CheckRange("fault_reset_timeout_ms", static_cast<double>(fault_reset_timeout.count()), 10, 10'000, false);
   CheckRange("max_approval_validity_ms", static_cast<double>(max_approval_validity.count()), 100, 600'000,
              false);
+  CheckRange("session_idle_timeout_ms", static_cast<double>(session_idle_timeout.count()), 100, 60'000, false);
+  if (session_idle_timeout < heartbeat_timeout) {
+    Refuse("session_idle_timeout_ms = " + std::to_string(session_idle_timeout.count()) +
+           " is shorter than heartbeat_timeout_ms = " + std::to_string(heartbeat_timeout.count()));
+  }
 
   const BusLoad load = ComputeBusLoad({.joint_count = static_cast<int>(joints.size()),
                                        .period = period,
@@ -211,7 +216,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
       {"joints", "tip_offset_R_um", "workspace_min_R_um", "workspace_max_R_um", "phase_limits",
        "max_contact_speed_um_per_s", "period_us", "can_bitrate_bit_per_s", "heartbeat_timeout_ms",
        "following_error_limit_um", "plan_start_tolerance_um", "stop_decel_um_per_s2", "state_period_ms",
-       "drive_heartbeat_period_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms", "max_approval_validity_ms",
+       "drive_heartbeat_period_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms", "max_approval_validity_ms", "session_idle_timeout_ms",
        "approval_key_file"},
       "");
   ControllerConfig config = DefaultControllerConfig();
@@ -274,6 +279,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   milliseconds("drive_heartbeat_period_ms", config.drive_heartbeat_period);
   milliseconds("fault_reset_timeout_ms", config.fault_reset_timeout);
   milliseconds("max_approval_validity_ms", config.max_approval_validity);
+  milliseconds("session_idle_timeout_ms", config.session_idle_timeout);
   if (root.contains("approval_key_file"))
     config.approval_key_file = Get<std::string>(root, "approval_key_file", "");
   config.Validate();

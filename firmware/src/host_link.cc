@@ -102,14 +102,23 @@ void HostLink::Serve(ioct::proto::Connection& connection, const std::atomic<bool
   }
   ioct::v1::HostToController message;
   const auto hello_deadline = std::chrono::steady_clock::now() + kHelloDeadline;
+  auto last_message = std::chrono::steady_clock::now();
   while (!stop.load()) {
-    if (!hello_seen_ && std::chrono::steady_clock::now() > hello_deadline) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!hello_seen_ && now > hello_deadline) {
       SendReject(connection, ioct::v1::REJECT_CODE_PROTOCOL,
                  "no Hello within " + std::to_string(kHelloDeadline.count()) + " ms of connecting");
       return;
     }
+    if (hello_seen_ && now - last_message > config_.session_idle_timeout) {
+      SendReject(connection, ioct::v1::REJECT_CODE_PROTOCOL,
+                 "no message for " + std::to_string(config_.session_idle_timeout.count()) +
+                     " ms (session_idle_timeout_ms): session closed");
+      return;
+    }
     const ioct::proto::LinkStatus received = connection.Receive(&message, kReceiveSlice);
     if (received.ok()) {
+      last_message = std::chrono::steady_clock::now();
       if (!Handle(connection, message)) return;
     } else if (received.code() == ioct::proto::LinkCode::kClosed) {
       return;

@@ -29,12 +29,11 @@ struct LinkRig {
   std::unique_ptr<HostLink> link;
   std::thread thread;
 
-  LinkRig() {
+  explicit LinkRig(const ControllerConfig& config = DefaultControllerConfig()) {
     auto endpoint = ioct::proto::Endpoint::Parse("tcp:127.0.0.1:0");
     auto listener = ioct::proto::Listener::Listen(endpoint.value(), ioct::proto::kMaxMotionMessageBytes);
     REQUIRE(listener.ok());
-    link =
-        std::make_unique<HostLink>(std::move(listener.value()), DefaultControllerConfig(), Key(), *channels);
+    link = std::make_unique<HostLink>(std::move(listener.value()), config, Key(), *channels);
     thread = std::thread([this] { link->Run(stop); });
   }
   ~LinkRig() {
@@ -363,4 +362,32 @@ TEST_CASE("HostLink closes a connection that completes no Hello within a second,
   CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_PROTOCOL);
   CHECK(std::chrono::steady_clock::now() - partial_since < milliseconds(1500));
   const ioct::proto::Connection host = rig.StartSession();  // the real host's session starts
+}
+
+TEST_CASE("HostLink closes a session that goes silent after its Hello, ends it, and serves the next host") {
+  ControllerConfig config = DefaultControllerConfig();
+  config.session_idle_timeout = milliseconds(300);
+  config.Validate();
+  LinkRig rig(config);
+  ioct::proto::Connection quiet = rig.StartSession();
+  const auto started = std::chrono::steady_clock::now();
+  ioct::v1::ControllerToHost answer;
+  // It keeps the one host slot while it talks (heartbeats for 0.5 s)...
+  ioct::v1::HostToController heartbeat;
+  for (std::uint64_t counter = 1; counter <= 10; ++counter) {
+    heartbeat.mutable_heartbeat()->set_counter(counter);
+    REQUIRE(quiet.Send(heartbeat).ok());
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  HostCommand command;
+  while (rig.channels->commands.TryPop(&command)) CHECK(command.kind == HostCommand::Kind::kHeartbeat);
+  // ... and loses it 300 ms after its last message.
+  REQUIRE(LinkRig::ReceiveUntil(
+      quiet, [](const auto& m) { return m.has_reject(); }, &answer, milliseconds(3000)));
+  CHECK(answer.reject().code() == ioct::v1::REJECT_CODE_PROTOCOL);
+  CHECK(answer.reject().message().find("session_idle_timeout_ms") != std::string::npos);
+  CHECK(std::chrono::steady_clock::now() - started >= milliseconds(750));
+  REQUIRE(rig.NextCommand(&command));
+  CHECK(command.kind == HostCommand::Kind::kSessionEnded);  // a running plan would stop
+  const ioct::proto::Connection next = rig.StartSession();
 }

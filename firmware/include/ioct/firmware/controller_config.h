@@ -71,6 +71,10 @@ struct ControllerConfig {
   /// Longest an approval may be valid for when the controller receives the plan (its expiry minus the
   /// controller's time), 100..600000 ms; a plan whose approval expires later is refused.
   std::chrono::milliseconds max_approval_validity{60'000};
+  /// A session that sends nothing (no heartbeat either) for this long is closed, 100..60000 ms and at
+  /// least heartbeat_timeout: its plan has stopped on the heartbeat watchdog already, and the one host
+  /// slot is free again for the host that replaces it.
+  std::chrono::milliseconds session_idle_timeout{2'000};
   /// Hex key file shared with the host (ioct/proto/approval_token.h); relative paths are resolved
   /// against the configuration file's folder by LoadControllerConfig.
   std::string approval_key_file;
