@@ -19,6 +19,8 @@ void MicroscopeReceiverOptions::Validate() const {
   }
   if (hello_timeout.count() < 1)
     throw std::invalid_argument("MicroscopeReceiverOptions: hello_timeout < 1 ms");
+  if (takeover_silence.count() < 1)
+    throw std::invalid_argument("MicroscopeReceiverOptions: takeover_silence < 1 ms");
   assembler.Validate();
 }
 
@@ -72,6 +74,8 @@ void MicroscopeReceiver::Problem(const std::string& text) {
 }
 
 bool MicroscopeReceiver::AcceptPending() {
+  // A live stream is not interrupted: a second microscope waits in the listen backlog.
+  if (connection_ && Clock::now() - last_message_ < options_.takeover_silence) return false;
   const auto wait = connection_ ? std::chrono::milliseconds(0) : std::chrono::milliseconds(50);
   proto::LinkResult<proto::Connection> accepted = listener_.Accept(wait);
   if (!accepted.ok()) return false;
@@ -91,7 +95,13 @@ bool MicroscopeReceiver::AcceptPending() {
             std::to_string(message.hello().protocol_version()) + "); connection closed");
     return false;
   }
+  if (connection_) {
+    Problem("microscope " + connection_->peer() + " silent for " +
+            std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - last_message_).count()) +
+            " ms: replaced by '" + message.hello().name() + "' (" + connection.peer() + ")");
+  }
   connection_ = std::move(connection);
+  last_message_ = Clock::now();
   assembler_.Restart();  // its volume ids start again; the buffers stay
   std::lock_guard<std::mutex> lock(mutex_);
   ++connections_;
@@ -123,6 +133,7 @@ void MicroscopeReceiver::Run() {
     if (!connection_) continue;
     const proto::LinkStatus status = connection_->Receive(&message, std::chrono::milliseconds(20));
     const Clock::time_point now = Clock::now();
+    if (status.ok()) last_message_ = now;
     if (status.code() == proto::LinkCode::kTimeout) {
       Publish(now);
       continue;

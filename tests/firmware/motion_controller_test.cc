@@ -462,7 +462,7 @@ TEST_CASE("A fault reset clears a latched drive fault and enables the drives, bu
   CHECK(rig.Last(ControllerEvent::Kind::kPlanCompleted)->plan_id == 20);
 }
 
-TEST_CASE("A fault reset while the E-stop is pressed is refused; after its release a reset enables") {
+TEST_CASE("A fault reset while the E-stop is pressed is refused, and after its release a reset enables") {
   Rig rig(/*safety_io=*/true);
   rig.Safety(false, true);
   rig.Tick(3);

@@ -39,7 +39,7 @@ TEST_CASE("With the significance test, an offset inside the tip's uncertainty ta
   CHECK(decision.message.find("uncertainty") != std::string::npos);
 }
 
-TEST_CASE("A significant offset takes a step; the test follows the covariance's shape") {
+TEST_CASE("A significant offset takes a step, and the test follows the covariance's shape") {
   // 15 um along x: significant with 3 um sigma along x, not with 14 um sigma along x and 3 um elsewhere.
   Eigen::Matrix3d elongated = Isotropic(3.0);
   elongated(0, 0) = 14.0 * 14.0;

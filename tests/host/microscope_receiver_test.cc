@@ -15,14 +15,14 @@ namespace {
 
 using std::chrono::milliseconds;
 
-proto::Connection ConnectAsMicroscope(const MicroscopeReceiver& receiver) {
+proto::Connection ConnectAsMicroscope(const MicroscopeReceiver& receiver, const std::string& name = "test-scanner") {
   auto connected = proto::Connection::Connect(proto::Endpoint::Parse(receiver.endpoint()).value(),
                                               proto::kMaxBScanMessageBytes, milliseconds(2000));
   REQUIRE(connected.ok());
   ioct::v1::MicroscopeToHost hello;
   hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
   hello.mutable_hello()->set_role(ioct::v1::ROLE_MICROSCOPE);
-  hello.mutable_hello()->set_name("test-scanner");
+  hello.mutable_hello()->set_name(name);
   REQUIRE(connected.value().Send(hello).ok());
   return std::move(connected.value());
 }
@@ -69,6 +69,67 @@ TEST_CASE("MicroscopeReceiver survives running out of memory for a volume: conne
   // The receiver still serves: a new microscope is accepted.
   proto::Connection second = ConnectAsMicroscope(receiver);
   CHECK(WaitFor([&] { return receiver.connections() == 2; }));
+}
+
+// One B-scan of a small 2-B-scan volume (4 A-scans of 4 samples).
+ioct::v1::MicroscopeToHost SmallBScan(std::uint64_t volume_id, std::uint32_t index) {
+  ioct::v1::MicroscopeToHost message;
+  ioct::v1::BScan& bscan = *message.mutable_bscan();
+  bscan.set_volume_id(volume_id);
+  bscan.set_bscan_index(index);
+  bscan.set_bscan_count(2);
+  bscan.set_ascan_count(4);
+  bscan.set_samples_per_ascan(4);
+  bscan.set_sample_type(ioct::v1::SAMPLE_TYPE_UINT8);
+  bscan.set_spacing_x_um(10.0);
+  bscan.set_spacing_y_um(10.0);
+  bscan.set_spacing_z_um(3.0);
+  bscan.set_payload(std::string(16, '\x20'));
+  return message;
+}
+
+TEST_CASE("A second microscope cannot cut into a live stream and takes over once the first falls silent") {
+  MicroscopeReceiverOptions options;
+  options.endpoint = "tcp:127.0.0.1:0";
+  options.takeover_silence = milliseconds(300);
+  auto listening = MicroscopeReceiver::Listen(options);
+  REQUIRE(listening.ok());
+  MicroscopeReceiver& receiver = *listening.value();
+  proto::Connection first = ConnectAsMicroscope(receiver, "first");
+  REQUIRE(WaitFor([&] { return receiver.connections() == 1; }));
+  proto::Connection second = ConnectAsMicroscope(receiver, "second");  // waits in the backlog
+  // The first streams for a second, a B-scan every 20 ms: the second is never accepted meanwhile.
+  std::uint64_t volume = 1;
+  for (int n = 0; n < 50; ++n) {
+    REQUIRE(first.Send(SmallBScan(volume, static_cast<std::uint32_t>(n % 2))).ok());
+    if (n % 2 == 1) ++volume;
+    std::this_thread::sleep_for(milliseconds(20));
+    CHECK(receiver.connections() == 1);
+  }
+  CHECK(receiver.volumes_assembled() >= 10);
+  // Silent (hung, connection still open): after 300 ms the second replaces it.
+  const auto silent_since = std::chrono::steady_clock::now();
+  REQUIRE(WaitFor([&] { return receiver.connections() == 2; }));
+  CHECK(std::chrono::steady_clock::now() - silent_since >= milliseconds(250));
+  CHECK_MESSAGE(receiver.last_problem().find("replaced by 'second'") != std::string::npos, receiver.last_problem());
+}
+
+TEST_CASE("A microscope that closes its connection is replaced at once by the next") {
+  MicroscopeReceiverOptions options;
+  options.endpoint = "tcp:127.0.0.1:0";
+  options.takeover_silence = milliseconds(5000);
+  auto listening = MicroscopeReceiver::Listen(options);
+  REQUIRE(listening.ok());
+  MicroscopeReceiver& receiver = *listening.value();
+  {
+    proto::Connection first = ConnectAsMicroscope(receiver, "first");
+    REQUIRE(WaitFor([&] { return receiver.connections() == 1; }));
+    REQUIRE(first.Send(SmallBScan(1, 0)).ok());
+  }  // closed: the restarted scanner
+  const auto closed_at = std::chrono::steady_clock::now();
+  proto::Connection restarted = ConnectAsMicroscope(receiver, "restarted");
+  REQUIRE(WaitFor([&] { return receiver.connections() == 2; }));
+  CHECK(std::chrono::steady_clock::now() - closed_at < milliseconds(1000));
 }
 
 }  // namespace

@@ -1,8 +1,10 @@
 #pragma once
 /// @file The host service's microscope link (proto/ioct/v1/bscan.proto): listens for the microscope,
 /// checks its Hello (role MICROSCOPE, our protocol version), feeds every BScan to a BScanAssembler on
-/// its own thread, and hands out assembled volumes. A microscope that connects anew replaces the old one
-/// (its volume ids start again), so a restarted scanner needs no restart of the host. Volumes above the
+/// its own thread, and hands out assembled volumes. One microscope at a time: a second one that connects
+/// while the current one streams waits, unanswered, until the current one has closed or been silent for
+/// takeover_silence; then it replaces it (its volume ids start again), so a restarted scanner needs no
+/// restart of the host, and a second one cannot cut into a live stream. Volumes above the
 /// assembler's max_volume_bytes are rejected before allocating; when memory still runs out
 /// (std::bad_alloc), that microscope's connection is dropped, the reason printed to stderr and kept in
 /// last_problem(), and the receiver goes on serving.
@@ -31,6 +33,9 @@ struct MicroscopeReceiverOptions {
   std::string endpoint = "tcp:127.0.0.1:7300";  ///< where to listen (tcp port 0: any free port)
   BScanAssemblerOptions assembler;
   std::chrono::milliseconds hello_timeout{2000};  ///< a connection must say Hello within this, >= 1 ms
+  /// A new microscope replaces the current one only after the current one sent nothing for this long,
+  /// >= 1 ms (a scanner streams B-scans every few milliseconds).
+  std::chrono::milliseconds takeover_silence{500};
   void Validate() const;
 };
 
@@ -68,6 +73,7 @@ class MicroscopeReceiver {
   proto::Listener listener_;
   MicroscopeReceiverOptions options_;
   std::optional<proto::Connection> connection_;
+  std::chrono::steady_clock::time_point last_message_{};  ///< connection_'s latest message (or accept)
   BScanAssembler assembler_;
   Volume taken_volume_;
   AxialProjection taken_projection_;
