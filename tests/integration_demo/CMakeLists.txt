@@ -6,6 +6,11 @@ if(IOCT_BUILD_TESTS AND TARGET ioct-demo)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/run_short_demo.py
                    $<TARGET_FILE:ioct-demo> ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(integration_demo.short_run PROPERTIES LABELS "integration" TIMEOUT 900)
+  # A protective stop injected during a navigation (safety I/O frozen): reset, retried, counted (issue 14).
+  add_test(NAME integration_demo.fault_retry
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/run_demo_fault_retry.py
+                   $<TARGET_FILE:ioct-demo> ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(integration_demo.fault_retry PROPERTIES LABELS "integration" TIMEOUT 900)
   # The same loop beside background load (stress-ng): every trial must complete (issue 14).
   add_test(NAME integration_demo.under_load
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/run_demo_under_load.py

@@ -212,11 +212,18 @@ std::string ProcessBench::AcknowledgeFaults() {
   if (!client_->latest_state()) {
     (void)client_->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 0, milliseconds(5000));
   }
-  const ioct::proto::LinkStatus reset = client_->ResetFaults(
-      key_, "demo operator acknowledged: " + faults, milliseconds(5000));
-  if (!reset.ok()) {
-    throw std::runtime_error("ProcessBench: the fault reset failed: " + reset.ToString() +
-                             Tail(*controller_));
+  // The controller refuses a reset while the cause persists (e.g. the safety I/O still silent): the
+  // operator waits and tries again, for up to 10 s.
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  for (;;) {
+    const ioct::proto::LinkStatus reset = client_->ResetFaults(
+        key_, "demo operator acknowledged: " + faults, milliseconds(5000));
+    if (reset.ok()) break;
+    if (std::chrono::steady_clock::now() > give_up) {
+      throw std::runtime_error("ProcessBench: the fault reset failed for 10 s: " + reset.ToString() +
+                               Tail(*controller_));
+    }
+    std::this_thread::sleep_for(milliseconds(250));
   }
   WaitUntilEnabled();
   return faults;

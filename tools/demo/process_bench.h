@@ -65,10 +65,11 @@ class ProcessBench : public Bench {
   Eigen::Vector3d TrueTip_V() override { return mount_.X_VR * TrueTip_R(); }
 
   /// When the controller has latched a fault: the operator acknowledges it with the authenticated fault
-  /// reset (ControllerClient::ResetFaults, signed with the simulator's approval key; a new session would
-  /// reset nothing) and waits until the drives are enabled with no fault. Returns the faults acknowledged
-  /// ("" when there were none); throws std::runtime_error when the reset is refused or the controller does
-  /// not enable again.
+  /// reset (ControllerClient::ResetFaults, signed with the run's approval key; a new session would
+  /// reset nothing) and waits until the drives are enabled with no fault. A reset refused while the cause
+  /// persists is tried again every 250 ms for up to 10 s. Returns the faults acknowledged ("" when there
+  /// were none); throws std::runtime_error when the reset is still refused after that or the controller
+  /// does not enable again.
   std::string AcknowledgeFaults();
 
   const std::string& run_dir() const { return options_.run_dir; }
