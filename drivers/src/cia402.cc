@@ -162,4 +162,19 @@ const char* OperationModeName(std::int8_t mode) {
   }
 }
 
+const char* AbortConnectionOptionName(std::int16_t code) {
+  switch (code) {
+    case 0:
+      return "no-action";
+    case 1:
+      return "fault-signal";
+    case 2:
+      return "disable-voltage";
+    case 3:
+      return "quick-stop";
+    default:
+      return code < 0 ? "manufacturer-specific" : "reserved";
+  }
+}
+
 }  // namespace ioct::drivers

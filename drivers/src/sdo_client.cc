@@ -90,17 +90,42 @@ void SdoClient::SendAbort(ObjectAddress address, std::uint32_t abort_code) {
   (void)bus_.Send(frame);  // best effort: the transfer has failed already
 }
 
+void SdoClient::SetWaitHandler(WaitHandler handler, std::chrono::microseconds interval) {
+  IOCT_CHECK(interval.count() > 0,
+             "SdoClient::SetWaitHandler: interval " + std::to_string(interval.count()) + " us must be > 0");
+  wait_handler_ = std::move(handler);
+  wait_interval_ = interval;
+}
+
+void SdoClient::CallWaitHandler() {
+  if (wait_handler_) wait_handler_(clock_.Now());
+}
+
 DriverStatus SdoClient::Request(const hal::CanFrame& request, hal::CanFrame& response, const char* transfer,
                                 ObjectAddress address) {
+  CallWaitHandler();
   if (const hal::HalStatus sent = bus_.Send(request); !sent.ok()) {
     return DriverStatus::FromHal(sent, "SDO request send");
   }
   const hal::TimePoint deadline = clock_.Now() + options_.response_timeout;
   const std::uint32_t response_id = cob::kSdoTx + node_id_;
+  // With a wait handler the wait is cut into slices; their number is bounded as well as the time, so a
+  // bus that returns at once (a mock) with a clock that stands still cannot keep the client here.
+  const std::int64_t max_slices =
+      wait_handler_ ? options_.response_timeout / wait_interval_ + 2 : std::int64_t{1};
+  std::int64_t slices = 0;
   while (true) {
-    const auto remaining = std::chrono::duration_cast<std::chrono::microseconds>(deadline - clock_.Now());
+    const auto remaining =
+        std::max(std::chrono::duration_cast<std::chrono::microseconds>(deadline - clock_.Now()),
+                 std::chrono::microseconds(0));
+    const auto wait = wait_handler_ ? std::min(remaining, wait_interval_) : remaining;
     hal::CanFrame frame;
-    const hal::HalStatus received = bus_.Receive(frame, std::max(remaining, std::chrono::microseconds(0)));
+    const hal::HalStatus received = bus_.Receive(frame, wait);
+    if (received.code() == hal::HalCode::kTimeout && wait_handler_ && ++slices < max_slices &&
+        clock_.Now() < deadline) {
+      CallWaitHandler();
+      continue;
+    }
     if (received.code() == hal::HalCode::kTimeout ||
         (received.ok() && clock_.Now() > deadline && frame.id != response_id)) {
       SendAbort(address, sdo_abort::kTimeout);
@@ -114,6 +139,7 @@ DriverStatus SdoClient::Request(const hal::CanFrame& request, hal::CanFrame& res
     }
     if (frame.id != response_id || frame.extended || frame.remote || frame.error) {
       if (unmatched_) unmatched_(frame);
+      CallWaitHandler();
       continue;
     }
     if (frame.dlc < 8) {
@@ -257,6 +283,9 @@ DriverStatus SdoClient::ReadU32(ObjectAddress address, std::uint32_t& value) {
 DriverStatus SdoClient::ReadI8(ObjectAddress address, std::int8_t& value) {
   return ReadTyped(*this, address, value);
 }
+DriverStatus SdoClient::ReadI16(ObjectAddress address, std::int16_t& value) {
+  return ReadTyped(*this, address, value);
+}
 DriverStatus SdoClient::ReadI32(ObjectAddress address, std::int32_t& value) {
   return ReadTyped(*this, address, value);
 }
@@ -270,6 +299,9 @@ DriverStatus SdoClient::WriteU32(ObjectAddress address, std::uint32_t value) {
   return WriteTyped(*this, address, value);
 }
 DriverStatus SdoClient::WriteI8(ObjectAddress address, std::int8_t value) {
+  return WriteTyped(*this, address, value);
+}
+DriverStatus SdoClient::WriteI16(ObjectAddress address, std::int16_t value) {
   return WriteTyped(*this, address, value);
 }
 DriverStatus SdoClient::WriteI32(ObjectAddress address, std::int32_t value) {

@@ -1,13 +1,16 @@
-// CiA 301 services: COB-IDs, NMT, heartbeat consumer, SYNC producer, EMCY, SDO abort texts, statuses.
+// CiA 301 services: COB-IDs, NMT, heartbeat consumer and producer, SYNC producer, EMCY, SDO abort texts,
+// statuses.
 #include <doctest/doctest.h>
 
 #include <stdexcept>
 #include <string>
 
 #include "ioct/drivers/canopen.h"
+#include "ioct/drivers/cia402.h"
 #include "ioct/drivers/driver_status.h"
 #include "ioct/drivers/emcy.h"
 #include "ioct/drivers/heartbeat_consumer.h"
+#include "ioct/drivers/heartbeat_producer.h"
 #include "ioct/drivers/nmt_master.h"
 #include "ioct/drivers/sdo_abort.h"
 #include "ioct/drivers/sync_producer.h"
@@ -65,6 +68,57 @@ TEST_CASE("HeartbeatConsumer expires after its timeout and notices a reboot") {
   consumer.OnHeartbeat(NmtState::kBootUp, t0 + 200ms);
   CHECK(consumer.restarted());
   CHECK_THROWS_AS(HeartbeatConsumer(0us), std::invalid_argument);
+}
+
+TEST_CASE("HeartbeatProducer sends 0x700 + node with its NMT state on a fixed grid, without bursts") {
+  hal::MockCanBus bus;
+  HeartbeatProducer producer(bus, 127, 20ms);
+  const hal::TimePoint t0 = hal::TimePoint{} + 1s;
+  REQUIRE(producer.Poll(t0).ok());  // the first call sends at once
+  REQUIRE(bus.sent().size() == 1);
+  CHECK(bus.sent()[0].id == 0x77F);
+  CHECK(bus.sent()[0].dlc == 1);
+  CHECK(bus.sent()[0].data[0] == 0x05);  // operational
+  for (auto t = 1ms; t <= 100ms; t += 1ms) REQUIRE(producer.Poll(t0 + t).ok());
+  CHECK(producer.sent() == 6);  // t0, +20, +40, +60, +80, +100 ms
+  CHECK(producer.last_sent() == t0 + 100ms);
+  // A call 2 ms late keeps the grid: the next one is due at +140 ms, not +142 ms.
+  REQUIRE(producer.Poll(t0 + 122ms).ok());
+  REQUIRE(producer.Poll(t0 + 139ms).ok());
+  CHECK(producer.sent() == 7);
+  REQUIRE(producer.Poll(t0 + 140ms).ok());
+  CHECK(producer.sent() == 8);
+  // After a 300 ms stall: one heartbeat, and the grid restarts from then.
+  REQUIRE(producer.Poll(t0 + 440ms).ok());
+  REQUIRE(producer.Poll(t0 + 441ms).ok());
+  CHECK(producer.sent() == 9);
+  REQUIRE(producer.Poll(t0 + 460ms).ok());
+  CHECK(producer.sent() == 10);
+  // A refused send is retried at the next call.
+  bus.FailNextSends(1);
+  CHECK(producer.Poll(t0 + 480ms).code() == DriverCode::kBus);
+  REQUIRE(producer.Poll(t0 + 481ms).ok());
+  CHECK(producer.sent() == 11);
+  CHECK(producer.last_sent() == t0 + 481ms);
+  HeartbeatProducer pre_operational(bus, 5, 100ms, NmtState::kPreOperational);
+  REQUIRE(pre_operational.Poll(t0).ok());
+  CHECK(bus.sent().back().id == 0x705);
+  CHECK(bus.sent().back().data[0] == 0x7F);
+  CHECK_THROWS_AS(HeartbeatProducer(bus, 0, 20ms), std::invalid_argument);
+  CHECK_THROWS_AS(HeartbeatProducer(bus, 128, 20ms), std::invalid_argument);
+  CHECK_THROWS_AS(HeartbeatProducer(bus, 1, 0ms), std::invalid_argument);
+  CHECK_THROWS_AS(HeartbeatProducer(bus, 1, 65536ms), std::invalid_argument);
+}
+
+TEST_CASE("A consumer heartbeat time entry packs the producer's node id above the time in ms") {
+  static_assert(ConsumerHeartbeatEntry(127, 100) == 0x007F0064);
+  static_assert(ConsumerHeartbeatEntry(1, 65535) == 0x0001FFFF);
+  CHECK(ConsumerHeartbeatNode(0x007F0064) == 127);
+  CHECK(ConsumerHeartbeatTimeMs(0x007F0064) == 100);
+  CHECK(std::string(AbortConnectionOptionName(3)) == "quick-stop");
+  CHECK(std::string(AbortConnectionOptionName(1)) == "fault-signal");
+  CHECK(std::string(AbortConnectionOptionName(-2)) == "manufacturer-specific");
+  CHECK(std::string(AbortConnectionOptionName(9)) == "reserved");
 }
 
 TEST_CASE("SyncProducer sends SYNC with and without a counter") {

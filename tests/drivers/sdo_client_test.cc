@@ -127,6 +127,45 @@ TEST_CASE("SdoClient hands frames that are not its responses to the unmatched-fr
   CHECK(heartbeats == 1);
 }
 
+TEST_CASE("SdoClient calls its wait handler before each request and in slices while it waits") {
+  hal::MockCanBus bus;
+  hal::MockClock clock;
+  SdoClient sdo(bus, clock, 7, {std::chrono::milliseconds(20)});
+  std::vector<hal::TimePoint> calls;
+  // The mock bus returns at once; the handler stands in for the time a real wait takes.
+  sdo.SetWaitHandler(
+      [&](hal::TimePoint now) {
+        calls.push_back(now);
+        clock.Advance(std::chrono::milliseconds(5));
+      },
+      std::chrono::microseconds(5000));
+  std::uint16_t statusword = 0;
+  const DriverStatus status = sdo.ReadU16({od::kStatusword, 0}, statusword);
+  CHECK(status.code() == DriverCode::kTimeout);  // the response timeout is unchanged
+  CHECK(calls.size() >= 4);                      // 20 ms in slices of 5 ms
+  CHECK(calls.size() <= 6);
+  CHECK(bus.waited() <= std::chrono::microseconds(6 * 5000));
+  // Answered at once: one call, before the request.
+  calls.clear();
+  bus.SetResponder([](const CanFrame& sent, hal::MockCanBus& b) {
+    if (sent.data[0] == 0x40) b.Inject(Response(7, {0x4B, 0x41, 0x60, 0x00, 0x37, 0x02, 0, 0}));
+  });
+  REQUIRE(sdo.ReadU16({od::kStatusword, 0}, statusword).ok());
+  CHECK(statusword == 0x0237);
+  CHECK(calls.size() == 1);
+}
+
+TEST_CASE("SdoClient's wait slices stay bounded when neither the bus nor the clock moves") {
+  hal::MockCanBus bus;
+  hal::MockClock clock;  // never advances
+  SdoClient sdo(bus, clock, 7, {std::chrono::milliseconds(20)});
+  int calls = 0;
+  sdo.SetWaitHandler([&](hal::TimePoint) { ++calls; }, std::chrono::microseconds(1000));
+  std::uint16_t statusword = 0;
+  CHECK(sdo.ReadU16({od::kStatusword, 0}, statusword).code() == DriverCode::kTimeout);
+  CHECK(calls <= 23);  // 20 ms / 1 ms + 2 slices, plus the call before the request
+}
+
 TEST_CASE("SdoClient rejects node ids outside 1..127 and bad options") {
   hal::MockCanBus bus;
   hal::MockClock clock;

@@ -73,6 +73,18 @@ std::optional<NmtState> NmtStateFromByte(std::uint8_t value);
 hal::CanFrame MakeNmtFrame(NmtCommand command, std::uint8_t node_id);
 /// A heartbeat / boot-up frame as a node produces it.
 hal::CanFrame MakeHeartbeatFrame(std::uint8_t node_id, NmtState state);
+/// A sub-index value of the consumer heartbeat time 0x1016 (CiA 301 7.5.2.6, UNSIGNED32): bits 16..23
+/// the producer's node id, bits 0..15 the consumer heartbeat time in ms, bits 24..31 reserved (0). An
+/// entry with node id 0 or time 0 is not used; monitoring starts with the first heartbeat received.
+inline constexpr std::uint32_t ConsumerHeartbeatEntry(std::uint8_t producer_node_id, std::uint16_t time_ms) {
+  return static_cast<std::uint32_t>(producer_node_id) << 16 | time_ms;
+}
+inline constexpr std::uint8_t ConsumerHeartbeatNode(std::uint32_t entry) {
+  return static_cast<std::uint8_t>(entry >> 16);
+}
+inline constexpr std::uint16_t ConsumerHeartbeatTimeMs(std::uint32_t entry) {
+  return static_cast<std::uint16_t>(entry);
+}
 /// The SYNC frame (COB-ID 0x80, no data; with a counter byte when counter is set, CiA 301 7.2.5).
 hal::CanFrame MakeSyncFrame(std::optional<std::uint8_t> counter = std::nullopt);
 

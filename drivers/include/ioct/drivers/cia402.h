@@ -11,8 +11,12 @@ namespace ioct::drivers {
 namespace od {
 inline constexpr std::uint16_t kDeviceType = 0x1000;
 inline constexpr std::uint16_t kErrorRegister = 0x1001;
+/// CiA 301 consumer heartbeat time: sub 0 = entries (u8), sub 1..n = u32 ConsumerHeartbeatEntry().
+inline constexpr std::uint16_t kConsumerHeartbeatTime = 0x1016;
 inline constexpr std::uint16_t kHeartbeatProducerTime = 0x1017;  ///< u16, ms
 inline constexpr std::uint16_t kIdentity = 0x1018;  ///< sub 1 vendor, 2 product, 3 revision, 4 serial
+/// CiA 402 abort connection option code (i16): the drive's action on a heartbeat event, bus-off, ...
+inline constexpr std::uint16_t kAbortConnectionOptionCode = 0x6007;
 inline constexpr std::uint16_t kErrorCode = 0x603F;
 inline constexpr std::uint16_t kControlword = 0x6040;
 inline constexpr std::uint16_t kStatusword = 0x6041;
@@ -123,6 +127,18 @@ enum class PowerTarget : std::uint8_t {
 /// Bits 4-6 and 8-15 (mode-specific: new set-point, halt) are copied from `previous`.
 std::uint16_t NextControlword(PowerState current, PowerTarget target, bool fault_reset,
                               std::uint16_t previous);
+
+/// Abort connection option code 0x6007 (CiA 402, INTEGER16): what the drive does when its connection to
+/// the master is lost (a heartbeat event of 0x1016, bus-off, ...) while operation enabled. 4..32767 are
+/// reserved; negative values are manufacturer-specific.
+enum class AbortConnectionOption : std::int16_t {
+  kNoAction = 0,
+  kFaultSignal = 1,     ///< fault reaction, then Fault (latched in the drive until a fault reset)
+  kDisableVoltage = 2,  ///< disable voltage command: power stage off at once
+  kQuickStop = 3,       ///< quick stop command: stop on the quick-stop ramp (then per 0x605A)
+};
+/// "no-action", "fault-signal", "disable-voltage", "quick-stop", or "manufacturer-specific" / "reserved".
+const char* AbortConnectionOptionName(std::int16_t code);
 
 /// Modes of operation 0x6060 / display 0x6061 (i8).
 enum class OperationMode : std::int8_t {

@@ -36,6 +36,18 @@ inline constexpr std::uint16_t kSoftwarePositionLimit = 0x8612;  ///< CiA 402 (m
 inline constexpr std::uint16_t kEncoder = 0x7305;                ///< incremental sensor 1 fault
 }  // namespace emcy_code
 
+/// Error register 0x1001 bits (CiA 301 7.5.2.2); an EMCY carries the register as its byte 2. Bit 0 is
+/// set whenever any error is present.
+namespace error_register {
+inline constexpr std::uint8_t kGeneric = 0x01;
+inline constexpr std::uint8_t kCurrent = 0x02;
+inline constexpr std::uint8_t kVoltage = 0x04;
+inline constexpr std::uint8_t kTemperature = 0x08;
+inline constexpr std::uint8_t kCommunication = 0x10;  ///< overrun, error state, heartbeat / life guard
+inline constexpr std::uint8_t kDeviceProfile = 0x20;
+inline constexpr std::uint8_t kManufacturer = 0x80;
+}  // namespace error_register
+
 /// Decodes an EMCY frame (COB-ID 0x81..0xFF, 8 data bytes; shorter frames are zero-padded as some drives
 /// send them). nullopt for any other frame.
 std::optional<EmcyMessage> DecodeEmcy(const hal::CanFrame& frame);

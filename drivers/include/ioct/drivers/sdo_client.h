@@ -32,6 +32,8 @@ class SdoClient {
  public:
   /// Frames received while waiting that are not this transfer's response (heartbeats, EMCY, PDOs).
   using FrameHandler = std::function<void(const hal::CanFrame&)>;
+  /// Work that must go on while the client blocks (a master's heartbeat), called with the clock's now.
+  using WaitHandler = std::function<void(hal::TimePoint)>;
 
   /// Throws std::invalid_argument for a node id outside 1..127 or invalid options.
   SdoClient(hal::CanBus& bus, const hal::Clock& clock, std::uint8_t node_id, SdoClientOptions options = {});
@@ -46,16 +48,23 @@ class SdoClient {
   DriverStatus ReadU16(ObjectAddress address, std::uint16_t& value);
   DriverStatus ReadU32(ObjectAddress address, std::uint32_t& value);
   DriverStatus ReadI8(ObjectAddress address, std::int8_t& value);
+  DriverStatus ReadI16(ObjectAddress address, std::int16_t& value);
   DriverStatus ReadI32(ObjectAddress address, std::int32_t& value);
   /// Typed writes (expedited, size indicated).
   DriverStatus WriteU8(ObjectAddress address, std::uint8_t value);
   DriverStatus WriteU16(ObjectAddress address, std::uint16_t value);
   DriverStatus WriteU32(ObjectAddress address, std::uint32_t value);
   DriverStatus WriteI8(ObjectAddress address, std::int8_t value);
+  DriverStatus WriteI16(ObjectAddress address, std::int16_t value);
   DriverStatus WriteI32(ObjectAddress address, std::int32_t value);
 
   /// Where frames that are not this client's responses go while it waits (default: dropped).
   void SetUnmatchedFrameHandler(FrameHandler handler) { unmatched_ = std::move(handler); }
+  /// Calls `handler(now)` before each request and, while waiting for a response, at least every
+  /// `interval` (> 0, checked) and after every frame that is not the response: the client then waits in
+  /// slices of at most `interval`, the response timeout unchanged. A start-up that blocks for seconds
+  /// keeps producing the master's heartbeat this way, so supervising drives do not stop.
+  void SetWaitHandler(WaitHandler handler, std::chrono::microseconds interval);
   std::uint8_t node_id() const { return node_id_; }
   const SdoClientOptions& options() const { return options_; }
 
@@ -68,7 +77,11 @@ class SdoClient {
   const hal::Clock& clock_;
   std::uint8_t node_id_;
   SdoClientOptions options_;
+  void CallWaitHandler();
+
   FrameHandler unmatched_;
+  WaitHandler wait_handler_;
+  std::chrono::microseconds wait_interval_{0};
 };
 
 }  // namespace ioct::drivers
