@@ -132,6 +132,7 @@ class Simulator {
            {"nmt_state", ioct::drivers::NmtStateName(drive->nmt_state())},
            {"mode", drive->mode()},
            {"statusword", drive->statusword()},
+           {"master_heartbeat_events", drive->heartbeat_events()},
            {"silent", faults_.silent(drive->node_id())}});
     }
     return {{"time_s", std::chrono::duration<double>(now_ - start_).count()},

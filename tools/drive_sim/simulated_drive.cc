@@ -74,6 +74,19 @@ void SimulatedDrive::BuildDictionary() {
   d.AddU16(od::kHeartbeatProducerTime, 0, options_.heartbeat_ms, Access::kReadWrite).after_write = [this] {
     next_heartbeat_ = now_;
   };
+  // Consumer heartbeat time (CiA 301): one entry, (node id << 16) | ms; 0 = not used. Writing it
+  // restarts the supervision, which begins with that node's next heartbeat.
+  d.AddU8(od::kConsumerHeartbeatTime, 0, 1, Access::kConstant);
+  ObjectEntry& consumer = d.AddU32(od::kConsumerHeartbeatTime, 1, 0, Access::kReadWrite);
+  consumer.on_write = [](std::span<const std::uint8_t> v) -> std::uint32_t {
+    return (drivers::ReadU32(v.data()) >> 24) != 0 ? abort_code::kInvalidValue : 0u;  // bits 24..31 reserved
+  };
+  consumer.after_write = [this] {
+    master_heartbeat_seen_ = false;
+    ClearCommunicationError();
+  };
+  master_heartbeat_seen_ = false;
+  communication_error_ = false;
   d.AddU8(od::kIdentity, 0, 4, Access::kConstant);
   d.AddU32(od::kIdentity, 1, 0x000010C7, Access::kConstant);  // vendor id (simulation)
   d.AddU32(od::kIdentity, 2, 0x00000402, Access::kConstant);  // product code
@@ -140,6 +153,13 @@ void SimulatedDrive::BuildDictionary() {
   d.Set(0x1A00, 2, 0x60640020);
   d.Set(0x1A00, 0, 2);
 
+  // Abort connection option code (CiA 402, INTEGER16): 0..3; no manufacturer-specific (negative) codes.
+  d.AddU16(od::kAbortConnectionOptionCode, 0, 1, Access::kReadWrite).on_write =
+      [](std::span<const std::uint8_t> v) -> std::uint32_t {
+    const auto code = static_cast<std::int16_t>(drivers::ReadU16(v.data()));
+    if (code < 0) return abort_code::kInvalidValue;
+    return code > 3 ? abort_code::kValueTooHigh : 0u;
+  };
   d.AddU16(od::kErrorCode, 0, 0, Access::kReadOnly);
   d.AddU16(od::kControlword, 0, 0, Access::kReadWrite).after_write = [this] {
     ApplyControlword(static_cast<std::uint16_t>(dictionary_.GetU32(od::kControlword, 0)));
@@ -203,7 +223,7 @@ void SimulatedDrive::UpdateObjects() {
                   static_cast<std::uint32_t>(
                       static_cast<std::int32_t>(std::lround(setpoint - stage_.position_counts()))));
   dictionary_.Set(od::kErrorCode, 0, error_code_);
-  dictionary_.Set(od::kErrorRegister, 0, error_code_ != 0 ? 0x01 : 0x00);
+  dictionary_.Set(od::kErrorRegister, 0, ErrorRegister());
 }
 
 void SimulatedDrive::Boot(hal::TimePoint now) {

@@ -4,7 +4,19 @@
 /// configurable over SDO (0x1400/0x1600, 0x1800/0x1A00), SYNC consumer, EMCY producer, the CiA 402
 /// power state machine, cyclic synchronous position (8) and profile position (1) modes, a stage model
 /// with encoder quantisation and a seeded positioning error that the encoder does not see (the
-/// paper's robot: 5 +- 2 um per axis), following-error supervision (0x6065/0x6066, EMCY 0x8611).
+/// paper's robot: 5 +- 2 um per axis), following-error supervision (0x6065/0x6066, EMCY 0x8611), and
+/// supervision of its master: a heartbeat consumer (0x1016, CiA 301) whose heartbeat event sends EMCY
+/// 0x8130 and, while operation enabled, performs the abort connection option code (0x6007, CiA 402).
+///
+/// Master supervision in detail (docs/can.md, "Drive simulator"): 0x1016 has one entry, sub 1 = (node id
+/// << 16) | time ms, 0 by default (not used). Monitoring starts with the first heartbeat (or boot-up) of
+/// that node after the entry was written, as CiA 301 says, so masters that produce no heartbeat and never
+/// write 0x1016 are not supervised. When no heartbeat arrived for longer than the time: a heartbeat event
+/// (EMCY 0x8130, error register generic + communication bits; the consumer waits for the next first
+/// heartbeat), and, in operation enabled, the 0x6007 action: 0 none, 1 fault (fault reaction, Fault; the
+/// EMCY is the fault's), 2 disable voltage (switch on disabled), 3 quick stop (quick stop active, then per
+/// 0x605A). The communication error clears, with EMCY 0x0000, when the master's heartbeat comes back or
+/// 0x1016 is written again.
 
 #include <chrono>
 #include <cstdint>
@@ -57,12 +69,21 @@ class SimulatedDrive {
   double true_position_um() const;
   double position_error_um() const { return position_error_um_; }
   std::uint16_t statusword() const;
+  /// Heartbeat events of the master supervision (0x1016) since construction.
+  std::uint64_t heartbeat_events() const { return heartbeat_events_; }
+  /// A heartbeat event is present (error register bit 4) until the master's heartbeat returns.
+  bool communication_error() const { return communication_error_; }
 
  private:
   void BuildDictionary();
   void ApplyControlword(std::uint16_t controlword);
   void EnterFault(std::uint16_t error_code);
   void SendEmcy(std::uint16_t error_code);
+  std::uint8_t ErrorRegister() const;
+  void BeginQuickStop();
+  void OnMasterHeartbeat(std::uint8_t producer, hal::TimePoint now);
+  void SuperviseMaster(hal::TimePoint now);
+  void ClearCommunicationError();
   void OnSync();
   void SendTpdo(int number);
   void ApplyRpdo(int number, const hal::CanFrame& frame);
@@ -94,6 +115,10 @@ class SimulatedDrive {
   hal::TimePoint quick_stop_end_{};
   hal::TimePoint following_error_since_{};
   hal::TimePoint at_rest_since_{};
+  bool master_heartbeat_seen_ = false;  ///< 0x1016 consumer active: a heartbeat arrived since the write
+  hal::TimePoint master_heartbeat_last_{};
+  bool communication_error_ = false;
+  std::uint64_t heartbeat_events_ = 0;
   bool following_error_timing_ = false;
   bool at_rest_ = true;
   bool booted_ = false;

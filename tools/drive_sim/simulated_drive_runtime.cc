@@ -20,12 +20,72 @@ constexpr auto kQuickStopTime = std::chrono::milliseconds(50);
 constexpr auto kSettleTime = std::chrono::milliseconds(20);
 }  // namespace
 
+std::uint8_t SimulatedDrive::ErrorRegister() const {
+  std::uint8_t value = 0;
+  if (error_code_ != 0 || communication_error_) value |= drivers::error_register::kGeneric;
+  if (communication_error_) value |= drivers::error_register::kCommunication;
+  return value;
+}
+
 void SimulatedDrive::SendEmcy(std::uint16_t error_code) {
   drivers::EmcyMessage message;
   message.node_id = options_.node_id;
   message.error_code = error_code;
-  message.error_register = error_code != 0 ? 0x01 : 0x00;
+  message.error_register =
+      ErrorRegister() | (error_code != 0 ? drivers::error_register::kGeneric : std::uint8_t{0});
   emit_(drivers::MakeEmcyFrame(message));
+}
+
+void SimulatedDrive::BeginQuickStop() {
+  power_state_ = PowerState::kQuickStopActive;  // transition 11
+  quick_stop_end_ = now_ + kQuickStopTime;
+  profile_.Halt();
+  csp_setpoint_counts_ = stage_.position_counts();
+}
+
+void SimulatedDrive::OnMasterHeartbeat(std::uint8_t producer, hal::TimePoint now) {
+  const std::uint32_t entry = dictionary_.GetU32(od::kConsumerHeartbeatTime, 1);
+  if (drivers::ConsumerHeartbeatNode(entry) != producer || drivers::ConsumerHeartbeatTimeMs(entry) == 0)
+    return;
+  master_heartbeat_seen_ = true;  // the first heartbeat starts the monitoring (CiA 301)
+  master_heartbeat_last_ = std::max(master_heartbeat_last_, now);
+  ClearCommunicationError();
+}
+
+void SimulatedDrive::ClearCommunicationError() {
+  if (!communication_error_) return;
+  communication_error_ = false;
+  SendEmcy(drivers::emcy_code::kNoError);  // error reset; the register shows what remains
+  UpdateObjects();
+}
+
+void SimulatedDrive::SuperviseMaster(hal::TimePoint now) {
+  if (!master_heartbeat_seen_) return;
+  const std::uint32_t entry = dictionary_.GetU32(od::kConsumerHeartbeatTime, 1);
+  const std::uint8_t producer = drivers::ConsumerHeartbeatNode(entry);
+  const std::uint16_t time_ms = drivers::ConsumerHeartbeatTimeMs(entry);
+  if (!drivers::ValidNodeId(producer) || time_ms == 0) return;  // entry not used
+  if (now - master_heartbeat_last_ <= std::chrono::milliseconds(time_ms)) return;
+  // Heartbeat event: report it, act on it, and wait for the master's next heartbeat.
+  master_heartbeat_seen_ = false;
+  ++heartbeat_events_;
+  communication_error_ = true;
+  const auto option = static_cast<drivers::AbortConnectionOption>(
+      static_cast<std::int16_t>(dictionary_.GetU32(od::kAbortConnectionOptionCode, 0)));
+  if (power_state_ == PowerState::kOperationEnabled &&
+      option == drivers::AbortConnectionOption::kFaultSignal) {
+    EnterFault(drivers::emcy_code::kLifeGuardHeartbeat);  // sends the EMCY
+    return;
+  }
+  SendEmcy(drivers::emcy_code::kLifeGuardHeartbeat);
+  if (power_state_ == PowerState::kOperationEnabled) {
+    if (option == drivers::AbortConnectionOption::kDisableVoltage) {
+      power_state_ = PowerState::kSwitchOnDisabled;  // transition 9
+    } else if (option == drivers::AbortConnectionOption::kQuickStop) {
+      BeginQuickStop();
+    }
+  }
+  UpdateObjects();
 }
 
 void SimulatedDrive::InjectFault(std::uint16_t error_code) {
@@ -83,12 +143,7 @@ void SimulatedDrive::ApplyControlword(std::uint16_t controlword) {
       if (command == DeviceCommand::kSwitchOn) power_state_ = PowerState::kSwitchedOn;              // 5
       if (command == DeviceCommand::kShutdown) power_state_ = PowerState::kReadyToSwitchOn;         // 8
       if (command == DeviceCommand::kDisableVoltage) power_state_ = PowerState::kSwitchOnDisabled;  // 9
-      if (command == DeviceCommand::kQuickStop) {
-        power_state_ = PowerState::kQuickStopActive;  // 11
-        quick_stop_end_ = now_ + kQuickStopTime;
-        profile_.Halt();
-        csp_setpoint_counts_ = stage_.position_counts();
-      }
+      if (command == DeviceCommand::kQuickStop) BeginQuickStop();                                   // 11
       break;
     case PowerState::kQuickStopActive:
       if (command == DeviceCommand::kDisableVoltage) power_state_ = PowerState::kSwitchOnDisabled;  // 12
@@ -147,9 +202,13 @@ void SimulatedDrive::OnFrame(const hal::CanFrame& frame, hal::TimePoint now) {
         Boot(now);
         break;
       case drivers::NmtCommand::kResetCommunication: {
+        // Communication objects (0x1000..0x1FFF, 0x1016 included) return to their defaults; the
+        // application's (0x6007, controlword, mode) stay.
         const std::uint16_t controlword = static_cast<std::uint16_t>(dictionary_.GetU32(od::kControlword, 0));
+        const std::uint32_t abort_option = dictionary_.GetU32(od::kAbortConnectionOptionCode, 0);
         const std::int8_t mode = mode_display_;
         BuildDictionary();
+        dictionary_.Set(od::kAbortConnectionOptionCode, 0, abort_option);
         dictionary_.Set(od::kControlword, 0, controlword);
         dictionary_.Set(od::kModesOfOperation, 0, static_cast<std::uint8_t>(mode));
         const PowerState state = power_state_;
@@ -161,7 +220,13 @@ void SimulatedDrive::OnFrame(const hal::CanFrame& frame, hal::TimePoint now) {
     }
     return;
   }
-  if (nmt_state_ == NmtState::kStopped) return;  // only NMT (and heartbeat production) when stopped
+  if (frame.id > drivers::cob::kHeartbeat && frame.id <= drivers::cob::kHeartbeat + drivers::kMaxNodeId &&
+      frame.dlc >= 1 && !frame.remote) {
+    // Error control runs in every NMT state, stopped included.
+    OnMasterHeartbeat(static_cast<std::uint8_t>(frame.id - drivers::cob::kHeartbeat), now);
+    return;
+  }
+  if (nmt_state_ == NmtState::kStopped) return;  // only NMT and error control when stopped
   if (frame.id == drivers::cob::kSdoRx + node) {
     UpdateObjects();
     if (const auto response = sdo_.OnRequest(frame)) emit_(*response);
@@ -255,6 +320,7 @@ void SimulatedDrive::Step(hal::TimePoint now) {
   const double dt_s = std::chrono::duration<double>(now - last_step_).count();
   last_step_ = now;
   now_ = std::max(now_, now);
+  SuperviseMaster(now);  // before the motion: a stop takes effect in this step
   if (dt_s > 0.0) {
     double setpoint = stage_.position_counts();  // unpowered / stopped: the stage holds where it is
     if (power_state_ == PowerState::kOperationEnabled) {
