@@ -1,5 +1,6 @@
 #include "ioct/drivers/canopen_network.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -10,6 +11,14 @@ void CanopenNetworkOptions::Validate() const {
     throw std::invalid_argument("CanopenNetworkOptions: max_frames_per_poll " +
                                 std::to_string(max_frames_per_poll) + " outside 1..1024");
   }
+  if (heartbeat_node_id > kMaxNodeId) {
+    throw std::invalid_argument("CanopenNetworkOptions: heartbeat_node_id " +
+                                std::to_string(heartbeat_node_id) + " outside 1..127 (0 = no heartbeat)");
+  }
+  if (heartbeat_node_id != 0 && (heartbeat_period.count() < 1 || heartbeat_period.count() > 65535)) {
+    throw std::invalid_argument("CanopenNetworkOptions: heartbeat_period " +
+                                std::to_string(heartbeat_period.count()) + " ms outside 1..65535");
+  }
 }
 
 CanopenNetwork::CanopenNetwork(hal::CanBus& bus, CanopenNetworkOptions options)
@@ -18,6 +27,8 @@ CanopenNetwork::CanopenNetwork(hal::CanBus& bus, CanopenNetworkOptions options)
       nmt_(bus),
       sync_(bus, options.sync_counter_overflow) {
   drive_by_node_.fill(-1);
+  if (options_.heartbeat_node_id != 0)
+    heartbeat_.emplace(bus, options_.heartbeat_node_id, options_.heartbeat_period);
 }
 
 void CanopenNetwork::AddDrive(Cia402Drive& drive) {
@@ -28,6 +39,25 @@ void CanopenNetwork::AddDrive(Cia402Drive& drive) {
   if (drive_by_node_[drive.node_id()] >= 0) {
     throw std::invalid_argument("CanopenNetwork::AddDrive: node id " + std::to_string(drive.node_id()) +
                                 " registered twice");
+  }
+  if (drive.node_id() == options_.heartbeat_node_id) {
+    throw std::invalid_argument("CanopenNetwork::AddDrive: node id " + std::to_string(drive.node_id()) +
+                                " is the master's own heartbeat node id");
+  }
+  const Cia402DriveConfig& config = drive.config();
+  if (config.master_node_id != 0 && config.master_node_id != options_.heartbeat_node_id) {
+    throw std::invalid_argument("CanopenNetwork::AddDrive: drive " + std::to_string(drive.node_id()) +
+                                " would supervise the heartbeat of node " +
+                                std::to_string(config.master_node_id) + ", but this network produces " +
+                                (options_.heartbeat_node_id == 0
+                                     ? std::string("none")
+                                     : "node " + std::to_string(options_.heartbeat_node_id) + "'s"));
+  }
+  if (config.master_node_id != 0 && config.master_heartbeat_timeout <= options_.heartbeat_period) {
+    throw std::invalid_argument(
+        "CanopenNetwork::AddDrive: drive " + std::to_string(drive.node_id()) + " consumer heartbeat time " +
+        std::to_string(config.master_heartbeat_timeout.count()) + " ms must exceed the heartbeat period " +
+        std::to_string(options_.heartbeat_period.count()) + " ms");
   }
   drive_by_node_[drive.node_id()] = static_cast<std::int8_t>(drive_count_);
   drives_[drive_count_++] = &drive;
@@ -48,14 +78,36 @@ bool CanopenNetwork::Dispatch(const hal::CanFrame& frame) {
   return drive != nullptr && drive->OnFrame(frame);
 }
 
+void CanopenNetwork::KeepHeartbeat(SdoClient& sdo) {
+  if (!heartbeat_) return;
+  // A quarter of the period: the heartbeat leaves at most that late while the client waits.
+  const auto interval =
+      std::max(std::chrono::microseconds(1000),
+               std::chrono::duration_cast<std::chrono::microseconds>(heartbeat_->period()) / 4);
+  sdo.SetWaitHandler([this](hal::TimePoint now) { (void)heartbeat_->Poll(now); }, interval);
+}
+
 DriverStatus CanopenNetwork::ConfigureDrives(const hal::Clock& clock, SdoClientOptions options) {
   for (std::size_t i = 0; i < drive_count_; ++i) {
     SdoClient sdo(bus_, clock, drives_[i]->node_id(), options);
     sdo.SetUnmatchedFrameHandler([this](const hal::CanFrame& frame) { (void)Dispatch(frame); });
+    KeepHeartbeat(sdo);
     const DriverStatus status = drives_[i]->Configure(sdo);
     if (!status.ok()) return status;
   }
   return DriverStatus::Ok();
+}
+
+DriverStatus CanopenNetwork::ReleaseDrives(const hal::Clock& clock, SdoClientOptions options) {
+  DriverStatus first;
+  for (std::size_t i = 0; i < drive_count_; ++i) {
+    SdoClient sdo(bus_, clock, drives_[i]->node_id(), options);
+    sdo.SetUnmatchedFrameHandler([this](const hal::CanFrame& frame) { (void)Dispatch(frame); });
+    KeepHeartbeat(sdo);
+    const DriverStatus status = drives_[i]->Release(sdo);
+    if (!status.ok() && first.ok()) first = status;
+  }
+  return first;
 }
 
 DriverStatus CanopenNetwork::StartDrives(hal::TimePoint now) {
@@ -103,6 +155,10 @@ DriverStatus CanopenNetwork::SendRpdos() {
 }
 
 DriverStatus CanopenNetwork::SendSync() { return sync_.Send(); }
+
+DriverStatus CanopenNetwork::SendHeartbeat(hal::TimePoint now) {
+  return heartbeat_ ? heartbeat_->Poll(now) : DriverStatus::Ok();
+}
 
 bool CanopenNetwork::AnyFault() const {
   if (bus_.State() == hal::CanBusState::kBusOff) return true;

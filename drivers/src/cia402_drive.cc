@@ -1,6 +1,8 @@
 #include "ioct/drivers/cia402_drive.h"
 
 #include <cmath>
+#include <cstdarg>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -12,6 +14,19 @@ namespace {
 
 [[noreturn]] void Invalid(const std::string& what) {
   throw std::invalid_argument("Cia402DriveConfig: " + what);
+}
+
+// `cause` (code and SDO abort code kept) with what was being configured in front of its message.
+[[gnu::format(printf, 2, 3)]] DriverStatus Refused(const DriverStatus& cause, const char* format, ...) {
+  char text[DriverStatus::kMaxMessageLength + 1];
+  va_list arguments;
+  va_start(arguments, format);
+  const int written = std::vsnprintf(text, sizeof text, format, arguments);
+  va_end(arguments);
+  std::string message = written < 0 ? std::string() : std::string(text);
+  message += " could not be set: ";
+  message.append(cause.message());
+  return DriverStatus(cause.code(), message, cause.abort_code());
 }
 
 }  // namespace
@@ -38,6 +53,20 @@ void Cia402DriveConfig::Validate() const {
   }
   if (!std::isfinite(following_error_window_um) || following_error_window_um <= 0.0) {
     Invalid("following_error_window_um " + std::to_string(following_error_window_um) + " must be > 0");
+  }
+  if (master_node_id != 0) {
+    if (!ValidNodeId(master_node_id) || master_node_id == node_id) {
+      Invalid("master_node_id " + std::to_string(master_node_id) + " outside 1..127 or equal to node_id " +
+              std::to_string(node_id) + " (0 = no supervision of the master)");
+    }
+    if (master_heartbeat_timeout.count() < 1 || master_heartbeat_timeout.count() > 65535) {
+      Invalid("master_heartbeat_timeout " + std::to_string(master_heartbeat_timeout.count()) +
+              " ms outside 1..65535 (0x1016 consumer heartbeat time, UNSIGNED16 ms)");
+    }
+    const auto option = static_cast<std::int16_t>(abort_connection_option);
+    if (option < 0 || option > 3) {
+      Invalid("abort_connection_option " + std::to_string(option) + " outside 0..3 (CiA 402 0x6007)");
+    }
   }
 }
 
@@ -82,6 +111,8 @@ DriverStatus Cia402Drive::Configure(SdoClient& sdo) {
   status = sdo.WriteU16({od::kHeartbeatProducerTime, 0},
                         static_cast<std::uint16_t>(config_.heartbeat_producer_time.count()));
   if (!status.ok()) return status;
+  status = ConfigureMasterSupervision(sdo);
+  if (!status.ok()) return status;
   status = ConfigurePdo(sdo, CspRpdo1(config_.node_id));
   if (!status.ok()) return status;
   status = ConfigurePdo(sdo, CspTpdo1(config_.node_id));
@@ -110,6 +141,33 @@ DriverStatus Cia402Drive::Configure(SdoClient& sdo) {
   if (!status.ok()) return status;
   target_counts_ = position_actual_counts_;
   return DriverStatus::Ok();
+}
+
+DriverStatus Cia402Drive::ConfigureMasterSupervision(SdoClient& sdo) {
+  if (config_.master_node_id == 0) return DriverStatus::Ok();
+  // The action first: once 0x1016 is set, the drive supervises from the master's next heartbeat on.
+  const auto option = static_cast<std::int16_t>(config_.abort_connection_option);
+  DriverStatus status = sdo.WriteI16({od::kAbortConnectionOptionCode, 0}, option);
+  if (!status.ok()) {
+    return Refused(status, "abort connection option code = %d (%s)", option,
+                   AbortConnectionOptionName(option));
+  }
+  const std::uint32_t entry = ConsumerHeartbeatEntry(
+      config_.master_node_id, static_cast<std::uint16_t>(config_.master_heartbeat_timeout.count()));
+  status = sdo.WriteU32({od::kConsumerHeartbeatTime, 1}, entry);
+  if (!status.ok()) {
+    return Refused(status, "consumer heartbeat time = 0x%08X (master %u, %u ms)", entry,
+                   config_.master_node_id, static_cast<unsigned>(config_.master_heartbeat_timeout.count()));
+  }
+  return DriverStatus::Ok();
+}
+
+DriverStatus Cia402Drive::Release(SdoClient& sdo) {
+  IOCT_CHECK(sdo.node_id() == config_.node_id, "Cia402Drive::Release: SDO client of node " +
+                                                   std::to_string(sdo.node_id()) + " for drive " +
+                                                   std::to_string(config_.node_id));
+  if (config_.master_node_id == 0) return DriverStatus::Ok();
+  return sdo.WriteU32({od::kConsumerHeartbeatTime, 1}, 0);
 }
 
 bool Cia402Drive::OnFrame(const hal::CanFrame& frame) {

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "ioct/drivers/sdo_abort.h"
 #include "ioct/hal/mock_can_bus.h"
@@ -227,4 +229,179 @@ TEST_CASE("Cia402Drive::Configure refuses a device that is not a CiA 402 drive")
   const DriverStatus status = drive.Configure(sdo);
   CHECK(status.code() == DriverCode::kDevice);
   CHECK(std::string(status.message()).find("not a CiA 402 drive") != std::string::npos);
+}
+
+namespace {
+
+// A minimal CiA 402 drive for node 2 behind a MockCanBus: answers every upload with a 4-byte value
+// (device type 0x00020192, CSP in 0x6061) and every download with success, except a download to
+// `refused` (index, sub), which it aborts with `abort_code`.
+void ScriptDrive(hal::MockCanBus& bus, ObjectAddress refused, std::uint32_t abort_code) {
+  bus.SetResponder([refused, abort_code](const CanFrame& sent, hal::MockCanBus& b) {
+    if (sent.id != cob::kSdoRx + 2) return;
+    CanFrame answer;
+    answer.id = cob::kSdoTx + 2;
+    answer.dlc = 8;
+    answer.data = {0, sent.data[1], sent.data[2], sent.data[3], 0, 0, 0, 0};
+    const ObjectAddress address{ReadU16(&sent.data[1]), sent.data[3]};
+    if ((sent.data[0] & 0xE0) == 0x20) {  // initiate download
+      if (address == refused) {
+        answer.data[0] = 0x80;
+        WriteU32(&answer.data[4], abort_code);
+      } else {
+        answer.data[0] = 0x60;
+      }
+    } else if (sent.data[0] == 0x40) {  // initiate upload
+      answer.data[0] = 0x43;
+      if (address.index == od::kDeviceType) WriteU32(&answer.data[4], od::kDeviceTypeCia402Servo);
+      if (address.index == od::kModesOfOperationDisplay) {
+        answer.data[0] = 0x4F;  // 1 byte
+        answer.data[4] = 8;
+      }
+      if (address.index == od::kStatusword) answer.data[0] = 0x4B;  // 2 bytes
+    } else {
+      return;
+    }
+    b.Inject(answer);
+  });
+}
+
+Cia402DriveConfig Supervised(std::uint8_t node = 2) {
+  Cia402DriveConfig config = Config(node);
+  config.master_node_id = 127;
+  config.master_heartbeat_timeout = 100ms;
+  config.abort_connection_option = AbortConnectionOption::kQuickStop;
+  return config;
+}
+
+// The SDO requests to node 2 (COB-ID 0x602) for `index`, in the order sent.
+std::vector<CanFrame> RequestsFor(const hal::MockCanBus& bus, std::uint16_t index) {
+  std::vector<CanFrame> frames;
+  for (const CanFrame& frame : bus.sent()) {
+    if (frame.id == cob::kSdoRx + 2 && ReadU16(&frame.data[1]) == index) frames.push_back(frame);
+  }
+  return frames;
+}
+
+}  // namespace
+
+TEST_CASE("Cia402DriveConfig checks the master supervision only when a master node id is set") {
+  Cia402DriveConfig config = Supervised(2);
+  CHECK_NOTHROW(Cia402Drive{config});
+  config.master_node_id = 2;  // the drive itself
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config = Supervised(2);
+  config.master_node_id = 128;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config = Supervised(2);
+  config.master_heartbeat_timeout = 0ms;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config.master_heartbeat_timeout = 65536ms;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config = Supervised(2);
+  config.abort_connection_option = static_cast<AbortConnectionOption>(4);
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config.master_node_id = 0;  // no supervision: the other fields are not used
+  CHECK_NOTHROW(Cia402Drive{config});
+}
+
+TEST_CASE(
+    "Cia402Drive::Configure writes 0x6007 = quick stop, then 0x1016:01 = node 127 / 100 ms, byte for byte") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  ScriptDrive(bus, {0, 0}, 0);
+  Cia402Drive drive(Supervised(2));
+  SdoClient sdo(bus, clock, 2);
+  const DriverStatus status = drive.Configure(sdo);
+  REQUIRE_MESSAGE(status.ok(), status.ToString());
+  // 0x6007:00 INTEGER16 = 3: expedited download, 2 bytes indicated (0x2B).
+  const std::vector<CanFrame> option = RequestsFor(bus, od::kAbortConnectionOptionCode);
+  REQUIRE(option.size() == 1);
+  CHECK(option[0].dlc == 8);
+  CHECK(option[0].data == std::array<std::uint8_t, 8>{0x2B, 0x07, 0x60, 0x00, 0x03, 0x00, 0x00, 0x00});
+  // 0x1016:01 UNSIGNED32 = 0x007F0064 (node 127 in bits 16..23, 100 ms in bits 0..15): 4 bytes (0x23).
+  const std::vector<CanFrame> consumer = RequestsFor(bus, od::kConsumerHeartbeatTime);
+  REQUIRE(consumer.size() == 1);
+  CHECK(consumer[0].data == std::array<std::uint8_t, 8>{0x23, 0x16, 0x10, 0x01, 0x64, 0x00, 0x7F, 0x00});
+  // The action is in place before the supervision starts, and both after the producer heartbeat time.
+  std::size_t at_option = 0;
+  std::size_t at_consumer = 0;
+  std::size_t at_producer = 0;
+  for (std::size_t i = 0; i < bus.sent().size(); ++i) {
+    const std::uint16_t index = ReadU16(&bus.sent()[i].data[1]);
+    if (index == od::kAbortConnectionOptionCode) at_option = i;
+    if (index == od::kConsumerHeartbeatTime) at_consumer = i;
+    if (index == od::kHeartbeatProducerTime) at_producer = i;
+  }
+  CHECK(at_producer < at_option);
+  CHECK(at_option < at_consumer);
+}
+
+TEST_CASE("Cia402Drive without a master node id leaves 0x1016 and 0x6007 alone") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  ScriptDrive(bus, {0, 0}, 0);
+  Cia402Drive drive(Config(2));
+  SdoClient sdo(bus, clock, 2);
+  REQUIRE(drive.Configure(sdo).ok());
+  CHECK(RequestsFor(bus, od::kAbortConnectionOptionCode).empty());
+  CHECK(RequestsFor(bus, od::kConsumerHeartbeatTime).empty());
+  REQUIRE(drive.Release(sdo).ok());
+  CHECK(RequestsFor(bus, od::kConsumerHeartbeatTime).empty());
+}
+
+TEST_CASE(
+    "A drive that refuses its supervision objects fails the start-up naming node, object and abort code") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  Cia402Drive drive(Supervised(2));
+  SdoClient sdo(bus, clock, 2);
+  SUBCASE("0x6007 does not exist") {
+    ScriptDrive(bus, {od::kAbortConnectionOptionCode, 0}, sdo_abort::kNoObject);
+    const DriverStatus status = drive.Configure(sdo);
+    CHECK(status.code() == DriverCode::kSdoAbort);
+    CHECK(status.abort_code() == 0x06020000);
+    const std::string message(status.message());
+    CHECK(message ==
+          "abort connection option code = 3 (quick-stop) could not be set: node 2 SDO download 0x6007:00 "
+          "aborted: 0x06020000 object does not exist in the object dictionary");
+    CHECK(RequestsFor(bus, od::kConsumerHeartbeatTime).empty());  // no supervision without its action
+  }
+  SUBCASE("0x1016:01 refused with an invalid value") {
+    ScriptDrive(bus, {od::kConsumerHeartbeatTime, 1}, sdo_abort::kInvalidValue);
+    const DriverStatus status = drive.Configure(sdo);
+    CHECK(status.code() == DriverCode::kSdoAbort);
+    CHECK(status.abort_code() == 0x06090030);
+    const std::string message(status.message());
+    CHECK(message.find("consumer heartbeat time = 0x007F0064 (master 127, 100 ms) could not be set") == 0);
+    CHECK(message.find("node 2 SDO download 0x1016:01 aborted: 0x06090030") != std::string::npos);
+  }
+}
+
+TEST_CASE("Cia402Drive::Release ends the supervision with 0x1016:01 = 0") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  ScriptDrive(bus, {0, 0}, 0);
+  Cia402Drive drive(Supervised(2));
+  SdoClient sdo(bus, clock, 2);
+  REQUIRE(drive.Release(sdo).ok());
+  const std::vector<CanFrame> consumer = RequestsFor(bus, od::kConsumerHeartbeatTime);
+  REQUIRE(consumer.size() == 1);
+  CHECK(consumer[0].data == std::array<std::uint8_t, 8>{0x23, 0x16, 0x10, 0x01, 0x00, 0x00, 0x00, 0x00});
+}
+
+TEST_CASE("Cia402Drive configures the supervision of a simulated drive, which reads it back") {
+  testing::SimulatedNetwork network({2});
+  Cia402Drive drive(Supervised(2));
+  SdoClient sdo(network.bus(), network, 2);
+  REQUIRE(drive.Configure(sdo).ok());
+  std::uint32_t entry = 0;
+  REQUIRE(sdo.ReadU32({od::kConsumerHeartbeatTime, 1}, entry).ok());
+  CHECK(entry == 0x007F0064);
+  std::int16_t option = 0;
+  REQUIRE(sdo.ReadI16({od::kAbortConnectionOptionCode, 0}, option).ok());
+  CHECK(option == 3);
+  REQUIRE(drive.Release(sdo).ok());
+  REQUIRE(sdo.ReadU32({od::kConsumerHeartbeatTime, 1}, entry).ok());
+  CHECK(entry == 0);
 }

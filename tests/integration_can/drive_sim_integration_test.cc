@@ -24,12 +24,25 @@ namespace {
 
 constexpr const char* kGroup = "239.74.163.2";
 
+// The master's heartbeat for supervising drives: node 127 every 20 ms; the drives' consumer time is
+// generous (300 ms) for a loaded 2-core VM, where this test process or the simulator may stall.
+CanopenNetworkOptions MasterOptions(bool supervise) {
+  CanopenNetworkOptions options;
+  if (supervise) {
+    options.heartbeat_node_id = 127;
+    options.heartbeat_period = 20ms;
+  }
+  return options;
+}
+constexpr auto kSupervisionTime = 300ms;
+
 struct Rig {
-  explicit Rig(std::vector<std::string> extra = {})
+  // `supervise`: the drives get 0x1016 / 0x6007 = quick stop and supervise our heartbeat.
+  explicit Rig(std::vector<std::string> extra = {}, bool supervise = false)
       : port(testing::UniquePort()),
         truth_path("/tmp/ioct-truth-" + std::to_string(::getpid()) + "-" + std::to_string(port) + ".json"),
         bus(kGroup, port, {}),
-        network(bus) {
+        network(bus, MasterOptions(supervise)) {
     std::vector<std::string> arguments = {
         "--can",        std::string("udp_multicast:") + kGroup + ":" + std::to_string(port),
         "--nodes",      "1,2,3",
@@ -46,6 +59,10 @@ struct Rig {
       config.tpdo_timeout = 100ms;  // generous: a loaded 2-core VM
       config.heartbeat_producer_time = 20ms;
       config.heartbeat_timeout = 200ms;
+      if (supervise) {
+        config.master_node_id = 127;
+        config.master_heartbeat_timeout = kSupervisionTime;
+      }
       drives.push_back(std::make_unique<Cia402Drive>(config));
       network.AddDrive(*drives.back());
     }
@@ -72,6 +89,7 @@ struct Rig {
       command();
       (void)network.SendRpdos();
       (void)network.SendSync();
+      (void)network.SendHeartbeat(clock.Now());
       deadline += 1ms;
       clock.SleepUntil(deadline);
     }
@@ -172,4 +190,43 @@ TEST_CASE("A bus-off episode makes our bus bus-off until the restart") {
   CHECK(rig.network.AnyFault());
   rig.Run(400ms, [] {});
   CHECK(rig.network.bus_state() == hal::CanBusState::kErrorActive);
+}
+
+TEST_CASE("Drives that supervise our heartbeat keep moving with it and quick-stop by themselves without it") {
+  Rig rig({}, /*supervise=*/true);
+  for (auto& drive : rig.drives) drive->RequestPower(PowerTarget::kEnabled);
+  rig.Run(1000ms, [&] {
+    for (auto& drive : rig.drives) {
+      if (drive->operation_enabled() && !drive->faulted()) (void)drive->WriteTarget(drive->target_um() + 1.0);
+    }
+  });
+  for (std::size_t j = 0; j < 3; ++j) {
+    CAPTURE(j);
+    INFO("fault: " << DriveFaultName(rig.drives[j]->fault()) << "\n" << rig.sim->Log());
+    CHECK_FALSE(rig.drives[j]->faulted());
+    CHECK(rig.drives[j]->operation_enabled());
+    CHECK(rig.drives[j]->position_actual_um() > 500.0);  // 1000 um/s while enabled
+  }
+  // Silence: no SYNC, RPDO or heartbeat, as if this master had died.
+  std::this_thread::sleep_for(kSupervisionTime + 400ms);
+  const nlohmann::json first = ReadTruth(rig.truth_path);
+  std::this_thread::sleep_for(200ms);
+  const nlohmann::json later = ReadTruth(rig.truth_path);
+  for (std::size_t j = 0; j < 3; ++j) {
+    CAPTURE(j);
+    CHECK(first["joints"][j]["power_state"] == "switch-on-disabled");
+    CHECK(first["joints"][j]["master_heartbeat_events"] == 1);
+    CHECK(later["joints"][j]["position_actual_counts"] == first["joints"][j]["position_actual_counts"]);
+  }
+  // What the drives said meanwhile: EMCY 0x8130, life guard or heartbeat error, communication bit.
+  const hal::TimePoint until = rig.clock.Now() + 100ms;
+  while (rig.clock.Now() < until) {
+    (void)rig.network.Poll(rig.clock.Now());
+    std::this_thread::sleep_for(1ms);
+  }
+  for (std::size_t j = 0; j < 3; ++j) {
+    CAPTURE(j);
+    CHECK(rig.drives[j]->last_emcy().error_code == emcy_code::kLifeGuardHeartbeat);
+    CHECK(rig.drives[j]->last_emcy().error_register == 0x11);
+  }
 }

@@ -10,16 +10,23 @@
 ///   ... controller reads drives, calls drive.WriteTarget(...)
 ///   network.SendRpdos();      // one RPDO1 per drive
 ///   network.SendSync();       // SYNC
+///   network.SendHeartbeat(now);  // the master's own heartbeat, when due (if configured)
+///
+/// With `heartbeat_node_id` set the network is a heartbeat producer (CiA 301) that its drives consume
+/// (Cia402DriveConfig::master_node_id): it sends in every wait of ConfigureDrives() and ReleaseDrives(),
+/// and the owner calls SendHeartbeat() every cycle, so the heartbeat never pauses while drives supervise.
 ///
 /// Thread safety: not thread-safe; the controller's cyclic thread owns it.
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <span>
 
 #include "ioct/drivers/cia402_drive.h"
 #include "ioct/drivers/driver_status.h"
+#include "ioct/drivers/heartbeat_producer.h"
 #include "ioct/drivers/nmt_master.h"
 #include "ioct/drivers/sdo_client.h"
 #include "ioct/drivers/sync_producer.h"
@@ -33,6 +40,11 @@ struct CanopenNetworkOptions {
   int max_frames_per_poll = 64;
   /// SYNC counter overflow (0 = SYNC without counter; 2..240).
   std::uint8_t sync_counter_overflow = 0;
+  /// The master's own node id for its heartbeat (COB-ID 0x700 + id), 1..127; 0 = no heartbeat.
+  std::uint8_t heartbeat_node_id = 0;
+  /// Producer heartbeat time of the master, 1..65535 ms.
+  std::chrono::milliseconds heartbeat_period{20};
+  /// Throws std::invalid_argument naming the field, its value and the accepted range.
   void Validate() const;
 };
 
@@ -52,8 +64,10 @@ class CanopenNetwork {
   /// Throws std::invalid_argument for invalid options.
   explicit CanopenNetwork(hal::CanBus& bus, CanopenNetworkOptions options = {});
 
-  /// Registers a drive (start-up only). Throws std::invalid_argument for a duplicate node id or more than
-  /// kMaxDrives drives. The drive must outlive the network.
+  /// Registers a drive (start-up only). Throws std::invalid_argument for a duplicate node id, more than
+  /// kMaxDrives drives, a node id equal to heartbeat_node_id, or a drive that would supervise a master
+  /// heartbeat this network does not produce (master_node_id not heartbeat_node_id, or a consumer time
+  /// not longer than heartbeat_period). The drive must outlive the network.
   void AddDrive(Cia402Drive& drive);
 
   // ---- start-up (blocking) ----
@@ -64,6 +78,10 @@ class CanopenNetwork {
   DriverStatus ConfigureDrives(const hal::Clock& clock, SdoClientOptions options = {});
   /// NMT start for all registered drives and StartSupervision(now) on each.
   DriverStatus StartDrives(hal::TimePoint now);
+  /// Cia402Drive::Release() on every drive (ends their supervision of the master), heartbeats going on
+  /// meanwhile; for an orderly shutdown after the cyclic path stopped. Every drive is tried; the first
+  /// failure is returned.
+  DriverStatus ReleaseDrives(const hal::Clock& clock, SdoClientOptions options = {});
 
   // ---- cyclic path ----
 
@@ -74,6 +92,8 @@ class CanopenNetwork {
   DriverStatus SendRpdos();
   /// One SYNC.
   DriverStatus SendSync();
+  /// The master's heartbeat if one is configured and due at `now` (HeartbeatProducer::Poll); Ok otherwise.
+  DriverStatus SendHeartbeat(hal::TimePoint now);
   /// True when any drive has a latched fault or the bus is bus-off.
   bool AnyFault() const;
 
@@ -82,14 +102,18 @@ class CanopenNetwork {
   /// The drive with `node_id`, or nullptr.
   Cia402Drive* FindDrive(std::uint8_t node_id) const;
   hal::CanBus& bus() { return bus_; }
+  /// The master's heartbeat producer, or nullptr when heartbeat_node_id is 0.
+  const HeartbeatProducer* heartbeat() const { return heartbeat_ ? &*heartbeat_ : nullptr; }
 
  private:
   bool Dispatch(const hal::CanFrame& frame);
+  void KeepHeartbeat(SdoClient& sdo);
 
   hal::CanBus& bus_;
   CanopenNetworkOptions options_;
   NmtMaster nmt_;
   SyncProducer sync_;
+  std::optional<HeartbeatProducer> heartbeat_;
   std::array<Cia402Drive*, kMaxDrives> drives_{};
   std::size_t drive_count_ = 0;
   std::array<std::int8_t, 128> drive_by_node_{};  // index into drives_, -1 when none

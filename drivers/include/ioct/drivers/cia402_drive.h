@@ -5,7 +5,11 @@
 /// Start-up (blocking, over SDO, node pre-operational): Configure() checks the device type 0x1000,
 /// sets the heartbeat producer time 0x1017, maps RPDO1 = controlword 0x6040 + target 0x607A and
 /// TPDO1 = statusword 0x6041 + position actual 0x6064 (optionally TPDO2 = following error 0x60F4), all
-/// synchronous, writes the following-error window 0x6065, selects CSP and reads the position.
+/// synchronous, writes the following-error window 0x6065, selects CSP and reads the position. With a
+/// master node id configured it first sets up the drive's own supervision of the master: consumer
+/// heartbeat time 0x1016:01 = (master node id << 16) | timeout ms (CiA 301) and abort connection option
+/// code 0x6007 (CiA 402), so that a drive whose master falls silent stops by itself. Release() ends that
+/// supervision deliberately (0x1016:01 = 0) when the master shuts down in order.
 ///
 /// Cyclic path (no heap, no blocking, bounded): per tick the owner (CanopenNetwork) feeds received
 /// frames to OnFrame(), calls Update(now), the controller reads the state and calls WriteTarget(), and
@@ -45,6 +49,13 @@ struct Cia402DriveConfig {
   double following_error_window_um = 200.0;
   /// Also map TPDO2 = 0x60F4 following error actual (one more frame per cycle on the bus).
   bool map_following_error_tpdo = false;
+  /// Drive-side supervision of the master: the node id whose heartbeat the drive consumes (0x1016:01),
+  /// 1..127 and not node_id; 0 leaves 0x1016 and 0x6007 as they are (no supervision configured).
+  std::uint8_t master_node_id = 0;
+  /// The drive's consumer heartbeat time for the master, 1..65535 ms (UNSIGNED16 in 0x1016).
+  std::chrono::milliseconds master_heartbeat_timeout{100};
+  /// What the drive does when the master's heartbeat stops while operation enabled (0x6007).
+  AbortConnectionOption abort_connection_option = AbortConnectionOption::kQuickStop;
   /// Throws std::invalid_argument naming the field, its value and the accepted range.
   void Validate() const;
 };
@@ -73,6 +84,9 @@ class Cia402Drive {
   /// Returns the first failing step (an SDO abort names object and reason; kDevice for a device type
   /// that is not CiA 402).
   DriverStatus Configure(SdoClient& sdo);
+  /// Ends the drive-side supervision of the master (0x1016:01 = 0) for an orderly shutdown; nothing to
+  /// do (Ok) without a master node id. Blocking (SDO).
+  DriverStatus Release(SdoClient& sdo);
 
   // ---- cyclic path (no heap, no blocking) ----
 
@@ -123,6 +137,7 @@ class Cia402Drive {
 
  private:
   void Latch(DriveFault fault);
+  DriverStatus ConfigureMasterSupervision(SdoClient& sdo);
 
   Cia402DriveConfig config_;
   HeartbeatConsumer heartbeat_;
