@@ -25,6 +25,10 @@ BusLoad ComputeBusLoad(const BusTraffic& traffic) {
   const double cycles_per_s = 1e6 / static_cast<double>(traffic.period.count());
   load.heartbeat_bits_per_s = traffic.joint_count * WorstCaseFrameBits(1) * 1e3 /
                               static_cast<double>(traffic.drive_heartbeat_period.count());
+  if (traffic.controller_heartbeat_period.count() > 0) {
+    load.heartbeat_bits_per_s +=
+        WorstCaseFrameBits(1) * 1e3 / static_cast<double>(traffic.controller_heartbeat_period.count());
+  }
   load.bits_per_s = load.bits_per_cycle * cycles_per_s + load.heartbeat_bits_per_s;
   load.load = load.bits_per_s / static_cast<double>(traffic.bitrate_bit_per_s);
   return load;

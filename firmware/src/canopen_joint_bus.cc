@@ -1,5 +1,6 @@
 #include "ioct/firmware/canopen_joint_bus.h"
 
+#include <array>
 #include <string>
 
 #include "ioct/proto/check.h"
@@ -18,6 +19,11 @@ ioct::drivers::Cia402DriveConfig DriveConfigFor(const ControllerConfig& config, 
   drive.heartbeat_timeout = 3 * config.drive_heartbeat_period;
   drive.tpdo_timeout = config.tpdo_timeout_cycles * config.period;
   drive.following_error_window_um = 2.0 * config.following_error_limit_um;
+  drive.master_node_id = config.controller_node_id;
+  drive.master_heartbeat_timeout = config.drive_supervision_timeout;
+  // Quick stop, not fault: the drive brakes on its own quick-stop ramp (a controlled stop of the needle)
+  // whatever its fault reaction 0x605E is; the controller latches the stop itself (docs/safety.md).
+  drive.abort_connection_option = ioct::drivers::AbortConnectionOption::kQuickStop;
   drive.Validate();
   return drive;
 }
@@ -41,8 +47,12 @@ FaultCode FaultCodeOf(ioct::drivers::DriveFault fault) {
   return FaultCode::kDriveFault;
 }
 
-CanopenJointBus::CanopenJointBus(const ControllerConfig& config, hal::CanBus& bus) : bus_(bus) {
-  network_ = std::make_unique<ioct::drivers::CanopenNetwork>(bus);
+CanopenJointBus::CanopenJointBus(const ControllerConfig& config, hal::CanBus& bus)
+    : bus_(bus), period_(config.period) {
+  ioct::drivers::CanopenNetworkOptions options;
+  options.heartbeat_node_id = config.controller_node_id;
+  options.heartbeat_period = config.controller_heartbeat_period;
+  network_ = std::make_unique<ioct::drivers::CanopenNetwork>(bus, options);
   drive_count_ = config.joints.size();
   IOCT_CHECK(drive_count_ <= kMaxJoints, "joints: " + std::to_string(drive_count_));
   for (std::size_t i = 0; i < drive_count_; ++i) {
@@ -58,7 +68,44 @@ ioct::drivers::DriverStatus CanopenJointBus::Start(const hal::Clock& clock) {
   return network_->StartDrives(clock.Now());
 }
 
+ioct::drivers::DriverStatus CanopenJointBus::Shutdown(hal::Clock& clock,
+                                                      std::chrono::milliseconds stop_timeout) {
+  using ioct::drivers::DriverCode;
+  using ioct::drivers::DriverStatus;
+  using ioct::drivers::PowerState;
+  std::array<JointFeedback, kMaxJoints> feedback{};
+  std::array<double, kMaxJoints> unused_setpoints{};
+  const TimePoint start = clock.Now();
+  TimePoint deadline = start;
+  DriverStatus first;
+  while (true) {
+    Read(clock.Now(), std::span<JointFeedback>(feedback.data(), drive_count_));
+    // Done when no power stage is on any more (a drive never heard from, kUnknown, is not waited for).
+    int powered = 0;
+    for (std::size_t i = 0; i < drive_count_; ++i) {
+      const PowerState state = drives_[i]->power_state();
+      if (state != PowerState::kSwitchOnDisabled && state != PowerState::kFault &&
+          state != PowerState::kNotReadyToSwitchOn && state != PowerState::kUnknown) {
+        ++powered;
+      }
+    }
+    if (powered == 0) break;
+    if (clock.Now() - start >= stop_timeout) {
+      first =
+          DriverStatus::Format(DriverCode::kTimeout, "%d drive(s) still powered %lld ms after the quick stop",
+                               powered, static_cast<long long>(stop_timeout.count()));
+      break;
+    }
+    Write(JointPower::kQuickStop, std::span<const double>(unused_setpoints.data(), drive_count_));
+    deadline += period_;
+    clock.SleepUntil(deadline);
+  }
+  const DriverStatus released = network_->ReleaseDrives(clock);
+  return first.ok() ? released : first;
+}
+
 void CanopenJointBus::Read(TimePoint now, std::span<JointFeedback> feedback) {
+  last_read_ = now;
   if (!supervising_) {
     // Start-up to the first tick may take longer than a TPDO timeout: supervise from the first SYNC on.
     for (std::size_t i = 0; i < drive_count_; ++i) drives_[i]->StartSupervision(now);
@@ -92,6 +139,7 @@ void CanopenJointBus::Write(JointPower power, std::span<const double> q_setpoint
   }
   if (!network_->SendRpdos().ok()) ++send_failures_;
   if (!network_->SendSync().ok()) ++send_failures_;
+  if (!network_->SendHeartbeat(last_read_).ok()) ++send_failures_;
 }
 
 void CanopenJointBus::ResetFaults() {

@@ -145,13 +145,28 @@ void ControllerConfig::Validate() const {
   }
   CheckRange("drive_heartbeat_period_ms", static_cast<double>(drive_heartbeat_period.count()), 10, 1000,
              false);
+  CheckRange("controller_node_id", controller_node_id, 1, 127, false);
+  if (nodes.contains(controller_node_id)) {
+    Refuse("controller_node_id = " + std::to_string(controller_node_id) +
+           " is also a joint's node_id; the controller needs a node id of its own");
+  }
+  CheckRange("controller_heartbeat_period_ms", static_cast<double>(controller_heartbeat_period.count()), 1,
+             1000, false);
+  if (std::chrono::microseconds(controller_heartbeat_period) < period) {
+    Refuse("controller_heartbeat_period_ms = " + std::to_string(controller_heartbeat_period.count()) +
+           " is shorter than period_us = " + std::to_string(period.count()) +
+           " (the cyclic loop sends the heartbeat)");
+  }
+  CheckRange("drive_supervision_timeout_ms", static_cast<double>(drive_supervision_timeout.count()),
+             static_cast<double>(3 * controller_heartbeat_period.count()), 10'000, false);
   CheckRange("tpdo_timeout_cycles", tpdo_timeout_cycles, 2, 100, false);
   CheckRange("fault_reset_timeout_ms", static_cast<double>(fault_reset_timeout.count()), 10, 10'000, false);
 
   const BusLoad load = ComputeBusLoad({.joint_count = static_cast<int>(joints.size()),
                                        .period = period,
                                        .bitrate_bit_per_s = can_bitrate_bit_per_s,
-                                       .drive_heartbeat_period = drive_heartbeat_period});
+                                       .drive_heartbeat_period = drive_heartbeat_period,
+                                       .controller_heartbeat_period = controller_heartbeat_period});
   if (load.load > kMaxBusLoad) {
     Refuse("bus load " + Num(100.0 * load.load) + " % (" + std::to_string(load.frames_per_cycle) +
            " frames, " + std::to_string(load.bits_per_cycle) + " bits per cycle of period_us = " +
@@ -209,7 +224,8 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
       {"joints", "tip_offset_R_um", "workspace_min_R_um", "workspace_max_R_um", "phase_limits",
        "max_contact_speed_um_per_s", "period_us", "can_bitrate_bit_per_s", "heartbeat_timeout_ms",
        "following_error_limit_um", "plan_start_tolerance_um", "stop_decel_um_per_s2", "state_period_ms",
-       "drive_heartbeat_period_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms", "approval_key_file"},
+       "drive_heartbeat_period_ms", "controller_node_id", "controller_heartbeat_period_ms",
+       "drive_supervision_timeout_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms", "approval_key_file"},
       "");
   ControllerConfig config = DefaultControllerConfig();
   if (root.contains("joints")) {
@@ -261,6 +277,14 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   number("plan_start_tolerance_um", config.plan_start_tolerance_um);
   number("stop_decel_um_per_s2", config.stop_decel_um_per_s2);
   number("tpdo_timeout_cycles", config.tpdo_timeout_cycles);
+  if (root.contains("controller_node_id")) {
+    const int node_id = Get<int>(root, "controller_node_id", "");
+    if (node_id < 1 || node_id > 127) {
+      throw std::invalid_argument("ParseControllerConfig: controller_node_id = " + std::to_string(node_id) +
+                                  "; accepted [1, 127]");
+    }
+    config.controller_node_id = static_cast<std::uint8_t>(node_id);
+  }
   if (root.contains("period_us"))
     config.period = std::chrono::microseconds(Get<std::int64_t>(root, "period_us", ""));
   auto milliseconds = [&](const char* key, std::chrono::milliseconds& out) {
@@ -269,6 +293,8 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   milliseconds("heartbeat_timeout_ms", config.heartbeat_timeout);
   milliseconds("state_period_ms", config.state_period);
   milliseconds("drive_heartbeat_period_ms", config.drive_heartbeat_period);
+  milliseconds("controller_heartbeat_period_ms", config.controller_heartbeat_period);
+  milliseconds("drive_supervision_timeout_ms", config.drive_supervision_timeout);
   milliseconds("fault_reset_timeout_ms", config.fault_reset_timeout);
   if (root.contains("approval_key_file"))
     config.approval_key_file = Get<std::string>(root, "approval_key_file", "");

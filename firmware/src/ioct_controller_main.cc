@@ -8,6 +8,7 @@
 #include <csignal>
 #include <cstdio>
 #include <fstream>
+#include <future>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -127,22 +128,24 @@ int Run(const Options& options) {
       firmware::ComputeBusLoad({.joint_count = static_cast<int>(config.joints.size()),
                                 .period = config.period,
                                 .bitrate_bit_per_s = config.can_bitrate_bit_per_s,
-                                .drive_heartbeat_period = config.drive_heartbeat_period});
+                                .drive_heartbeat_period = config.drive_heartbeat_period,
+                                .controller_heartbeat_period = config.controller_heartbeat_period});
   char line[256];
   std::snprintf(line, sizeof line,
                 "cycle %lld us, %d frames / %d bits per cycle, bus load %.1f %% of %u bit/s",
                 static_cast<long long>(config.period.count()), load.frames_per_cycle, load.bits_per_cycle,
                 100.0 * load.load, config.can_bitrate_bit_per_s);
   Log("info", line);
+  std::snprintf(line, sizeof line,
+                "heartbeat of node %u every %lld ms; the drives quick-stop after %lld ms without it "
+                "(0x1016, 0x6007 = 3)",
+                config.controller_node_id, static_cast<long long>(config.controller_heartbeat_period.count()),
+                static_cast<long long>(config.drive_supervision_timeout.count()));
+  Log("info", line);
 
   hal::PosixClock clock;
   std::unique_ptr<hal::CanBus> can = hal::OpenCanBus(hal::ParseCanEndpoint(options.can));
   firmware::CanopenJointBus joints(config, *can);
-  if (const drivers::DriverStatus started = joints.Start(clock); !started.ok()) {
-    Log("error", "drive start-up on " + options.can + " failed: " + started.ToString());
-    return 1;
-  }
-  Log("info", "drives configured and started on " + options.can);
 
   std::unique_ptr<hal::LibmodbusPort> modbus_port;
   std::unique_ptr<drivers::IoModule> io_module;
@@ -169,14 +172,34 @@ int Run(const Options& options) {
   auto channels = std::make_unique<firmware::ControllerChannels>();
   firmware::MotionController controller(config, joints, *channels, io_module != nullptr);
   firmware::HostLink link(std::move(listener.value()), config, std::move(key), *channels);
-  Log("info", "listening on " + link.endpoint().ToString());
 
+  // The cyclic thread owns the drives from their start-up to their release: the drives supervise the
+  // controller's heartbeat from their configuration on (0x1016), and only this thread sends it, so
+  // start-up, the cycle and the shutdown follow each other on it without a gap.
   firmware::CyclicLoop loop(clock, controller, config.period);
+  std::promise<drivers::DriverStatus> started_promise;
+  std::future<drivers::DriverStatus> started = started_promise.get_future();
   std::thread cyclic([&] {
     const hal::RealtimeStatus realtime = hal::EnableRealtime(options.rt_priority);
     if (!realtime.warning.empty()) Log("warning", "real-time: " + realtime.warning);
+    const drivers::DriverStatus status = joints.Start(clock);
+    started_promise.set_value(status);
+    if (!status.ok()) return;
     loop.Run(g_stop);
+    if (const drivers::DriverStatus released = joints.Shutdown(clock); !released.ok()) {
+      Log("warning", "drive shutdown: " + released.ToString());
+    } else {
+      Log("info", "drives quick-stopped and released (their supervision of the controller ended)");
+    }
   });
+  if (const drivers::DriverStatus status = started.get(); !status.ok()) {
+    Log("error", "drive start-up on " + options.can + " failed: " + status.ToString());
+    cyclic.join();
+    return 1;
+  }
+  Log("info", "drives configured and started on " + options.can);
+  Log("info", "listening on " + link.endpoint().ToString());
+
   std::thread communication([&] { link.Run(g_stop); });
   std::optional<firmware::SafetyIoPoller> poller;
   std::thread io;

@@ -41,3 +41,12 @@ TEST_CASE("Halving the bit rate doubles the load") {
   traffic.bitrate_bit_per_s = 500'000;
   CHECK(ComputeBusLoad(traffic).load == doctest::Approx(2.0 * at_1m));
 }
+
+TEST_CASE("The controller's own heartbeat adds one 65-bit frame per heartbeat period") {
+  BusTraffic traffic;
+  const double without = ComputeBusLoad(traffic).load;
+  traffic.controller_heartbeat_period = std::chrono::milliseconds(20);
+  const BusLoad with = ComputeBusLoad(traffic);
+  CHECK(with.load == doctest::Approx(without + 65 * 50 / 1e6));
+  CHECK(with.frames_per_cycle == 7);  // not a per-cycle frame
+}

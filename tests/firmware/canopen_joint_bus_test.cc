@@ -2,7 +2,12 @@
 
 #include <doctest/doctest.h>
 
+#include <array>
+#include <string>
+#include <vector>
+
 #include "ioct/hal/mock_can_bus.h"
+#include "ioct/hal/mock_clock.h"
 
 using namespace ioct::firmware;
 
@@ -34,12 +39,96 @@ TEST_CASE("CanopenJointBus sends one RPDO1 per drive and then the SYNC in each t
   bus.Read(TimePoint{} + std::chrono::seconds(1), feedback);
   const double q[3] = {1.0, 2.0, 3.0};
   bus.Write(JointPower::kEnabled, q);
-  REQUIRE(can.sent().size() == 4);
+  REQUIRE(can.sent().size() == 5);
   CHECK(can.sent()[0].id == 0x201);
   CHECK(can.sent()[1].id == 0x202);
   CHECK(can.sent()[2].id == 0x203);
   CHECK(can.sent()[3].id == 0x080);
   CHECK(can.sent()[0].dlc == 6);
+  // After the SYNC the controller's heartbeat, which the drives supervise: node 127, operational.
+  CHECK(can.sent()[4].id == 0x77F);
+  CHECK(can.sent()[4].dlc == 1);
+  CHECK(can.sent()[4].data[0] == 0x05);
+}
+
+TEST_CASE("CanopenJointBus sends its heartbeat every controller_heartbeat_period_ms, not every tick") {
+  ioct::hal::MockCanBus can;
+  const ControllerConfig config = DefaultControllerConfig();  // 2 ms cycle, heartbeat every 20 ms
+  CanopenJointBus bus(config, can);
+  JointFeedback feedback[3];
+  const double q[3] = {0.0, 0.0, 0.0};
+  TimePoint now = TimePoint{} + std::chrono::seconds(1);
+  for (int tick = 0; tick < 50; ++tick) {  // 100 ms
+    bus.Read(now, feedback);
+    bus.Write(JointPower::kDisabled, q);
+    now += std::chrono::milliseconds(2);
+  }
+  int heartbeats = 0;
+  for (const auto& frame : can.sent()) heartbeats += frame.id == 0x77F;
+  CHECK(heartbeats == 5);
+}
+
+TEST_CASE("CanopenJointBus::Shutdown stops the drives, then ends their supervision over SDO") {
+  ioct::hal::MockCanBus can;
+  ioct::hal::MockClock clock(TimePoint{} + std::chrono::seconds(1));
+  const ControllerConfig config = DefaultControllerConfig();
+  CanopenJointBus bus(config, can);
+  // Drives that answer each SYNC with their TPDO1: enabled until they see the quick stop command
+  // (controlword 0x0002), then switch on disabled; and every SDO download with success.
+  std::array<bool, 4> stopped{};
+  can.SetResponder([&](const ioct::hal::CanFrame& sent, ioct::hal::MockCanBus& b) {
+    if (sent.id >= 0x201 && sent.id <= 0x203 && (sent.data[0] & 0x0F) == 0x02)
+      stopped[sent.id - 0x200] = true;
+    if (sent.id == 0x080) {
+      for (std::uint8_t node = 1; node <= 3; ++node)
+        b.Inject(Tpdo1(node, stopped[node] ? 0x0250 : kOperationEnabled, 0, clock.Now()));
+    }
+    if (sent.id >= 0x601 && sent.id <= 0x603 && (sent.data[0] & 0xE0) == 0x20) {
+      ioct::hal::CanFrame answer;
+      answer.id = sent.id - 0x80;
+      answer.dlc = 8;
+      answer.data = {0x60, sent.data[1], sent.data[2], sent.data[3], 0, 0, 0, 0};
+      b.Inject(answer);
+    }
+  });
+  JointFeedback feedback[3];
+  const double q[3] = {0.0, 0.0, 0.0};
+  bus.Read(clock.Now(), feedback);
+  bus.Write(JointPower::kEnabled, q);  // the last tick of the loop: the drives report enabled
+  const ioct::drivers::DriverStatus status = bus.Shutdown(clock);
+  REQUIRE_MESSAGE(status.ok(), status.ToString());
+  CHECK(stopped[1]);
+  CHECK(stopped[3]);
+  // Then 0x1016:01 = 0 to every drive: expedited download of 4 bytes, all zero.
+  std::vector<std::uint32_t> released;
+  for (const auto& frame : can.sent()) {
+    if (frame.id >= 0x601 && frame.id <= 0x603) {
+      const std::array<std::uint8_t, 8> expected = {0x23, 0x16, 0x10, 0x01, 0, 0, 0, 0};
+      CHECK(frame.data == expected);
+      released.push_back(frame.id);
+    }
+  }
+  CHECK(released == std::vector<std::uint32_t>{0x601, 0x602, 0x603});
+  int heartbeats = 0;
+  for (const auto& frame : can.sent()) heartbeats += frame.id == 0x77F;
+  CHECK(heartbeats >= 1);
+}
+
+TEST_CASE("CanopenJointBus::Shutdown reports drives that stay powered after the stop timeout") {
+  ioct::hal::MockCanBus can;
+  ioct::hal::MockClock clock(TimePoint{} + std::chrono::seconds(1));
+  CanopenJointBus bus(DefaultControllerConfig(), can);
+  can.SetResponder([&](const ioct::hal::CanFrame& sent, ioct::hal::MockCanBus& b) {
+    if (sent.id == 0x080) b.Inject(Tpdo1(1, kOperationEnabled, 0, clock.Now()));  // ignores the quick stop
+  });
+  JointFeedback feedback[3];
+  const double q[3] = {0.0, 0.0, 0.0};
+  bus.Read(clock.Now(), feedback);
+  bus.Write(JointPower::kEnabled, q);
+  const ioct::drivers::DriverStatus status = bus.Shutdown(clock, std::chrono::milliseconds(50));
+  CHECK(status.code() == ioct::drivers::DriverCode::kTimeout);
+  CHECK(std::string(status.message()).find("1 drive(s) still powered 50 ms after the quick stop") !=
+        std::string::npos);
 }
 
 TEST_CASE("CanopenJointBus reports positions in um and the enabled state from TPDO1") {
@@ -110,4 +199,8 @@ TEST_CASE("DriveConfigFor carries scaling, limits and supervision times from the
   CHECK(drive.tpdo_timeout == std::chrono::microseconds(20000));
   CHECK(drive.heartbeat_timeout == std::chrono::milliseconds(150));
   CHECK(drive.following_error_window_um == doctest::Approx(200.0));
+  // The drive's supervision of the controller: node 127's heartbeat within 100 ms, else quick stop.
+  CHECK(drive.master_node_id == 127);
+  CHECK(drive.master_heartbeat_timeout == std::chrono::milliseconds(100));
+  CHECK(drive.abort_connection_option == ioct::drivers::AbortConnectionOption::kQuickStop);
 }

@@ -75,6 +75,42 @@ TEST_CASE("Validate names the field and the accepted range") {
                        std::invalid_argument);
 }
 
+TEST_CASE("The drive-side supervision keys parse and default to node 127, 20 ms heartbeats, 100 ms") {
+  const ControllerConfig defaults = ParseControllerConfig(kMinimal);
+  CHECK(defaults.controller_node_id == 127);
+  CHECK(defaults.controller_heartbeat_period == std::chrono::milliseconds(20));
+  CHECK(defaults.drive_supervision_timeout == std::chrono::milliseconds(100));
+  const ControllerConfig config = ParseControllerConfig(
+      R"({"controller_node_id": 100, "controller_heartbeat_period_ms": 10, "drive_supervision_timeout_ms": 50})");
+  CHECK(config.controller_node_id == 100);
+  CHECK(config.controller_heartbeat_period == std::chrono::milliseconds(10));
+  CHECK(config.drive_supervision_timeout == std::chrono::milliseconds(50));
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"controller_node_id": 0})"),
+                       doctest::Contains("controller_node_id = 0; accepted [1, 127]"), std::invalid_argument);
+}
+
+TEST_CASE("Validate refuses a controller node id of a joint and a supervision time under 3 heartbeats") {
+  ControllerConfig config = DefaultControllerConfig();
+  config.controller_node_id = 2;
+  CHECK_THROWS_WITH_AS(config.Validate(),
+                       doctest::Contains("controller_node_id = 2 is also a joint's node_id"),
+                       std::invalid_argument);
+  config = DefaultControllerConfig();
+  config.drive_supervision_timeout = std::chrono::milliseconds(59);  // heartbeats every 20 ms
+  CHECK_THROWS_WITH_AS(config.Validate(),
+                       doctest::Contains("drive_supervision_timeout_ms = 59; accepted [60, 10000]"),
+                       std::invalid_argument);
+  config.drive_supervision_timeout = std::chrono::milliseconds(60);
+  CHECK_NOTHROW(config.Validate());
+  config = DefaultControllerConfig();
+  config.controller_heartbeat_period = std::chrono::milliseconds(1);  // shorter than the 2 ms cycle
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("controller_heartbeat_period_ms = 1 is shorter"),
+                       std::invalid_argument);
+  config.controller_heartbeat_period = std::chrono::milliseconds(1001);
+  CHECK_THROWS_WITH_AS(config.Validate(), doctest::Contains("controller_heartbeat_period_ms = 1001"),
+                       std::invalid_argument);
+}
+
 TEST_CASE("Validate refuses a bus load above 70 percent and says how to fix it") {
   ControllerConfig config = DefaultControllerConfig();
   config.period = std::chrono::microseconds(1000);  // 3 joints at 1 kHz: about 75 %

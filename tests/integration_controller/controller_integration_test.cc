@@ -26,6 +26,8 @@ const std::string kBin = std::string(IOCT_BINARY_DIR) + "/bin/";
 const std::string kKeyHex = "6b65792d666f722d7468652d636f6e74726f6c6c65722d696e746567726174696f6e";
 
 int test_counter = 0;
+// The drives' supervision of the controller's heartbeat (0x1016), generous as the TPDO timeout below.
+constexpr int kDriveSupervisionMs = 250;
 
 double Distance(const ioct::v1::Point3Um& a, double x, double y, double z) {
   return std::hypot(a.x_um() - x, a.y_um() - y, a.z_um() - z);
@@ -80,6 +82,7 @@ struct System {
         // Generous on a shared 2-core machine: the drive simulator is another process on a loaded host.
         {"tpdo_timeout_cycles", 50},
         {"drive_heartbeat_period_ms", 100},
+        {"drive_supervision_timeout_ms", kDriveSupervisionMs},
         {"approval_key_file", "approval.key"}};
     std::ofstream(dir + "/controller.json") << config.dump(2);
     const int udp_port = 20000 + (::getpid() * 13 + n * 101) % 20000;
@@ -96,13 +99,13 @@ struct System {
                                  "1", "--approval", "1"},
         dir + "/modbus_sim.log");
     std::this_thread::sleep_for(milliseconds(300));
-    controller = std::make_unique<ChildProcess>(
-        kBin + "ioct-controller",
-        std::vector<std::string>{"--config", dir + "/controller.json", "--listen",
-                                 "tcp:127.0.0.1:" + std::to_string(listen_port), "--can", can, "--modbus",
-                                 "tcp:127.0.0.1:" + std::to_string(modbus_port), "--stats-json",
-                                 dir + "/stats.json"},
-        dir + "/controller.log");
+    controller_arguments = {"--config",     dir + "/controller.json",
+                            "--listen",     "tcp:127.0.0.1:" + std::to_string(listen_port),
+                            "--can",        can,
+                            "--modbus",     "tcp:127.0.0.1:" + std::to_string(modbus_port),
+                            "--stats-json", dir + "/stats.json"};
+    controller = std::make_unique<ChildProcess>(kBin + "ioct-controller", controller_arguments,
+                                                dir + "/controller.log");
     REQUIRE_MESSAGE(controller->WaitForLog("listening on", milliseconds(20000)), controller->Log());
     Connect();
     REQUIRE_MESSAGE(WaitFor(
@@ -111,6 +114,27 @@ struct System {
                         },
                         milliseconds(10000)),
                     controller->Log());
+  }
+
+  // A new controller process on the same bus and ports (after the old one died), and a new session.
+  void RestartController() {
+    client.reset();
+    controller = std::make_unique<ChildProcess>(kBin + "ioct-controller", controller_arguments,
+                                                dir + "/controller_restarted.log");
+    REQUIRE_MESSAGE(controller->WaitForLog("listening on", milliseconds(20000)), controller->Log());
+    Connect();
+  }
+
+  // The drive simulator's "status" answer (one JSON line).
+  nlohmann::json DriveStatus() {
+    const std::size_t mark = drives->log_size();
+    drives->Send("status");
+    REQUIRE_MESSAGE(drives->WaitForLog("\"joints\"", milliseconds(3000), mark), drives->Log());
+    std::this_thread::sleep_for(milliseconds(20));  // the rest of the line
+    const std::string log = drives->Log();
+    const std::size_t start = log.find('{', mark);
+    REQUIRE(start != std::string::npos);
+    return nlohmann::json::parse(log.substr(start, log.find('\n', start) - start));
   }
 
   // A new host session (Hello): replaces the client.
@@ -215,6 +239,7 @@ struct System {
   }
 
   ioct::v1::Reject last_reject;
+  std::vector<std::string> controller_arguments;
 };
 
 }  // namespace
@@ -383,4 +408,50 @@ TEST_CASE(
         std::string::npos);
   CHECK(log.find("\"operating_state\":\"OPERATING_STATE_ENABLED\"") != std::string::npos);
   CHECK(log.find("\"setpoint_cp_R_um\":[200.0,-100.0,0.0]") != std::string::npos);
+}
+
+TEST_CASE(
+    "Drives stop by themselves when the controller dies mid-plan, and a restarted controller enables them") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(60));
+  // SIGTERM and SIGKILL at once: the controller dies without its orderly shutdown, heartbeats stop.
+  (void)system.controller->Stop(milliseconds(0));
+  std::this_thread::sleep_for(milliseconds(kDriveSupervisionMs + 350));  // + the quick stop
+  const nlohmann::json first = system.DriveStatus();
+  std::this_thread::sleep_for(milliseconds(300));
+  const nlohmann::json later = system.DriveStatus();
+  INFO(first.dump());
+  for (std::size_t j = 0; j < 3; ++j) {
+    CAPTURE(j);
+    CHECK(first["joints"][j]["power_state"] == "switch-on-disabled");
+    CHECK(first["joints"][j]["master_heartbeat_events"] == 1);
+    CHECK(later["joints"][j]["position_actual_counts"] == first["joints"][j]["position_actual_counts"]);
+  }
+  const double z_um = first["joints"][2]["encoder_position_um"];
+  CHECK(z_um < 2900.0);  // stopped short of the plan's end (3000 um), not holding on to its last target
+  system.RestartController();
+  REQUIRE_MESSAGE(system.WaitFor(
+                      [](const ioct::v1::ControllerState& s) {
+                        return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED &&
+                               s.faults_size() == 0;
+                      },
+                      milliseconds(10000)),
+                  system.controller->Log());
+}
+
+TEST_CASE("A controller that stops in order quick-stops the drives and ends their supervision first") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(70));
+  system.client.reset();
+  CHECK(system.controller->Stop() == 0);  // SIGTERM
+  const std::string log = system.controller->Log();
+  CHECK_MESSAGE(log.find("drives quick-stopped and released") != std::string::npos, log);
+  std::this_thread::sleep_for(milliseconds(kDriveSupervisionMs + 250));  // past the drives' supervision time
+  const nlohmann::json status = system.DriveStatus();
+  INFO(status.dump());
+  for (std::size_t j = 0; j < 3; ++j) {
+    CAPTURE(j);
+    CHECK(status["joints"][j]["power_state"] == "switch-on-disabled");
+    CHECK(status["joints"][j]["master_heartbeat_events"] == 0);  // released before the silence
+  }
 }

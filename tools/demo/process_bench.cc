@@ -115,6 +115,9 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
          {{"max_speed_um_per_s", 1000},
           {"max_accel_um_per_s2", 5000}}}}},  // 200 ms at 2 ms, the most the controller accepts
       {"drive_heartbeat_period_ms", 100},
+      // The drives quick-stop by themselves after this long without the controller's heartbeat:
+      // generous here, like the TPDO timeout above, for the same shared machine.
+      {"drive_supervision_timeout_ms", 500},
       {"approval_key_file", dir + "/approval.key"}};
   WriteFile(dir + "/controller.json", config.dump(2) + "\n");
 

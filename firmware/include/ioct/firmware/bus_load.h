@@ -10,8 +10,8 @@
 /// So a 0-byte SYNC is 55 bits, a 6-byte PDO 115 bits, an 8-byte frame 135 bits.
 /// Per cycle the controller puts 1 SYNC + one RPDO1 (controlword + target, 6 bytes) and receives one
 /// TPDO1 (statusword + position actual, 6 bytes) per joint on the bus; each drive adds one 1-byte
-/// heartbeat per heartbeat period. Three joints at 1 kHz, 1 Mbit/s: (55 + 6 * 115) bits * 1000 / s
-/// = 74.5 % -> refused; at 500 Hz 37.3 %.
+/// heartbeat per heartbeat period, and the controller one per controller heartbeat period. Three joints
+/// at 1 kHz, 1 Mbit/s: (55 + 6 * 115) bits * 1000 / s = 74.5 % -> refused; at 500 Hz 37.3 %.
 
 #include <chrono>
 #include <cstdint>
@@ -33,13 +33,15 @@ struct BusTraffic {
   int rpdo_bytes = 6;  ///< RPDO1: controlword 0x6040 (2) + target position 0x607A (4)
   int tpdo_bytes = 6;  ///< TPDO1: statusword 0x6041 (2) + position actual 0x6064 (4)
   std::chrono::milliseconds drive_heartbeat_period{50};
+  /// The controller's own 1-byte heartbeat, which the drives supervise; 0 = none.
+  std::chrono::milliseconds controller_heartbeat_period{0};
 };
 
 /// The arithmetic, for logs and docs.
 struct BusLoad {
   int frames_per_cycle = 0;  ///< SYNC + RPDO and TPDO per joint
   int bits_per_cycle = 0;    ///< worst case, stuffing included
-  double heartbeat_bits_per_s = 0.0;
+  double heartbeat_bits_per_s = 0.0;  ///< the drives' and the controller's heartbeats
   double bits_per_s = 0.0;  ///< cyclic traffic plus heartbeats
   double load = 0.0;        ///< bits_per_s / bit rate
 };

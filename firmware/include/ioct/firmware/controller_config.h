@@ -63,6 +63,15 @@ struct ControllerConfig {
   std::chrono::milliseconds state_period{20};
   /// Drive heartbeat producer time (0x1017), 10..1000 ms; the consumer timeout is 3x that.
   std::chrono::milliseconds drive_heartbeat_period{50};
+  /// The controller's own CANopen node id, 1..127 and no joint's: its heartbeat is COB-ID 0x700 + this.
+  std::uint8_t controller_node_id = 127;
+  /// Period of the controller's heartbeat, which the drives supervise; sent from the cyclic loop (and
+  /// during the blocking start-up and shutdown). 1..1000 ms, at least one cycle period.
+  std::chrono::milliseconds controller_heartbeat_period{20};
+  /// Drive-side supervision: each drive's consumer heartbeat time for the controller (0x1016:01). A drive
+  /// that hears no controller heartbeat for this long while operation enabled sends EMCY 0x8130 and
+  /// quick-stops by itself (0x6007 = 3). At least 3 controller heartbeat periods, at most 10000 ms.
+  std::chrono::milliseconds drive_supervision_timeout{100};
   /// After an operator's fault reset every drive must be operation enabled within this time, 10..10000 ms;
   /// otherwise FAULT_RESET_FAILED is latched naming the drive.
   std::chrono::milliseconds fault_reset_timeout{500};
