@@ -34,7 +34,7 @@ void BM_MotionControllerTick(benchmark::State& state) {
   const ControllerConfig config = DefaultControllerConfig();
   auto channels = std::make_unique<ControllerChannels>();
   MockJointBus bus(3);
-  MotionController controller(config, bus, *channels, false);
+  MotionController controller(config, bus, *channels, SafetyIoSource::kSimulated);
   TimePoint now = TimePoint{} + std::chrono::seconds(1);
   for (int i = 0; i < 3; ++i) controller.Tick(now += config.period);
   auto command = std::make_unique<HostCommand>();
@@ -119,7 +119,7 @@ void BM_CyclicLoopPosixClock(benchmark::State& state) {
   const ControllerConfig config = DefaultControllerConfig();
   auto channels = std::make_unique<ControllerChannels>();
   MockJointBus bus(3);
-  MotionController controller(config, bus, *channels, false);
+  MotionController controller(config, bus, *channels, SafetyIoSource::kSimulated);
   ioct::hal::PosixClock clock;
   CyclicLoop loop(clock, controller, config.period);
   for (auto _ : state) loop.RunTicks(50);

@@ -1,6 +1,9 @@
 // ioct-controller: the deterministic motion controller process (docs/controller.md).
 //   ioct-controller --config FILE --listen tcp:127.0.0.1:PORT --can udp_multicast:GROUP:PORT
-//                   [--modbus tcp:127.0.0.1:PORT] [--stats-json FILE] [--rt-priority N] [--run-seconds S]
+//                   (--modbus tcp:127.0.0.1:PORT | --simulated-safety-io)
+//                   [--stats-json FILE] [--rt-priority N] [--run-seconds S]
+// Fails closed: without the safety I/O module (--modbus) it refuses to start unless --simulated-safety-io
+// says so explicitly, and it refuses that flag on a real bus (socketcan).
 // Threads: the cyclic (real-time) thread owns the drives; the communication thread serves the host; the
 // I/O thread polls the safety I/O module. They share only lock-free queues (controller_channels.h).
 
@@ -22,10 +25,10 @@
 #include "ioct/firmware/host_link.h"
 #include "ioct/firmware/motion_controller.h"
 #include "ioct/firmware/safety_io_poller.h"
-#include "ioct/hal/realtime.h"
 #include "ioct/hal/can_endpoint.h"
 #include "ioct/hal/clock.h"
 #include "ioct/hal/libmodbus_port.h"
+#include "ioct/hal/realtime.h"
 #include "ioct/proto/approval_token.h"
 #include "ioct/proto/connection.h"
 #include "ioct/proto/frame_codec.h"
@@ -33,12 +36,16 @@
 namespace {
 
 constexpr const char* kUsage =
-    R"(usage: ioct-controller --config FILE --listen ENDPOINT --can ENDPOINT [options]
+    R"(usage: ioct-controller --config FILE --listen ENDPOINT --can ENDPOINT
+                       (--modbus ENDPOINT | --simulated-safety-io) [options]
   --config FILE        controller configuration (JSON, docs/controller.md)
   --listen ENDPOINT    where the host connects: tcp:HOST:PORT (PORT 0: any free port) or unix:PATH
   --can ENDPOINT       socketcan:IFACE | udp_multicast:GROUP:PORT | udp_multicast
-  --modbus ENDPOINT    safety I/O module: tcp:HOST:PORT or rtu:DEVICE:BAUD:PARITY:DATA:STOP
-                       (without it E-stop and pedal are NOT monitored: a warning is printed)
+  --modbus ENDPOINT    safety I/O module (E-stop chain, foot pedal): tcp:HOST:PORT or
+                       rtu:DEVICE:BAUD:PARITY:DATA:STOP; required unless --simulated-safety-io
+  --simulated-safety-io
+                       run without a safety I/O module: E-stop and pedal NOT monitored (E-stop read
+                       released, pedal pressed); simulated bus (udp_multicast) only, refused on socketcan
   --stats-json FILE    write tick compute time / wake-up latency / period jitter percentiles at exit
   --rt-priority N      SCHED_FIFO priority of the cyclic thread, 1..99 (default 80)
   --run-seconds S      exit after S seconds (default: run until SIGINT/SIGTERM)
@@ -59,6 +66,7 @@ struct Options {
   std::string listen;
   std::string can;
   std::string modbus;
+  bool simulated_safety_io = false;
   std::string stats_json;
   int rt_priority = 80;
   double run_seconds = 0.0;
@@ -71,6 +79,10 @@ Options ParseOptions(int argc, char** argv) {
     if (flag == "--help" || flag == "-h") {
       std::cout << kUsage;
       std::exit(0);
+    }
+    if (flag == "--simulated-safety-io") {  // the one flag without a value
+      options.simulated_safety_io = true;
+      continue;
     }
     if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
     const std::string value = argv[++i];
@@ -107,6 +119,28 @@ Options ParseOptions(int argc, char** argv) {
   if (options.config_path.empty()) Usage("--config is required");
   if (options.listen.empty()) Usage("--listen is required");
   if (options.can.empty()) Usage("--can is required (the controller always talks CAN; use ioct-drive-sim)");
+  // Fail closed (docs/safety.md): no motion without the E-stop and the dead-man pedal, unless asked for.
+  if (!options.modbus.empty() && options.simulated_safety_io)
+    Usage("--modbus and --simulated-safety-io exclude each other: give the safety I/O module or neither");
+  if (options.modbus.empty() && !options.simulated_safety_io) {
+    Usage(
+        "no safety I/O: --modbus ENDPOINT is required (the I/O module with the E-stop chain and the foot "
+        "pedal: tcp:HOST:PORT or rtu:DEVICE:BAUD:PARITY:DATA:STOP). To run on the simulated bus with E-stop "
+        "and pedal not monitored, pass --simulated-safety-io");
+  }
+  if (options.simulated_safety_io) {
+    ioct::hal::CanEndpoint can;
+    try {
+      can = ioct::hal::ParseCanEndpoint(options.can);
+    } catch (const std::exception& error) {
+      Usage(std::string("--can: ") + error.what());
+    }
+    if (can.kind != ioct::hal::CanEndpoint::Kind::kUdpMulticast) {
+      Usage("--simulated-safety-io is refused on " + can.ToString() +
+            ": a real bus moves real drives, and needs the safety I/O module (--modbus ENDPOINT); the flag "
+            "is for the simulated bus (udp_multicast) only");
+    }
+  }
   return options;
 }
 
@@ -146,7 +180,7 @@ int Run(const Options& options) {
 
   std::unique_ptr<hal::LibmodbusPort> modbus_port;
   std::unique_ptr<drivers::IoModule> io_module;
-  if (!options.modbus.empty()) {
+  if (!options.simulated_safety_io) {  // ParseOptions: then --modbus is given
     modbus_port = std::make_unique<hal::LibmodbusPort>(hal::ParseModbusEndpoint(options.modbus));
     io_module = std::make_unique<drivers::IoModule>(*modbus_port, clock);
     if (const drivers::DriverStatus opened = io_module->Open(); !opened.ok()) {
@@ -154,7 +188,9 @@ int Run(const Options& options) {
                          "): drives stay disabled until it does");
     }
   } else {
-    Log("warning", "no --modbus: E-stop and foot pedal are NOT monitored by this controller");
+    Log("warning",
+        "--simulated-safety-io: E-stop and foot pedal are NOT monitored by this controller "
+        "(E-stop read released, pedal pressed); simulated bus only");
   }
 
   proto::LinkResult<proto::Endpoint> endpoint = proto::Endpoint::Parse(options.listen);
@@ -167,7 +203,9 @@ int Run(const Options& options) {
   }
 
   auto channels = std::make_unique<firmware::ControllerChannels>();
-  firmware::MotionController controller(config, joints, *channels, io_module != nullptr);
+  firmware::MotionController controller(
+      config, joints, *channels,
+      io_module ? firmware::SafetyIoSource::kModule : firmware::SafetyIoSource::kSimulated);
   firmware::HostLink link(std::move(listener.value()), config, std::move(key), *channels);
   Log("info", "listening on " + link.endpoint().ToString());
 

@@ -9,11 +9,11 @@
 namespace ioct::firmware {
 
 MotionController::MotionController(const ControllerConfig& config, JointBus& bus,
-                                   ControllerChannels& channels, bool safety_io_present)
+                                   ControllerChannels& channels, SafetyIoSource safety_io)
     : config_(config),
       bus_(bus),
       channels_(channels),
-      safety_io_present_(safety_io_present),
+      safety_io_(safety_io),
       profile_(config.period),
       watchdog_(config.heartbeat_timeout),
       publish_every_ticks_(std::max<std::int64_t>(
@@ -22,7 +22,7 @@ MotionController::MotionController(const ControllerConfig& config, JointBus& bus
   IOCT_CHECK(bus.joint_count() == config.joints.size() && config.joints.size() <= kMaxJoints,
              "bus has " + std::to_string(bus.joint_count()) + " joints, configuration " +
                  std::to_string(config.joints.size()));
-  if (!safety_io_present_)
+  if (safety_io_ == SafetyIoSource::kSimulated)
     safety_ = SafetyInputs{.valid = true, .estop_active = false, .pedal_pressed = true};
   setpoint_R_um_ = config_.JointsToTip(q_setpoint_um_);
 }
@@ -56,7 +56,7 @@ void MotionController::DrainSafety() {
   for (std::size_t i = 0; i < channels_.safety.capacity(); ++i) {
     if (!channels_.safety.TryPop(&safety_)) break;
   }
-  if (!safety_io_present_)
+  if (safety_io_ == SafetyIoSource::kSimulated)
     safety_ = SafetyInputs{.valid = true, .estop_active = false, .pedal_pressed = true};
 }
 
@@ -179,11 +179,12 @@ void MotionController::DropPlan(FaultCode cause) {
 
 void MotionController::Supervise(TimePoint now) {
   const std::size_t n = config_.joints.size();
-  estop_ = safety_io_present_ && safety_.valid && safety_.estop_active;
-  io_lost_ = safety_io_present_ && !safety_.valid;
+  const bool module = safety_io_ == SafetyIoSource::kModule;
+  estop_ = module && safety_.valid && safety_.estop_active;
+  io_lost_ = module && !safety_.valid;
   if (estop_) Latch(FaultCode::kEmergencyStop, 0, 0.0, 0.0);
   if (io_lost_ && io_answered_) Latch(FaultCode::kIoLost, 0, 0.0, 0.0);
-  io_answered_ = io_answered_ || (safety_io_present_ && safety_.valid);
+  io_answered_ = io_answered_ || (module && safety_.valid);
   contact_input_ = safety_.contact_detected || bus_.contact_detected();
   if (bus_.bus_off()) Latch(FaultCode::kBusOff, 0, 0.0, 0.0);
   bool all_enabled = true;

@@ -213,7 +213,7 @@ TEST_CASE("HostLink never drops an Abort: with the command queue full the runnin
   LinkRig rig;
   const ControllerConfig config = DefaultControllerConfig();
   MockJointBus bus(3);
-  MotionController controller(config, bus, *rig.channels, /*safety_io_present=*/false);
+  MotionController controller(config, bus, *rig.channels, SafetyIoSource::kSimulated);
   TimePoint now = TimePoint{} + std::chrono::seconds(1);
   auto tick = [&](int count) {
     for (int i = 0; i < count; ++i) {

@@ -21,7 +21,7 @@ struct Rig {
   TimePoint now = TimePoint{} + std::chrono::seconds(10);
   std::vector<ControllerEvent> events;
 
-  explicit Rig(bool safety_io = false, int lag_ticks = 1) {
+  explicit Rig(SafetyIoSource safety_io = SafetyIoSource::kSimulated, int lag_ticks = 1) {
     config.heartbeat_timeout = milliseconds(100);
     const double q0[3] = {100.0, -200.0, 300.0};
     bus = std::make_unique<MockJointBus>(3, q0, lag_ticks);
@@ -311,7 +311,7 @@ TEST_CASE("A following error above the limit latches a fault naming the joint an
 
 TEST_CASE("The E-stop disables the drives in the same tick and stays latched after it is released") {
   // ISO 13850: releasing the E-stop device does not restart anything; only a deliberate reset does.
-  Rig rig(/*safety_io=*/true);
+  Rig rig(SafetyIoSource::kModule);
   rig.Safety(false, true);
   rig.Tick(3);
   rig.SendPlan(rig.Line(13, 3000.0));
@@ -332,7 +332,7 @@ TEST_CASE("The E-stop disables the drives in the same tick and stays latched aft
 }
 
 TEST_CASE("A silent safety I/O module counts as an E-stop") {
-  Rig rig(/*safety_io=*/true);
+  Rig rig(SafetyIoSource::kModule);
   rig.Safety(false, true, /*valid=*/false);
   rig.Tick(3);
   CHECK(rig.Reports(FaultCode::kIoLost));
@@ -340,7 +340,7 @@ TEST_CASE("A silent safety I/O module counts as an E-stop") {
 }
 
 TEST_CASE("Safety I/O lost after it answered stays latched when it answers again") {
-  Rig rig(/*safety_io=*/true);
+  Rig rig(SafetyIoSource::kModule);
   rig.Safety(false, true);
   rig.Tick(3);
   REQUIRE(rig.controller->operating_state() == OperatingState::kEnabled);
@@ -355,7 +355,7 @@ TEST_CASE("Safety I/O lost after it answered stays latched when it answers again
 }
 
 TEST_CASE("Releasing the pedal pauses the motion and pressing it resumes to the end point") {
-  Rig rig(/*safety_io=*/true);
+  Rig rig(SafetyIoSource::kModule);
   rig.Safety(false, true);
   rig.Tick(3);
   const PlanSegments plan = rig.Line(14, 2000.0);
@@ -463,7 +463,7 @@ TEST_CASE("A fault reset clears a latched drive fault and enables the drives, bu
 }
 
 TEST_CASE("A fault reset while the E-stop is pressed is refused; after its release a reset enables") {
-  Rig rig(/*safety_io=*/true);
+  Rig rig(SafetyIoSource::kModule);
   rig.Safety(false, true);
   rig.Tick(3);
   rig.Safety(true, true);

@@ -102,7 +102,7 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
   auto channels = std::make_unique<ControllerChannels>();
   const double q0[3] = {0.0, 0.0, 0.0};
   MockJointBus bus(3, q0);
-  MotionController controller(config, bus, *channels, /*safety_io_present=*/true);
+  MotionController controller(config, bus, *channels, SafetyIoSource::kModule);
   auto command = std::make_unique<HostCommand>();
   TimePoint now = TimePoint{} + std::chrono::seconds(1);
   StateSnapshot state;
@@ -214,7 +214,7 @@ TEST_CASE("CyclicLoop ticks and records its statistics without allocating") {
   ControllerConfig config = DefaultControllerConfig();
   auto channels = std::make_unique<ControllerChannels>();
   MockJointBus bus(3);
-  MotionController controller(config, bus, *channels, false);
+  MotionController controller(config, bus, *channels, SafetyIoSource::kSimulated);
   ioct::hal::SimulatedClock clock;
   CyclicLoop loop(clock, controller, config.period);
   {

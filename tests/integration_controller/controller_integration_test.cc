@@ -38,6 +38,10 @@ bool HasFault(const ioct::v1::ControllerState& state, const std::string& code, s
   return false;
 }
 
+// Where the controller's E-stop and pedal come from: ioct-modbus-sim (--modbus), or none
+// (--simulated-safety-io).
+enum class SafetyIo { kModbusSim, kSimulated };
+
 // The processes of one case and the host's client.
 struct System {
   std::string dir;
@@ -49,7 +53,7 @@ struct System {
   std::unique_ptr<MotionClient> client;
   ioct::v1::ControllerToHost message;
 
-  System() {
+  explicit System(SafetyIo safety_io = SafetyIo::kModbusSim) {
     const int n = ++test_counter;
     dir = std::string(IOCT_BINARY_DIR) + "/tests/integration_controller_" + std::to_string(::getpid()) + "_" +
           std::to_string(n);
@@ -90,19 +94,22 @@ struct System {
         kBin + "ioct-drive-sim",
         std::vector<std::string>{"--can", can, "--nodes", "1,2,3", "--heartbeat-ms", "100"},
         dir + "/drive_sim.log");
-    io = std::make_unique<ChildProcess>(
-        kBin + "ioct-modbus-sim",
-        std::vector<std::string>{"--endpoint", "tcp:127.0.0.1:" + std::to_string(modbus_port), "--deadman",
-                                 "1", "--approval", "1"},
-        dir + "/modbus_sim.log");
+    std::vector<std::string> safety_flags = {"--simulated-safety-io"};
+    if (safety_io == SafetyIo::kModbusSim) {
+      io = std::make_unique<ChildProcess>(
+          kBin + "ioct-modbus-sim",
+          std::vector<std::string>{"--endpoint", "tcp:127.0.0.1:" + std::to_string(modbus_port), "--deadman",
+                                   "1", "--approval", "1"},
+          dir + "/modbus_sim.log");
+      safety_flags = {"--modbus", "tcp:127.0.0.1:" + std::to_string(modbus_port)};
+    }
     std::this_thread::sleep_for(milliseconds(300));
-    controller = std::make_unique<ChildProcess>(
-        kBin + "ioct-controller",
-        std::vector<std::string>{"--config", dir + "/controller.json", "--listen",
-                                 "tcp:127.0.0.1:" + std::to_string(listen_port), "--can", can, "--modbus",
-                                 "tcp:127.0.0.1:" + std::to_string(modbus_port), "--stats-json",
-                                 dir + "/stats.json"},
-        dir + "/controller.log");
+    std::vector<std::string> arguments = {"--config",     dir + "/controller.json",
+                                          "--listen",     "tcp:127.0.0.1:" + std::to_string(listen_port),
+                                          "--can",        can,
+                                          "--stats-json", dir + "/stats.json"};
+    arguments.insert(arguments.end(), safety_flags.begin(), safety_flags.end());
+    controller = std::make_unique<ChildProcess>(kBin + "ioct-controller", arguments, dir + "/controller.log");
     REQUIRE_MESSAGE(controller->WaitForLog("listening on", milliseconds(20000)), controller->Log());
     Connect();
     REQUIRE_MESSAGE(WaitFor(
@@ -132,7 +139,7 @@ struct System {
     client.reset();
     const int status = controller->Stop();
     (void)drives->Stop();
-    (void)io->Stop();
+    if (io) (void)io->Stop();
     CHECK_MESSAGE(status == 0, controller->Log());
     const std::string log = controller->Log();
     CHECK_MESSAGE(log.find(": error:") == std::string::npos, log);
@@ -383,4 +390,25 @@ TEST_CASE(
         std::string::npos);
   CHECK(log.find("\"operating_state\":\"OPERATING_STATE_ENABLED\"") != std::string::npos);
   CHECK(log.find("\"setpoint_cp_R_um\":[200.0,-100.0,0.0]") != std::string::npos);
+}
+
+TEST_CASE(
+    "With --simulated-safety-io on the simulated bus the controller runs and says it does not monitor") {
+  System system(SafetyIo::kSimulated);
+  CHECK_MESSAGE(system.controller->Log().find(
+                    "--simulated-safety-io: E-stop and foot pedal are NOT monitored") != std::string::npos,
+                system.controller->Log());
+  const ioct::v1::Plan plan = system.SignedPlan({{"plan_id", 70},
+                                                 {"segments",
+                                                  {{{"phase", "FREE_SPACE"},
+                                                    {"end_R_um", {200, -100, 0}},
+                                                    {"max_speed_um_per_s", 1000},
+                                                    {"max_accel_um_per_s2", 5000}}}}});
+  REQUIRE(system.client->SendPlan(plan).ok());
+  REQUIRE_MESSAGE(
+      system.WaitFor(
+          [](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
+          milliseconds(15000)),
+      system.controller->Log());
+  CHECK(system.client->last_state().faults_size() == 0);
 }

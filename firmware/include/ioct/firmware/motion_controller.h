@@ -34,14 +34,24 @@
 
 namespace ioct::firmware {
 
+/// Where the E-stop and the dead-man pedal come from.
+enum class SafetyIoSource : std::uint8_t {
+  /// The safety I/O module's samples (SafetyIoPoller through ControllerChannels::safety): E-stop and
+  /// pedal, supervised every tick. What every real bus needs.
+  kModule,
+  /// None: the E-stop reads released and the pedal pressed, always. Only for the simulated bus
+  /// (`ioct-controller --simulated-safety-io`, refused on socketcan) and for unit tests.
+  kSimulated,
+};
+
 /// Thread safety: Tick() runs on the cyclic thread only; the channels are the only shared state.
 class MotionController {
  public:
   /// `config` must be Validate()d (copied). `bus` and `channels` must outlive the controller.
-  /// `safety_io_present`: false when no safety I/O module is configured; then E-stop reads closed and
-  /// the pedal pressed (a warning for the operator; the hardware E-stop chain still cuts power).
+  /// `safety_io`: kModule supervises the samples of the safety I/O module; kSimulated runs without one
+  /// (see SafetyIoSource; the hardware E-stop chain, if any, still cuts power).
   MotionController(const ControllerConfig& config, JointBus& bus, ControllerChannels& channels,
-                   bool safety_io_present);
+                   SafetyIoSource safety_io);
 
   /// One cycle at `now` (the tick's start on the monotonic clock).
   void Tick(TimePoint now);
@@ -81,7 +91,7 @@ class MotionController {
   ControllerConfig config_;
   JointBus& bus_;
   ControllerChannels& channels_;
-  bool safety_io_present_;
+  SafetyIoSource safety_io_;
   ProfileGenerator profile_;
   ioct::proto::HeartbeatWatchdog watchdog_;
   std::int64_t publish_every_ticks_;
