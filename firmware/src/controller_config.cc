@@ -147,6 +147,11 @@ void ControllerConfig::Validate() const {
              false);
   CheckRange("tpdo_timeout_cycles", tpdo_timeout_cycles, 2, 100, false);
   CheckRange("fault_reset_timeout_ms", static_cast<double>(fault_reset_timeout.count()), 10, 10'000, false);
+  CheckRange("safety_io_max_age_ms", static_cast<double>(safety_io_max_age.count()), 20, 500, false);
+  if (std::chrono::microseconds(safety_io_max_age) < 2 * period) {
+    Refuse("safety_io_max_age_ms = " + std::to_string(safety_io_max_age.count()) +
+           " must be at least 2 cycle periods (" + std::to_string(2 * period.count()) + " us)");
+  }
 
   const BusLoad load = ComputeBusLoad({.joint_count = static_cast<int>(joints.size()),
                                        .period = period,
@@ -209,7 +214,8 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
       {"joints", "tip_offset_R_um", "workspace_min_R_um", "workspace_max_R_um", "phase_limits",
        "max_contact_speed_um_per_s", "period_us", "can_bitrate_bit_per_s", "heartbeat_timeout_ms",
        "following_error_limit_um", "plan_start_tolerance_um", "stop_decel_um_per_s2", "state_period_ms",
-       "drive_heartbeat_period_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms", "approval_key_file"},
+       "drive_heartbeat_period_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms", "safety_io_max_age_ms",
+       "approval_key_file"},
       "");
   ControllerConfig config = DefaultControllerConfig();
   if (root.contains("joints")) {
@@ -270,6 +276,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   milliseconds("state_period_ms", config.state_period);
   milliseconds("drive_heartbeat_period_ms", config.drive_heartbeat_period);
   milliseconds("fault_reset_timeout_ms", config.fault_reset_timeout);
+  milliseconds("safety_io_max_age_ms", config.safety_io_max_age);
   if (root.contains("approval_key_file"))
     config.approval_key_file = Get<std::string>(root, "approval_key_file", "");
   config.Validate();

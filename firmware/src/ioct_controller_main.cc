@@ -187,6 +187,9 @@ int Run(const Options& options) {
       Log("warning", "safety I/O module on " + options.modbus + " not answering yet (" + opened.ToString() +
                          "): drives stay disabled until it does");
     }
+    Log("info", "safety I/O on " + options.modbus + ", polled every " +
+                    std::to_string(firmware::kSafetyIoPollInterval.count()) + " ms; a sample older than " +
+                    std::to_string(config.safety_io_max_age.count()) + " ms is lost I/O");
   } else {
     Log("warning",
         "--simulated-safety-io: E-stop and foot pedal are NOT monitored by this controller "
@@ -219,7 +222,7 @@ int Run(const Options& options) {
   std::optional<firmware::SafetyIoPoller> poller;
   std::thread io;
   if (io_module) {
-    poller.emplace(*io_module, *channels);
+    poller.emplace(*io_module, *channels, clock);
     io = std::thread([&] { poller->Run(g_stop); });
   }
 

@@ -180,11 +180,21 @@ void MotionController::DropPlan(FaultCode cause) {
 void MotionController::Supervise(TimePoint now) {
   const std::size_t n = config_.joints.size();
   const bool module = safety_io_ == SafetyIoSource::kModule;
-  estop_ = module && safety_.valid && safety_.estop_active;
-  io_lost_ = module && !safety_.valid;
+  // A sample is trusted for safety_io_max_age after it was read: a stalled I/O thread must not leave its
+  // last "pedal pressed, E-stop released" in force. Losing the safety input stops; it never permits.
+  const std::chrono::nanoseconds age = now - safety_.sample_time;
+  const bool stale = module && safety_.valid && age > config_.safety_io_max_age;
+  estop_ = module && safety_.valid && !stale && safety_.estop_active;
+  io_lost_ = module && (!safety_.valid || stale);
   if (estop_) Latch(FaultCode::kEmergencyStop, 0, 0.0, 0.0);
-  if (io_lost_ && io_answered_) Latch(FaultCode::kIoLost, 0, 0.0, 0.0);
-  io_answered_ = io_answered_ || (module && safety_.valid);
+  if (io_lost_ && io_answered_) {
+    // value / limit: the sample's age and the limit in ms when it went stale; 0 for a failed poll.
+    const double age_ms = stale ? std::chrono::duration<double, std::milli>(age).count() : 0.0;
+    const double limit_ms =
+        stale ? std::chrono::duration<double, std::milli>(config_.safety_io_max_age).count() : 0.0;
+    Latch(FaultCode::kIoLost, 0, age_ms, limit_ms);
+  }
+  io_answered_ = io_answered_ || (module && safety_.valid && !stale);
   contact_input_ = safety_.contact_detected || bus_.contact_detected();
   if (bus_.bus_off()) Latch(FaultCode::kBusOff, 0, 0.0, 0.0);
   bool all_enabled = true;

@@ -56,6 +56,10 @@ std::string FaultMessage(const FaultRecord& fault) {
     case FaultCode::kEmergencyStop:
       return "E-stop pressed: drives disabled until it is released and the operator resets the fault";
     case FaultCode::kIoLost:
+      if (fault.limit > 0.0) {
+        return "last safety I/O sample " + Num(fault.value) + " ms old, limit " + Num(fault.limit) +
+               " ms (I/O thread or module stalled): drives disabled";
+      }
       return "safety I/O module not answering or stale: drives disabled";
     case FaultCode::kSessionEnded:
       return "the host's session ended during a plan: controlled stop, holding position";
@@ -138,7 +142,8 @@ ioct::v1::ControllerToHost FaultResetAnswer(const ControllerEvent& event) {
   reject->set_fault_reset_challenge(event.fault_reset_challenge);
   reject->set_message(event.reason == ControllerEvent::Reason::kEmergencyStopActive
                           ? "fault reset refused: the E-stop is still pressed; release it first"
-                          : "fault reset refused: the safety I/O module still does not answer");
+                          : "fault reset refused: the safety I/O module still does not answer or its "
+                            "samples are stale");
   return out;
 }
 

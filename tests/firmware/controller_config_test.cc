@@ -75,6 +75,23 @@ TEST_CASE("Validate names the field and the accepted range") {
                        std::invalid_argument);
 }
 
+TEST_CASE("safety_io_max_age_ms defaults to 30 ms, is read from JSON and is refused outside its range") {
+  CHECK(DefaultControllerConfig().safety_io_max_age == std::chrono::milliseconds(30));
+  CHECK(ParseControllerConfig(R"({"safety_io_max_age_ms": 50})").safety_io_max_age ==
+        std::chrono::milliseconds(50));
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"safety_io_max_age_ms": 10})"),
+                       doctest::Contains("safety_io_max_age_ms = 10; accepted [20, 500]"),
+                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"safety_io_max_age_ms": 501})"),
+                       doctest::Contains("safety_io_max_age_ms = 501; accepted [20, 500]"),
+                       std::invalid_argument);
+  ControllerConfig config = DefaultControllerConfig();
+  config.period = std::chrono::microseconds(20'000);  // 50 Hz: 30 ms is less than two cycles
+  CHECK_THROWS_WITH_AS(config.Validate(),
+                       doctest::Contains("safety_io_max_age_ms = 30 must be at least 2 cycle periods"),
+                       std::invalid_argument);
+}
+
 TEST_CASE("Validate refuses a bus load above 70 percent and says how to fix it") {
   ControllerConfig config = DefaultControllerConfig();
   config.period = std::chrono::microseconds(1000);  // 3 joints at 1 kHz: about 75 %

@@ -12,7 +12,11 @@ namespace {
 using namespace ioct::firmware;
 using std::chrono::milliseconds;
 
-// A controller on a mock bus with a stepped clock, and helpers to talk to it through its channels.
+constexpr milliseconds kIoPollInterval{10};  // as SafetyIoPoller (kSafetyIoPollInterval)
+
+// A controller on a mock bus with a stepped clock, and helpers to talk to it through its channels. With
+// SafetyIoSource::kModule it also plays the I/O thread: Safety() sends a sample at once, and every
+// kSafetyIoPollInterval the rig sends the current inputs again, stamped with the time, until StallIo().
 struct Rig {
   ControllerConfig config = DefaultControllerConfig();
   std::unique_ptr<ControllerChannels> channels = std::make_unique<ControllerChannels>();
@@ -20,6 +24,9 @@ struct Rig {
   std::unique_ptr<MotionController> controller;
   TimePoint now = TimePoint{} + std::chrono::seconds(10);
   std::vector<ControllerEvent> events;
+  SafetyInputs inputs;           // what the simulated I/O thread reads from the module
+  bool io_running = false;       // the simulated I/O thread sends samples
+  TimePoint last_sample_time{};  // when it last did
 
   explicit Rig(SafetyIoSource safety_io = SafetyIoSource::kSimulated, int lag_ticks = 1) {
     config.heartbeat_timeout = milliseconds(100);
@@ -30,6 +37,7 @@ struct Rig {
   void Tick(int count = 1) {
     for (int i = 0; i < count; ++i) {
       now += config.period;
+      if (io_running && now - last_sample_time >= kIoPollInterval) SendSample();
       controller->Tick(now);
       ControllerEvent event;
       while (channels->events.TryPop(&event)) events.push_back(event);
@@ -58,10 +66,19 @@ struct Rig {
     }
     return nullptr;
   }
+  // The module's inputs change: the I/O thread reads them now (a sample before the next tick).
   void Safety(bool estop, bool pedal, bool valid = true) {
-    REQUIRE(channels->safety.TryPush(
-        SafetyInputs{.valid = valid, .estop_active = estop, .pedal_pressed = pedal}));
+    inputs = SafetyInputs{.valid = valid, .estop_active = estop, .pedal_pressed = pedal};
+    io_running = true;
+    SendSample();
   }
+  void SendSample() {
+    inputs.sample_time = now;
+    last_sample_time = now;
+    REQUIRE(channels->safety.TryPush(inputs));
+  }
+  // The I/O thread stops sending (stuck in a Modbus call, starved): its last sample stays in the controller.
+  void StallIo() { io_running = false; }
   bool Saw(ControllerEvent::Kind kind) const {
     for (const ControllerEvent& e : events) {
       if (e.kind == kind) return true;
@@ -352,6 +369,90 @@ TEST_CASE("Safety I/O lost after it answered stays latched when it answers again
   CHECK(rig.Reports(FaultCode::kIoLost));
   CHECK(rig.bus->last_power() == JointPower::kDisabled);
   CHECK(rig.controller->operating_state() == OperatingState::kDisabled);
+}
+
+TEST_CASE(
+    "A sample older than safety_io_max_age stops the motion and latches IO_LOST, though it said "
+    "pedal pressed") {
+  // Issue 14: samples carried no time, so a stalled I/O thread left "pedal pressed" in force.
+  Rig rig(SafetyIoSource::kModule);
+  REQUIRE(rig.config.safety_io_max_age == milliseconds(30));  // the default
+  rig.Safety(false, true);
+  rig.Tick(3);
+  rig.SendPlan(rig.Line(60, 3000.0));
+  rig.Tick(50);
+  REQUIRE(rig.controller->busy());
+  // The I/O thread stalls; its last sample said E-stop released, pedal pressed.
+  rig.StallIo();
+  const TimePoint last_sample = rig.last_sample_time;
+  while (rig.now + rig.config.period - last_sample <= rig.config.safety_io_max_age) {
+    rig.Tick();  // a sample exactly 30 ms old is still trusted
+    REQUIRE(rig.controller->busy());
+    REQUIRE(rig.bus->last_power() == JointPower::kEnabled);
+  }
+  const Vec3 before = rig.controller->setpoint_R_um();
+  rig.Tick();  // the first tick that sees it older than 30 ms
+  CHECK(rig.now - last_sample > rig.config.safety_io_max_age);
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
+  CHECK(rig.controller->operating_state() == OperatingState::kDisabled);
+  CHECK_FALSE(rig.controller->busy());
+  REQUIRE(rig.Reports(FaultCode::kIoLost));
+  const FaultRecord& record = rig.controller->snapshot().faults[0];
+  CHECK(record.value == doctest::Approx(32.0));  // the sample's age, ms
+  CHECK(record.limit == doctest::Approx(30.0));
+  const ControllerEvent* aborted = rig.Last(ControllerEvent::Kind::kPlanAborted);
+  REQUIRE(aborted != nullptr);
+  CHECK(aborted->fault.code == FaultCode::kIoLost);
+  rig.Tick(10);
+  CHECK((rig.controller->setpoint_R_um() - before).norm() < 5.0);  // held where it was measured
+
+  // Fresh samples again: still latched until the operator's reset, which restarts nothing.
+  rig.Safety(false, true);
+  rig.Tick(500);
+  CHECK(rig.Reports(FaultCode::kIoLost));
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
+  rig.Reset(7);
+  rig.Tick(5);
+  CHECK(rig.Last(ControllerEvent::Kind::kFaultResetDone) != nullptr);
+  CHECK(rig.controller->operating_state() == OperatingState::kEnabled);
+  CHECK(rig.controller->snapshot().fault_count == 0);
+  CHECK_FALSE(rig.controller->busy());
+}
+
+TEST_CASE("Fresh safety samples keep a plan running to its end") {
+  Rig rig(SafetyIoSource::kModule);
+  rig.Safety(false, true);  // then one sample every 10 ms, each up to 10 ms old at a tick
+  rig.Tick(3);
+  const PlanSegments plan = rig.Line(61, 2000.0);
+  rig.SendPlan(plan);
+  rig.RunUntilIdle();
+  CHECK(rig.controller->setpoint_R_um() == plan.segments[0].end_R_um);
+  CHECK(rig.Saw(ControllerEvent::Kind::kPlanCompleted));
+  CHECK(rig.controller->snapshot().fault_count == 0);
+}
+
+TEST_CASE("A fault reset is refused while the safety samples are stale") {
+  Rig rig(SafetyIoSource::kModule);
+  rig.Safety(false, true);
+  rig.Tick(3);
+  rig.StallIo();
+  rig.Tick(20);
+  REQUIRE(rig.Reports(FaultCode::kIoLost));
+  rig.Reset(3);
+  rig.Tick();
+  const ControllerEvent* refused = rig.Last(ControllerEvent::Kind::kFaultResetRefused);
+  REQUIRE(refused != nullptr);
+  CHECK(refused->reason == ControllerEvent::Reason::kIoLost);
+  CHECK(rig.Reports(FaultCode::kIoLost));
+}
+
+TEST_CASE("A safety sample without a time, or from another clock, is stale") {
+  Rig rig(SafetyIoSource::kModule);
+  REQUIRE(rig.channels->safety.TryPush(
+      SafetyInputs{.valid = true, .estop_active = false, .pedal_pressed = true}));
+  rig.Tick(3);
+  CHECK(rig.Reports(FaultCode::kIoLost));
+  CHECK(rig.bus->last_power() == JointPower::kDisabled);
 }
 
 TEST_CASE("Releasing the pedal pauses the motion and pressing it resumes to the end point") {

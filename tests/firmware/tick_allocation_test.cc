@@ -108,9 +108,15 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
   StateSnapshot state;
   ControllerEvent event;
   long ticks = 0;
+  SafetyInputs io{.valid = true, .estop_active = false, .pedal_pressed = true};  // the module's inputs
+  bool io_running = true;  // the I/O thread sends a time-stamped sample every tick
   auto tick = [&](int count) {
     for (int i = 0; i < count; ++i) {
       now += config.period;
+      if (io_running) {
+        io.sample_time = now;
+        (void)channels->safety.TryPush(io);
+      }
       controller.Tick(now);
       ++ticks;
       while (channels->states.TryPop(&state)) {
@@ -127,13 +133,12 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
     send(HostCommand::Kind::kFaultReset);
     send(HostCommand::Kind::kHeartbeat);
   };
-  const SafetyInputs safe{.valid = true, .estop_active = false, .pedal_pressed = true};
+  const SafetyInputs safe = io;
   const SafetyInputs pedal_up{.valid = true, .estop_active = false, .pedal_pressed = false};
   const SafetyInputs estop{.valid = true, .estop_active = true, .pedal_pressed = true};
   command->plan = ThreeSegmentPlan(Vec3::Zero());
   {
     AllocationGuard guard;
-    (void)channels->safety.TryPush(safe);
     tick(3);
     send(HostCommand::Kind::kSessionStarted);
     command->kind = HostCommand::Kind::kStartPlan;
@@ -142,12 +147,12 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
       send(HostCommand::Kind::kHeartbeat);
       tick(5);
     }
-    (void)channels->safety.TryPush(pedal_up);  // pause
+    io = pedal_up;  // pause
     for (int i = 0; i < 12; ++i) {
       send(HostCommand::Kind::kHeartbeat);
       tick(5);
     }
-    (void)channels->safety.TryPush(safe);  // resume; runs to the end (contact point passed on the way)
+    io = safe;  // resume; runs to the end (contact point passed on the way)
     for (int i = 0; i < 500; ++i) {
       send(HostCommand::Kind::kHeartbeat);
       tick(5);
@@ -178,11 +183,19 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
     tick(5);
     bus.SetMeasuredOffset(1, 0.0);
     reset();
-    (void)channels->safety.TryPush(estop);
+    io = estop;
     tick(5);
     reset();  // refused: the E-stop is still pressed
     tick(5);
-    (void)channels->safety.TryPush(safe);
+    io = safe;
+    tick(5);
+    reset();
+    tick(5);
+    io_running = false;  // the I/O thread stalls: its last sample goes stale, IO_LOST
+    tick(20);
+    reset();  // refused: still stale
+    tick(5);
+    io_running = true;
     tick(5);
     reset();
     tick(5);

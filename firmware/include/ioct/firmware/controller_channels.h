@@ -39,11 +39,16 @@ struct HostCommand {
 };
 
 /// I/O thread -> cyclic thread: the safety I/O module's last sample (ioct::drivers::IoModuleState).
+/// The cyclic thread trusts a sample only for ControllerConfig::safety_io_max_age after `sample_time`:
+/// older, it is lost I/O (IO_LOST), whatever it says. A sample without a time (the default) is stale.
 struct SafetyInputs {
   bool valid = false;             ///< the module answered and is not stale
   bool estop_active = true;       ///< E-stop chain open (or module untrusted)
   bool pedal_pressed = false;     ///< the surgeon's dead-man pedal is held
   bool contact_detected = false;  ///< a force/contact input, if the module has one
+  /// When the I/O thread read the module, on the controller's monotonic clock (the hal::Clock the
+  /// cyclic loop runs on): taken before the Modbus request, so never later than the inputs themselves.
+  TimePoint sample_time{};
 };
 
 /// The controller's operating state (CRTK operating_state).

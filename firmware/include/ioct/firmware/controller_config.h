@@ -66,6 +66,10 @@ struct ControllerConfig {
   /// After an operator's fault reset every drive must be operation enabled within this time, 10..10000 ms;
   /// otherwise FAULT_RESET_FAILED is latched naming the drive.
   std::chrono::milliseconds fault_reset_timeout{500};
+  /// Oldest safety I/O sample (SafetyInputs::sample_time) the cyclic thread still trusts, 20..500 ms and
+  /// at least 2 cycle periods; older, it is lost I/O (IO_LOST, latched) even if it said pedal pressed.
+  /// The I/O thread polls every 10 ms (kSafetyIoPollInterval), so the lower bound leaves two polls.
+  std::chrono::milliseconds safety_io_max_age{30};
   /// TPDO1 must arrive within this many cycle periods, 2..100 (LOST_TPDO fault otherwise).
   int tpdo_timeout_cycles = 10;
   /// Hex key file shared with the host (ioct/proto/approval_token.h); relative paths are resolved

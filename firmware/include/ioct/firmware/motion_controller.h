@@ -8,6 +8,8 @@
 /// State machine and fault reactions (docs/controller.md has the diagram, docs/safety.md the rules):
 ///   E-stop chain open or I/O lost   -> DISABLED at once: power off, plan dropped, E_STOP / IO_LOST
 ///                                      latched (IO_LOST once the module has answered at least once).
+///                                      I/O lost: a failed poll, a stale module, or a sample older than
+///                                      safety_io_max_age (the I/O thread stalled), whatever it said.
 ///   bus-off, drive fault, drive silent, lost TPDO, following error, FAULT_RESET_FAILED
 ///                                   -> FAULT: every joint quick-stopped, plan dropped, fault latched.
 ///   host heartbeat lost, or the host's session ended during a plan (SESSION_ENDED)
@@ -36,8 +38,8 @@ namespace ioct::firmware {
 
 /// Where the E-stop and the dead-man pedal come from.
 enum class SafetyIoSource : std::uint8_t {
-  /// The safety I/O module's samples (SafetyIoPoller through ControllerChannels::safety): E-stop and
-  /// pedal, supervised every tick. What every real bus needs.
+  /// The safety I/O module's samples (SafetyIoPoller through ControllerChannels::safety): E-stop, pedal,
+  /// and their age, supervised every tick. What every real bus needs.
   kModule,
   /// None: the E-stop reads released and the pedal pressed, always. Only for the simulated bus
   /// (`ioct-controller --simulated-safety-io`, refused on socketcan) and for unit tests.

@@ -1,31 +1,47 @@
 #pragma once
 /// @file SafetyIoPoller: the controller's I/O thread. Polls the safety I/O module over Modbus
 /// (ioct::drivers::IoModule: foot pedal dead-man contact, E-stop chain, alive counter) at a fixed
-/// interval and hands each sample to the cyclic thread through the safety queue. Modbus calls block up to
-/// the port's timeout, which is why they live here and never in the cyclic path. Fail-safe: a failed
-/// poll or a stale module is sent as valid = false, which the cyclic thread treats as an E-stop.
+/// interval and hands each sample, time-stamped on the controller's clock, to the cyclic thread through
+/// the safety queue. Modbus calls block up to the port's timeout, which is why they live here and never
+/// in the cyclic path. Fail-safe: a failed poll or a stale module is sent as valid = false, which the
+/// cyclic thread treats as an E-stop; and since every sample carries the time it was read, a poller that
+/// stops sending (a stalled thread, a Modbus call that hangs) leaves the cyclic thread a sample that ages
+/// past ControllerConfig::safety_io_max_age, which it treats as lost I/O too.
 
 #include <atomic>
 #include <chrono>
 
 #include "ioct/drivers/io_module.h"
 #include "ioct/firmware/controller_channels.h"
+#include "ioct/hal/clock.h"
 
 namespace ioct::firmware {
 
-/// Thread safety: Run() on the I/O thread only.
+/// How often the I/O thread polls the module.
+inline constexpr std::chrono::milliseconds kSafetyIoPollInterval{10};
+
+/// Thread safety: PollOnce() and Run() on the I/O thread only.
 class SafetyIoPoller {
  public:
-  /// `module` must be Open()ed or will be reconnected by Poll; it and `channels` must outlive this.
-  SafetyIoPoller(ioct::drivers::IoModule& module, ControllerChannels& channels,
-                 std::chrono::milliseconds interval = std::chrono::milliseconds(10));
-  /// Polls until `stop`. Logs each change of the module's health once.
+  /// `module` must be Open()ed or will be reconnected by Poll. `clock` must be the one the cyclic loop
+  /// runs on (the samples' times are compared with its tick times). All three must outlive this.
+  SafetyIoPoller(ioct::drivers::IoModule& module, ControllerChannels& channels, hal::Clock& clock,
+                 std::chrono::milliseconds interval = kSafetyIoPollInterval);
+  /// Reads the module once and pushes the sample, stamped with the clock's time before the read; a full
+  /// queue drops it (the cyclic thread is behind, the next sample follows). Logs each change of the
+  /// module's health, of the E-stop and of the pedal once. Returns the sample.
+  SafetyInputs PollOnce();
+  /// Polls every `interval` (absolute deadlines on the clock) until `stop`.
   void Run(const std::atomic<bool>& stop);
 
  private:
   ioct::drivers::IoModule& module_;
   ControllerChannels& channels_;
+  hal::Clock& clock_;
   std::chrono::milliseconds interval_;
+  bool was_valid_ = true;
+  bool was_estop_ = false;
+  bool was_pedal_ = false;
 };
 
 }  // namespace ioct::firmware
