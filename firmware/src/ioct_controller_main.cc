@@ -7,6 +7,7 @@
 // Threads: the cyclic (real-time) thread owns the drives; the communication thread serves the host; the
 // I/O thread polls the safety I/O module. They share only lock-free queues (controller_channels.h).
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -47,7 +48,8 @@ constexpr const char* kUsage =
                        run without a safety I/O module: E-stop and pedal NOT monitored (E-stop read
                        released, pedal pressed); simulated bus (udp_multicast) only, refused on socketcan
   --stats-json FILE    write tick compute time / wake-up latency / period jitter percentiles at exit
-  --rt-priority N      SCHED_FIFO priority of the cyclic thread, 1..99 (default 80)
+  --rt-priority N      SCHED_FIFO priority of the cyclic thread, 1..99 (default 80); the safety I/O
+                       thread runs one below it
   --run-seconds S      exit after S seconds (default: run until SIGINT/SIGTERM)
 )";
 
@@ -223,7 +225,13 @@ int Run(const Options& options) {
   std::thread io;
   if (io_module) {
     poller.emplace(*io_module, *channels, clock);
-    io = std::thread([&] { poller->Run(g_stop); });
+    io = std::thread([&] {
+      // Real-time too, just below the cyclic thread: its samples go stale after safety_io_max_age, so
+      // a thread starved by other work would stop the robot with IO_LOST.
+      const hal::RealtimeStatus realtime = hal::EnableRealtime(std::max(1, options.rt_priority - 1));
+      if (!realtime.warning.empty()) Log("warning", "safety I/O thread real-time: " + realtime.warning);
+      poller->Run(g_stop);
+    });
   }
 
   const auto start = std::chrono::steady_clock::now();

@@ -83,6 +83,7 @@ struct System {
         {"heartbeat_timeout_ms", 300},
         // Generous on a shared 2-core machine: the drive simulator is another process on a loaded host.
         {"tpdo_timeout_cycles", 50},
+        {"safety_io_max_age_ms", 100},  // default 30 ms (tests/firmware); 50 ms stalls were seen here
         {"drive_heartbeat_period_ms", 100},
         {"approval_key_file", "approval.key"}};
     std::ofstream(dir + "/controller.json") << config.dump(2);

@@ -115,6 +115,9 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options) : options_(option
          {{"max_speed_um_per_s", 1000},
           {"max_accel_um_per_s2", 5000}}}}},  // 200 ms at 2 ms, the most the controller accepts
       {"drive_heartbeat_period_ms", 100},
+      // As generous as the TPDO timeout, for the same reason: on a loaded 2-core VM whole-process stalls
+      // of 30-55 ms were seen (safety I/O samples that old latched IO_LOST); the default is 30 ms.
+      {"safety_io_max_age_ms", 200},
       {"approval_key_file", dir + "/approval.key"}};
   WriteFile(dir + "/controller.json", config.dump(2) + "\n");
 

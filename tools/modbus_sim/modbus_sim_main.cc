@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <chrono>
 #include <csignal>
+#include <cstdlib>
 #include <cstring>
 #include <iostream>
 #include <sstream>
@@ -19,6 +20,7 @@
 
 #include "ioct/drivers/io_module.h"
 #include "ioct/hal/libmodbus_port.h"
+#include "ioct/hal/realtime.h"
 
 namespace {
 
@@ -42,6 +44,8 @@ constexpr const char* kUsage = R"(usage: ioct-modbus-sim --endpoint tcp:HOST:POR
   --deadman 0|1              initial dead-man contact (default 0)
   --estop-pressed 0|1        initial E-stop (default 0: chain closed)
   --no-stdin                 do not read commands from stdin
+  --rt-priority N            SCHED_FIFO priority of the server loop, 1..99, or 0 for normal scheduling
+                             (default 70)
 Control: write holding registers 100 approval, 101 dead-man, 102 E-stop pressed, 103 freeze alive counter
 (0/1), or stdin lines "approval 1", "deadman 1", "estop 1", "freeze 1", "status", "quit".
 )";
@@ -63,6 +67,7 @@ int main(int argc, char** argv) {
   int unit_id = -1;
   int approval = 0, deadman = 0, estop = 0;
   bool read_stdin = true;
+  int rt_priority = 70;
   for (int i = 1; i < argc; ++i) {
     const std::string flag = argv[i];
     if (flag == "--help" || flag == "-h") {
@@ -86,6 +91,12 @@ int main(int argc, char** argv) {
       deadman = ParseBit(flag, value);
     } else if (flag == "--estop-pressed") {
       estop = ParseBit(flag, value);
+    } else if (flag == "--rt-priority") {
+      char* end = nullptr;
+      const long priority = std::strtol(value.c_str(), &end, 10);
+      if (value.empty() || *end != '\0' || priority < 0 || priority > 99)
+        Usage("--rt-priority '" + value + "': expected 0..99 (0: normal scheduling)");
+      rt_priority = static_cast<int>(priority);
     } else {
       Usage("unknown option " + flag);
     }
@@ -121,7 +132,20 @@ int main(int argc, char** argv) {
   mapping->tab_registers[kSimEstopPressed] = static_cast<std::uint16_t>(estop);
   mapping->tab_input_registers[io_map::kRegisterFirmwareVersion] = kFirmwareVersion;
   mapping->tab_input_registers[io_map::kRegisterDeviceId] = io_map::kDeviceId;
+  // Real-time priority and locked memory before serving anyone (as ioct-drive-sim): a real I/O module
+  // answers whatever the host does; a simulated one starved by other work makes the controller's
+  // samples go stale, and it latches IO_LOST.
+  ioct::hal::RealtimeStatus realtime;
+  if (rt_priority > 0) realtime = ioct::hal::EnableRealtime(rt_priority);
   std::cout << "ioct-modbus-sim: serving the I/O module on " << endpoint.ToString() << std::endl;
+  // Reported after the "serving" line, which peers wait for as the first line.
+  if (rt_priority > 0 && realtime.warning.empty()) {
+    std::cout << "ioct-modbus-sim: server loop at SCHED_FIFO priority " << rt_priority << ", memory locked"
+              << std::endl;
+  } else if (rt_priority > 0) {
+    std::cerr << "ioct-modbus-sim: warning: " << realtime.warning
+              << " (answers may be late when the machine is loaded)" << std::endl;
+  }
 
   using Clock = std::chrono::steady_clock;
   auto next_tick = Clock::now();
