@@ -168,6 +168,11 @@ void ControllerConfig::Validate() const {
     Refuse("session_idle_timeout_ms = " + std::to_string(session_idle_timeout.count()) +
            " is shorter than heartbeat_timeout_ms = " + std::to_string(heartbeat_timeout.count()));
   }
+  CheckRange("safety_io_max_age_ms", static_cast<double>(safety_io_max_age.count()), 20, 500, false);
+  if (std::chrono::microseconds(safety_io_max_age) < 2 * period) {
+    Refuse("safety_io_max_age_ms = " + std::to_string(safety_io_max_age.count()) +
+           " must be at least 2 cycle periods (" + std::to_string(2 * period.count()) + " us)");
+  }
 
   const BusLoad load = ComputeBusLoad({.joint_count = static_cast<int>(joints.size()),
                                        .period = period,
@@ -233,7 +238,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
        "following_error_limit_um", "plan_start_tolerance_um", "stop_decel_um_per_s2", "state_period_ms",
        "drive_heartbeat_period_ms", "controller_node_id", "controller_heartbeat_period_ms",
        "drive_supervision_timeout_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms",
-       "max_approval_validity_ms", "session_idle_timeout_ms", "approval_key_file"},
+       "max_approval_validity_ms", "session_idle_timeout_ms", "safety_io_max_age_ms", "approval_key_file"},
       "");
   ControllerConfig config = DefaultControllerConfig();
   if (root.contains("joints")) {
@@ -306,6 +311,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   milliseconds("fault_reset_timeout_ms", config.fault_reset_timeout);
   milliseconds("max_approval_validity_ms", config.max_approval_validity);
   milliseconds("session_idle_timeout_ms", config.session_idle_timeout);
+  milliseconds("safety_io_max_age_ms", config.safety_io_max_age);
   if (root.contains("approval_key_file"))
     config.approval_key_file = Get<std::string>(root, "approval_key_file", "");
   config.Validate();

@@ -1,9 +1,13 @@
 // ioct-controller: the deterministic motion controller process (docs/controller.md).
 //   ioct-controller --config FILE --listen tcp:127.0.0.1:PORT --can udp_multicast:GROUP:PORT
-//                   [--modbus tcp:127.0.0.1:PORT] [--stats-json FILE] [--rt-priority N] [--run-seconds S]
+//                   (--modbus tcp:127.0.0.1:PORT | --simulated-safety-io)
+//                   [--stats-json FILE] [--rt-priority N] [--run-seconds S]
+// Fails closed: without the safety I/O module (--modbus) it refuses to start unless --simulated-safety-io
+// says so explicitly, and it refuses that flag on a real bus (socketcan).
 // Threads: the cyclic (real-time) thread owns the drives; the communication thread serves the host; the
 // I/O thread polls the safety I/O module. They share only lock-free queues (controller_channels.h).
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -23,10 +27,10 @@
 #include "ioct/firmware/host_link.h"
 #include "ioct/firmware/motion_controller.h"
 #include "ioct/firmware/safety_io_poller.h"
-#include "ioct/hal/realtime.h"
 #include "ioct/hal/can_endpoint.h"
 #include "ioct/hal/clock.h"
 #include "ioct/hal/libmodbus_port.h"
+#include "ioct/hal/realtime.h"
 #include "ioct/proto/approval_token.h"
 #include "ioct/proto/connection.h"
 #include "ioct/proto/frame_codec.h"
@@ -34,14 +38,19 @@
 namespace {
 
 constexpr const char* kUsage =
-    R"(usage: ioct-controller --config FILE --listen ENDPOINT --can ENDPOINT [options]
+    R"(usage: ioct-controller --config FILE --listen ENDPOINT --can ENDPOINT
+                       (--modbus ENDPOINT | --simulated-safety-io) [options]
   --config FILE        controller configuration (JSON, docs/controller.md)
   --listen ENDPOINT    where the host connects: tcp:HOST:PORT (PORT 0: any free port) or unix:PATH
   --can ENDPOINT       socketcan:IFACE | udp_multicast:GROUP:PORT | udp_multicast
-  --modbus ENDPOINT    safety I/O module: tcp:HOST:PORT or rtu:DEVICE:BAUD:PARITY:DATA:STOP
-                       (without it E-stop and pedal are NOT monitored: a warning is printed)
+  --modbus ENDPOINT    safety I/O module (E-stop chain, foot pedal): tcp:HOST:PORT or
+                       rtu:DEVICE:BAUD:PARITY:DATA:STOP; required unless --simulated-safety-io
+  --simulated-safety-io
+                       run without a safety I/O module: E-stop and pedal NOT monitored (E-stop read
+                       released, pedal pressed); simulated bus (udp_multicast) only, refused on socketcan
   --stats-json FILE    write tick compute time / wake-up latency / period jitter percentiles at exit
-  --rt-priority N      SCHED_FIFO priority of the cyclic thread, 1..99 (default 80)
+  --rt-priority N      SCHED_FIFO priority of the cyclic thread, 1..99 (default 80); the safety I/O
+                       thread runs one below it
   --run-seconds S      exit after S seconds (default: run until SIGINT/SIGTERM)
 )";
 
@@ -60,6 +69,7 @@ struct Options {
   std::string listen;
   std::string can;
   std::string modbus;
+  bool simulated_safety_io = false;
   std::string stats_json;
   int rt_priority = 80;
   double run_seconds = 0.0;
@@ -72,6 +82,10 @@ Options ParseOptions(int argc, char** argv) {
     if (flag == "--help" || flag == "-h") {
       std::cout << kUsage;
       std::exit(0);
+    }
+    if (flag == "--simulated-safety-io") {  // the one flag without a value
+      options.simulated_safety_io = true;
+      continue;
     }
     if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
     const std::string value = argv[++i];
@@ -108,6 +122,28 @@ Options ParseOptions(int argc, char** argv) {
   if (options.config_path.empty()) Usage("--config is required");
   if (options.listen.empty()) Usage("--listen is required");
   if (options.can.empty()) Usage("--can is required (the controller always talks CAN; use ioct-drive-sim)");
+  // Fail closed (docs/safety.md): no motion without the E-stop and the dead-man pedal, unless asked for.
+  if (!options.modbus.empty() && options.simulated_safety_io)
+    Usage("--modbus and --simulated-safety-io exclude each other: give the safety I/O module or neither");
+  if (options.modbus.empty() && !options.simulated_safety_io) {
+    Usage(
+        "no safety I/O: --modbus ENDPOINT is required (the I/O module with the E-stop chain and the foot "
+        "pedal: tcp:HOST:PORT or rtu:DEVICE:BAUD:PARITY:DATA:STOP). To run on the simulated bus with E-stop "
+        "and pedal not monitored, pass --simulated-safety-io");
+  }
+  if (options.simulated_safety_io) {
+    ioct::hal::CanEndpoint can;
+    try {
+      can = ioct::hal::ParseCanEndpoint(options.can);
+    } catch (const std::exception& error) {
+      Usage(std::string("--can: ") + error.what());
+    }
+    if (can.kind != ioct::hal::CanEndpoint::Kind::kUdpMulticast) {
+      Usage("--simulated-safety-io is refused on " + can.ToString() +
+            ": a real bus moves real drives, and needs the safety I/O module (--modbus ENDPOINT); the flag "
+            "is for the simulated bus (udp_multicast) only");
+    }
+  }
   return options;
 }
 
@@ -149,15 +185,20 @@ int Run(const Options& options) {
 
   std::unique_ptr<hal::LibmodbusPort> modbus_port;
   std::unique_ptr<drivers::IoModule> io_module;
-  if (!options.modbus.empty()) {
+  if (!options.simulated_safety_io) {  // ParseOptions: then --modbus is given
     modbus_port = std::make_unique<hal::LibmodbusPort>(hal::ParseModbusEndpoint(options.modbus));
     io_module = std::make_unique<drivers::IoModule>(*modbus_port, clock);
     if (const drivers::DriverStatus opened = io_module->Open(); !opened.ok()) {
       Log("warning", "safety I/O module on " + options.modbus + " not answering yet (" + opened.ToString() +
                          "): drives stay disabled until it does");
     }
+    Log("info", "safety I/O on " + options.modbus + ", polled every " +
+                    std::to_string(firmware::kSafetyIoPollInterval.count()) + " ms; a sample older than " +
+                    std::to_string(config.safety_io_max_age.count()) + " ms is lost I/O");
   } else {
-    Log("warning", "no --modbus: E-stop and foot pedal are NOT monitored by this controller");
+    Log("warning",
+        "--simulated-safety-io: E-stop and foot pedal are NOT monitored by this controller "
+        "(E-stop read released, pedal pressed); simulated bus only");
   }
 
   proto::LinkResult<proto::Endpoint> endpoint = proto::Endpoint::Parse(options.listen);
@@ -170,7 +211,9 @@ int Run(const Options& options) {
   }
 
   auto channels = std::make_unique<firmware::ControllerChannels>();
-  firmware::MotionController controller(config, joints, *channels, io_module != nullptr);
+  firmware::MotionController controller(
+      config, joints, *channels,
+      io_module ? firmware::SafetyIoSource::kModule : firmware::SafetyIoSource::kSimulated);
   firmware::HostLink link(std::move(listener.value()), config, std::move(key), *channels);
 
   // The cyclic thread owns the drives from their start-up to their release: the drives supervise the
@@ -204,8 +247,14 @@ int Run(const Options& options) {
   std::optional<firmware::SafetyIoPoller> poller;
   std::thread io;
   if (io_module) {
-    poller.emplace(*io_module, *channels);
-    io = std::thread([&] { poller->Run(g_stop); });
+    poller.emplace(*io_module, *channels, clock);
+    io = std::thread([&] {
+      // Real-time too, just below the cyclic thread: its samples go stale after safety_io_max_age, so
+      // a thread starved by other work would stop the robot with IO_LOST.
+      const hal::RealtimeStatus realtime = hal::EnableRealtime(std::max(1, options.rt_priority - 1));
+      if (!realtime.warning.empty()) Log("warning", "safety I/O thread real-time: " + realtime.warning);
+      poller->Run(g_stop);
+    });
   }
 
   const auto start = std::chrono::steady_clock::now();

@@ -8,6 +8,8 @@
 /// State machine and fault reactions (docs/controller.md has the diagram, docs/safety.md the rules):
 ///   E-stop chain open or I/O lost   -> DISABLED at once: power off, plan dropped, E_STOP / IO_LOST
 ///                                      latched (IO_LOST once the module has answered at least once).
+///                                      I/O lost: a failed poll, a stale module, or a sample older than
+///                                      safety_io_max_age (the I/O thread stalled), whatever it said.
 ///   bus-off, drive fault, drive silent, lost TPDO, following error, FAULT_RESET_FAILED
 ///                                   -> FAULT: every joint quick-stopped, plan dropped, fault latched.
 ///   host heartbeat lost, or the host's session ended during a plan (SESSION_ENDED)
@@ -34,14 +36,24 @@
 
 namespace ioct::firmware {
 
+/// Where the E-stop and the dead-man pedal come from.
+enum class SafetyIoSource : std::uint8_t {
+  /// The safety I/O module's samples (SafetyIoPoller through ControllerChannels::safety): E-stop, pedal,
+  /// and their age, supervised every tick. What every real bus needs.
+  kModule,
+  /// None: the E-stop reads released and the pedal pressed, always. Only for the simulated bus
+  /// (`ioct-controller --simulated-safety-io`, refused on socketcan) and for unit tests.
+  kSimulated,
+};
+
 /// Thread safety: Tick() runs on the cyclic thread only; the channels are the only shared state.
 class MotionController {
  public:
   /// `config` must be Validate()d (copied). `bus` and `channels` must outlive the controller.
-  /// `safety_io_present`: false when no safety I/O module is configured; then E-stop reads closed and
-  /// the pedal pressed (a warning for the operator; the hardware E-stop chain still cuts power).
+  /// `safety_io`: kModule supervises the samples of the safety I/O module; kSimulated runs without one
+  /// (see SafetyIoSource; the hardware E-stop chain, if any, still cuts power).
   MotionController(const ControllerConfig& config, JointBus& bus, ControllerChannels& channels,
-                   bool safety_io_present);
+                   SafetyIoSource safety_io);
 
   /// One cycle at `now` (the tick's start on the monotonic clock).
   void Tick(TimePoint now);
@@ -81,7 +93,7 @@ class MotionController {
   ControllerConfig config_;
   JointBus& bus_;
   ControllerChannels& channels_;
-  bool safety_io_present_;
+  SafetyIoSource safety_io_;
   ProfileGenerator profile_;
   ioct::proto::HeartbeatWatchdog watchdog_;
   std::int64_t publish_every_ticks_;
