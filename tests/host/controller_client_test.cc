@@ -147,10 +147,11 @@ TEST_CASE("ControllerClient sends heartbeats at its period and gets a signed pla
   plan.set_plan_id(42);
   plan.set_approval_token("signed");
   REQUIRE(client.value()->SendPlan(plan).ok());
-  const proto::LinkStatus done = client.value()->WaitForState(
-      [](const ioct::v1::ControllerState& state) { return state.plans_completed() >= 1; }, 42, 2000ms);
-  CHECK_MESSAGE(done.ok(), done.ToString());
-  CHECK(client.value()->latest_state()->active_plan_id() == 42);
+  // The fake answers at once, possibly before a WaitForState call would begin (it waits for a newer
+  // state): failed 2 of 3 full ctest runs this way.
+  CHECK(LatestStateBecomes(*client.value(), [](const ioct::v1::ControllerState& state) {
+    return state.plans_completed() >= 1 && state.active_plan_id() == 42;
+  }));
   REQUIRE(client.value()->SendAbort("test over").ok());
   const auto abort_deadline = std::chrono::steady_clock::now() + 2s;
   while (controller.aborts.load() == 0 && std::chrono::steady_clock::now() < abort_deadline)

@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <chrono>
+#include <memory>
 #include <string>
 #include <thread>
 
@@ -88,13 +89,19 @@ ioct::v1::MicroscopeToHost SmallBScan(std::uint64_t volume_id, std::uint32_t ind
   return message;
 }
 
-TEST_CASE("A second microscope cannot cut into a live stream and takes over once the first falls silent") {
+// A receiver on a free loopback port.
+std::unique_ptr<MicroscopeReceiver> ListenWithTakeoverSilence(milliseconds silence) {
   MicroscopeReceiverOptions options;
   options.endpoint = "tcp:127.0.0.1:0";
-  options.takeover_silence = milliseconds(300);
+  options.takeover_silence = silence;
   auto listening = MicroscopeReceiver::Listen(options);
   REQUIRE(listening.ok());
-  MicroscopeReceiver& receiver = *listening.value();
+  return std::move(listening.value());
+}
+
+TEST_CASE("A second microscope cannot cut into a live stream and takes over once the first falls silent") {
+  const auto listening = ListenWithTakeoverSilence(milliseconds(300));
+  MicroscopeReceiver& receiver = *listening;
   proto::Connection first = ConnectAsMicroscope(receiver, "first");
   REQUIRE(WaitFor([&] { return receiver.connections() == 1; }));
   proto::Connection second = ConnectAsMicroscope(receiver, "second");  // waits in the backlog
@@ -115,12 +122,8 @@ TEST_CASE("A second microscope cannot cut into a live stream and takes over once
 }
 
 TEST_CASE("A microscope that closes its connection is replaced at once by the next") {
-  MicroscopeReceiverOptions options;
-  options.endpoint = "tcp:127.0.0.1:0";
-  options.takeover_silence = milliseconds(5000);
-  auto listening = MicroscopeReceiver::Listen(options);
-  REQUIRE(listening.ok());
-  MicroscopeReceiver& receiver = *listening.value();
+  const auto listening = ListenWithTakeoverSilence(milliseconds(5000));
+  MicroscopeReceiver& receiver = *listening;
   {
     proto::Connection first = ConnectAsMicroscope(receiver, "first");
     REQUIRE(WaitFor([&] { return receiver.connections() == 1; }));
