@@ -47,10 +47,13 @@ pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
 if(IOCT_FUZZ_ONLY)
-  # The host's readers of outside bytes (ioct_host_io) need only OpenCV's core module.
+  # The host's readers of outside bytes (ioct_host_io) need only OpenCV's core module; the CANopen target
+  # needs the drivers and the drive simulator's library.
   find_package(OpenCV 4 REQUIRED COMPONENTS core)
   add_subdirectory(hal)
+  add_subdirectory(drivers)
   add_subdirectory(host)
+  add_subdirectory(tools/drive_sim)
   add_subdirectory(tests/fuzz)
   return()
 endif()

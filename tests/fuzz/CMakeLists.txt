@@ -19,3 +19,4 @@ ioct_fuzzer(ioct-fuzz-nrrd nrrd_fuzzer.cc ioct_host_io)                    # vol
 ioct_fuzzer(ioct-fuzz-npz npz_fuzzer.cc ioct_host_io)                      # .npz / .npy
 ioct_fuzzer(ioct-fuzz-heidelberg-vol heidelberg_vol_fuzzer.cc ioct_host_io)  # Heidelberg .vol
 ioct_fuzzer(ioct-fuzz-bscan-assembler bscan_assembler_fuzzer.cc ioct_host_io)  # BScanAssembler::Add
+ioct_fuzzer(ioct-fuzz-canopen-frames canopen_frames_fuzzer.cc ioct_drive_sim_lib)  # CAN bus: drive model, EMCY, simulator
