@@ -48,10 +48,12 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
 if(IOCT_FUZZ_ONLY)
   # The host's readers of outside bytes (ioct_host_io) need only OpenCV's core module; the CANopen target
-  # needs the drivers and the drive simulator's library.
+  # needs the drivers and the drive simulator's library, the configuration target the firmware library.
   find_package(OpenCV 4 REQUIRED COMPONENTS core)
+  find_package(nlohmann_json 3 REQUIRED)
   add_subdirectory(hal)
   add_subdirectory(drivers)
+  add_subdirectory(firmware)
   add_subdirectory(host)
   add_subdirectory(tools/drive_sim)
   add_subdirectory(tests/fuzz)

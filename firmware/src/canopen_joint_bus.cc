@@ -48,7 +48,7 @@ FaultCode FaultCodeOf(ioct::drivers::DriveFault fault) {
 }
 
 CanopenJointBus::CanopenJointBus(const ControllerConfig& config, hal::CanBus& bus)
-    : bus_(bus), period_(config.period) {
+    : period_(config.period) {
   ioct::drivers::CanopenNetworkOptions options;
   options.heartbeat_node_id = config.controller_node_id;
   options.heartbeat_period = config.controller_heartbeat_period;

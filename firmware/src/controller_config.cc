@@ -226,7 +226,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   json root;
   try {
     root = json::parse(json_text);
-  } catch (const json::parse_error& error) {
+  } catch (const json::exception& error) {  // parse_error, and out_of_range for a number beyond double
     throw std::invalid_argument(std::string("ParseControllerConfig: not valid JSON: ") + error.what());
   }
   if (!root.is_object())

@@ -158,3 +158,14 @@ TEST_CASE("LoadControllerConfig resolves the key file against the configuration'
   CHECK(config.approval_key_file == std::string(IOCT_BINARY_DIR) + "/key.hex");
   CHECK_THROWS_AS(LoadControllerConfig("/nonexistent/controller.json"), std::runtime_error);
 }
+
+TEST_CASE("ParseControllerConfig refuses text that is no JSON, or holds a number beyond double, as invalid") {
+  // Found by ioct-fuzz-controller-config: nlohmann's out_of_range for 212933377E760 escaped the parser
+  // (an operator's typo terminated the controller at start-up instead of naming the problem).
+  CHECK_THROWS_WITH_AS(ParseControllerConfig("212933377E760"), doctest::Contains("not valid JSON"),
+                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"period_us": 1e999})"), doctest::Contains("not valid JSON"),
+                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig("{\"joints\": ["), doctest::Contains("not valid JSON"),
+                       std::invalid_argument);
+}

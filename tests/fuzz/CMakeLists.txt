@@ -20,3 +20,4 @@ ioct_fuzzer(ioct-fuzz-npz npz_fuzzer.cc ioct_host_io)                      # .np
 ioct_fuzzer(ioct-fuzz-heidelberg-vol heidelberg_vol_fuzzer.cc ioct_host_io)  # Heidelberg .vol
 ioct_fuzzer(ioct-fuzz-bscan-assembler bscan_assembler_fuzzer.cc ioct_host_io)  # BScanAssembler::Add
 ioct_fuzzer(ioct-fuzz-canopen-frames canopen_frames_fuzzer.cc ioct_drive_sim_lib)  # CAN bus: drive model, EMCY, simulator
+ioct_fuzzer(ioct-fuzz-controller-config controller_config_fuzzer.cc ioct_firmware)  # the controller's JSON config

@@ -63,7 +63,6 @@ class CanopenJointBus final : public JointBus {
   const ioct::drivers::CanopenNetwork& network() const { return *network_; }
 
  private:
-  hal::CanBus& bus_;
   std::array<std::unique_ptr<ioct::drivers::Cia402Drive>, kMaxJoints> drives_;
   std::size_t drive_count_ = 0;
   std::unique_ptr<ioct::drivers::CanopenNetwork> network_;
