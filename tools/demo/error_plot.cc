@@ -11,9 +11,11 @@ namespace ioct::demo {
 
 bool WriteErrorPlot(const std::vector<ErrorGroup>& groups, const std::string& title,
                     const std::string& path) {
-  const int width = std::max(480, 170 * static_cast<int>(groups.size()) + 120);
   const int height = 520;
   const int left = 80, right = 30, top = 60, bottom = 90;
+  int baseline = 0;  // the title must fit: with one experiment's two groups it was cut off at the right
+  const int title_width = cv::getTextSize(title, cv::FONT_HERSHEY_SIMPLEX, 0.6, 1, &baseline).width;
+  const int width = std::max({480, 170 * static_cast<int>(groups.size()) + 120, left + title_width + right});
   cv::Mat image(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   double max_um = 10.0;
   for (const auto& group : groups) {
