@@ -35,7 +35,7 @@ HostLink::HostLink(ioct::proto::Listener listener, const ControllerConfig& confi
     : listener_(std::move(listener)),
       config_(config),
       key_(std::move(key)),
-      acceptor_(config, key_, ioct::proto::DrawApprovalNonce()),
+      acceptor_(config, key_, ioct::proto::DrawNonce()),
       channels_(channels) {}
 
 void HostLink::Run(const std::atomic<bool>& stop) {

@@ -144,29 +144,15 @@ PlanVerdict PlanAcceptor::Accept(const ioct::v1::Plan& plan, TimePoint now, Plan
   if (const ioct::proto::LinkStatus approved = ioct::proto::VerifyApprovalToken(plan, key_); !approved.ok()) {
     return Reject(ioct::v1::REJECT_CODE_NOT_APPROVED, approved.message());
   }
-  if (plan.approval_nonce() != nonce_) {
-    return Reject(ioct::v1::REJECT_CODE_REPLAY,
-                  id + "approved for another controller start (nonce " + std::to_string(plan.approval_nonce()) +
-                      ", this start's is " + std::to_string(nonce_) +
-                      " in ControllerState.approval_nonce); the surgeon must approve it again");
-  }
   const std::int64_t now_ns =
       std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
-  const std::int64_t expires_ns = plan.approval_expires_controller_ns();
-  if (expires_ns < now_ns) {  // compared, not subtracted: any int64 on the wire
-    return Reject(ioct::v1::REJECT_CODE_NOT_APPROVED,
-                  id + "the approval expired " +
-                      Num(1e-6 * (static_cast<double>(now_ns) - static_cast<double>(expires_ns))) +
-                      " ms ago (controller time " + std::to_string(now_ns) +
-                      " ns); the surgeon must approve it again");
-  }
-  const double left_ns = static_cast<double>(expires_ns) - static_cast<double>(now_ns);
-  if (left_ns > static_cast<double>(
-                    std::chrono::duration_cast<std::chrono::nanoseconds>(config_.max_approval_validity).count())) {
-    return Reject(ioct::v1::REJECT_CODE_NOT_APPROVED,
-                  id + "the approval is valid for another " + Num(1e-6 * left_ns) +
-                      " ms, more than max_approval_validity_ms = " +
-                      std::to_string(config_.max_approval_validity.count()));
+  if (const ioct::proto::LinkStatus scoped = ioct::proto::CheckApprovalScope(
+          plan, nonce_, now_ns, config_.max_approval_validity, "max_approval_validity_ms");
+      !scoped.ok()) {
+    // Another start's nonce is a replay; an expired or overlong approval is no approval.
+    return Reject(scoped.code() == ioct::proto::LinkCode::kProtocol ? ioct::v1::REJECT_CODE_REPLAY
+                                                                    : ioct::v1::REJECT_CODE_NOT_APPROVED,
+                  scoped.message());
   }
   if (used_plan_ids_.contains(plan.plan_id())) {
     return Reject(ioct::v1::REJECT_CODE_REPLAY,

@@ -303,7 +303,7 @@ std::string ComputeApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& 
   return std::string(reinterpret_cast<const char*>(mac.data()), mac.size());
 }
 
-std::uint64_t DrawApprovalNonce() {
+std::uint64_t DrawNonce() {
   std::random_device device;
   std::uint64_t nonce = 0;
   while (nonce == 0) nonce = (static_cast<std::uint64_t>(device()) << 32) | device();
@@ -318,6 +318,35 @@ void SignPlan(ioct::v1::Plan* plan, const ApprovalScope& scope, const ApprovalKe
   plan->set_approval_nonce(scope.nonce);
   plan->set_approval_expires_controller_ns(scope.expires_controller_ns);
   plan->set_approval_token(ComputeApprovalToken(*plan, key));
+}
+
+LinkStatus CheckApprovalScope(const ioct::v1::Plan& plan, std::uint64_t nonce, std::int64_t now_ns,
+                              std::chrono::nanoseconds max_validity, const std::string& max_validity_name) {
+  const std::string id = "plan " + std::to_string(plan.plan_id()) + ": ";
+  auto ms = [](double ns) {
+    std::ostringstream text;
+    text << 1e-6 * ns;
+    return text.str();
+  };
+  if (plan.approval_nonce() != nonce) {
+    return {LinkCode::kProtocol, id + "approved for another controller start (nonce " +
+                                     std::to_string(plan.approval_nonce()) + ", this start's is " +
+                                     std::to_string(nonce) +
+                                     " in ControllerState.approval_nonce); the surgeon must approve it again"};
+  }
+  const std::int64_t expires_ns = plan.approval_expires_controller_ns();
+  if (expires_ns < now_ns) {  // compared, not subtracted: any int64 on the wire
+    return {LinkCode::kInvalid, id + "the approval expired " +
+                                    ms(static_cast<double>(now_ns) - static_cast<double>(expires_ns)) +
+                                    " ms ago (controller time " + std::to_string(now_ns) +
+                                    " ns); the surgeon must approve it again"};
+  }
+  const double left_ns = static_cast<double>(expires_ns) - static_cast<double>(now_ns);
+  if (left_ns > static_cast<double>(max_validity.count())) {
+    return {LinkCode::kInvalid, id + "the approval is valid for another " + ms(left_ns) + " ms, more than " +
+                                    max_validity_name + " = " + ms(static_cast<double>(max_validity.count()))};
+  }
+  return LinkStatus::Ok();
 }
 
 LinkStatus VerifyApprovalToken(const ioct::v1::Plan& plan, const ApprovalKey& key) {

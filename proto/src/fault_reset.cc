@@ -1,7 +1,5 @@
 #include "ioct/proto/fault_reset.h"
 
-#include <random>
-
 #include "ioct/v1/motion.pb.h"
 
 namespace ioct::proto {
@@ -51,11 +49,8 @@ LinkStatus VerifyFaultReset(const ioct::v1::FaultReset& reset, std::uint64_t exp
 }
 
 void FaultResetChallenges::Next() {
-  std::random_device device;
-  std::uint64_t next = 0;
-  do {
-    next = (static_cast<std::uint64_t>(device()) << 32) | device();
-  } while (next == 0 || next == current_);
+  std::uint64_t next = DrawNonce();
+  while (next == current_) next = DrawNonce();
   current_ = next;
 }
 

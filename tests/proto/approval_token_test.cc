@@ -243,8 +243,8 @@ TEST_CASE("SignPlan binds the plan to the scope, and ScopeFromState reads it fro
   CHECK(plan.approval_nonce() == 99);
   CHECK(plan.approval_expires_controller_ns() == 15'000'000'000);
   CHECK(ioct::proto::VerifyApprovalToken(plan, key).ok());
-  CHECK(ioct::proto::DrawApprovalNonce() != 0);
-  CHECK(ioct::proto::DrawApprovalNonce() != ioct::proto::DrawApprovalNonce());
+  CHECK(ioct::proto::DrawNonce() != 0);
+  CHECK(ioct::proto::DrawNonce() != ioct::proto::DrawNonce());
 }
 
 TEST_CASE("The canonical encoding treats -0.0 like +0.0 and has a fixed size per segment") {
@@ -253,4 +253,20 @@ TEST_CASE("The canonical encoding treats -0.0 like +0.0 and has a fixed size per
   CHECK(encoding.size() == 16 + 8 + 8 + 8 + 4 + 2 * (4 + 4 + 6 * 8 + 4 * 8 + 4));
   plan.mutable_segments(0)->mutable_start_r_um()->set_y_um(-0.0);
   CHECK(ioct::proto::CanonicalPlanEncoding(plan) == encoding);
+}
+
+TEST_CASE("CheckApprovalScope tells a replay from an expired or overlong approval and names the limit") {
+  ioct::v1::Plan plan = TwoSegmentPlan();
+  plan.set_approval_nonce(7);
+  plan.set_approval_expires_controller_ns(10'000'000'000);
+  const auto limit = std::chrono::seconds(60);
+  CHECK(ioct::proto::CheckApprovalScope(plan, 7, 5'000'000'000, limit, "the limit").ok());
+  CHECK(ioct::proto::CheckApprovalScope(plan, 8, 5'000'000'000, limit, "the limit").code() == LinkCode::kProtocol);
+  const ioct::proto::LinkStatus expired = ioct::proto::CheckApprovalScope(plan, 7, 12'000'000'000, limit, "x");
+  CHECK(expired.code() == LinkCode::kInvalid);
+  CHECK(expired.message().find("expired 2000 ms ago") != std::string::npos);
+  const ioct::proto::LinkStatus overlong =
+      ioct::proto::CheckApprovalScope(plan, 7, 0, std::chrono::seconds(5), "max_approval_validity_ms");
+  CHECK(overlong.code() == LinkCode::kInvalid);
+  CHECK(overlong.message().find("more than max_approval_validity_ms = 5000") != std::string::npos);
 }

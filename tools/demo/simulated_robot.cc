@@ -23,7 +23,7 @@ std::int64_t NowNs() {
       .count();
 }
 
-constexpr double kMaxValidityNs = 60e9;  // the controller's default max_approval_validity_ms
+constexpr std::chrono::seconds kMaxValidity{60};  // the controller's default max_approval_validity_ms
 
 }  // namespace
 
@@ -46,7 +46,7 @@ SimulatedRobot::SimulatedRobot(const Eigen::Isometry3d& X_VR, const Eigen::Vecto
       key_(key),
       options_(options),
       rng_(seed),
-      nonce_(ioct::proto::DrawApprovalNonce()) {
+      nonce_(ioct::proto::DrawNonce()) {
   options_.Validate();
 }
 
@@ -82,15 +82,11 @@ ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
     result.message = "not approved: " + approved.ToString();
     return result;
   }
-  if (plan.approval_nonce() != nonce_) {
-    result.message = "replay: plan " + std::to_string(plan.plan_id()) + " was approved for another robot start";
-    return result;
-  }
-  const std::int64_t now_ns = NowNs();
-  if (plan.approval_expires_controller_ns() < now_ns ||
-      static_cast<double>(plan.approval_expires_controller_ns()) - static_cast<double>(now_ns) > kMaxValidityNs) {
-    result.message = "not approved: plan " + std::to_string(plan.plan_id()) +
-                     "'s approval expired or lasts longer than 60 s";
+  if (const auto scoped = ioct::proto::CheckApprovalScope(plan, nonce_, NowNs(), kMaxValidity,
+                                                          "the controller's default max_approval_validity_ms");
+      !scoped.ok()) {
+    result.message = (scoped.code() == ioct::proto::LinkCode::kProtocol ? "replay: " : "not approved: ") +
+                     scoped.message();
     return result;
   }
   if (executed_plans_.count(plan.plan_id()) != 0) {

@@ -124,12 +124,20 @@ struct ApprovalScope {
 /// the controller refuses more than its ControllerConfig::max_approval_validity).
 ApprovalScope ScopeFromState(const ioct::v1::ControllerState& state, std::chrono::nanoseconds validity);
 
-/// A fresh random nonce for one controller start (std::random_device), never 0.
-std::uint64_t DrawApprovalNonce();
+/// A fresh random 64-bit value from std::random_device, never 0: the nonce of one controller start, a fault
+/// reset challenge.
+std::uint64_t DrawNonce();
 
 /// The surgeon's approval of `plan`: sets its approval_nonce and approval_expires_controller_ns from `scope`,
 /// then its approval_token (ComputeApprovalToken over all of it).
 void SignPlan(ioct::v1::Plan* plan, const ApprovalScope& scope, const ApprovalKey& key);
+
+/// Checks what the approval is bound to besides the motion (its token verified first, VerifyApprovalToken):
+/// kProtocol when plan.approval_nonce is not `nonce` (approved for another controller start: a replay);
+/// kInvalid when the approval expired before `now_ns` or lasts more than `max_validity` beyond it
+/// (`max_validity_name` names that limit in the message). Times on the controller's clock, ns.
+LinkStatus CheckApprovalScope(const ioct::v1::Plan& plan, std::uint64_t nonce, std::int64_t now_ns,
+                              std::chrono::nanoseconds max_validity, const std::string& max_validity_name);
 
 /// Ok when plan.approval_token equals ComputeApprovalToken(plan, key) (constant-time comparison).
 /// kInvalid otherwise, saying whether the token is missing, has the wrong length or does not match.
