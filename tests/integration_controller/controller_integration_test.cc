@@ -202,6 +202,15 @@ struct System {
                           {"max_accel_um_per_s2", 5000}}}}});
   }
 
+  // Sends `plan` and waits until it is the first plan completed and the controller is idle again.
+  void RunFirstPlan(const ioct::v1::Plan& plan) {
+    REQUIRE(client->SendPlan(plan).ok());
+    REQUIRE_MESSAGE(
+        WaitFor([](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
+                milliseconds(15000)),
+        controller->Log());
+  }
+
   // Sends `plan`, waits until it moves, then returns the z of the tip.
   double StartAndMove(const ioct::v1::Plan& plan) {
     REQUIRE(client->SendPlan(plan).ok());
@@ -269,10 +278,7 @@ TEST_CASE("The controller drives the simulated joints to the plan's end within t
                                                     {"contact_arc_length_um", 300},
                                                     {"contact_speed_um_per_s", 50}},
                                                    {{"phase", "HOLD"}, {"hold_duration_ms", 100}}}}});
-  REQUIRE(system.client->SendPlan(plan).ok());
-  REQUIRE(system.WaitFor(
-      [](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
-      milliseconds(15000)));
+  system.RunFirstPlan(plan);
   system.Drain(milliseconds(200));
   const ioct::v1::ControllerState& state = system.client->last_state();
   CHECK(Distance(state.setpoint_cp_r_um(), 500, 300, 400) < 1e-9);
@@ -346,12 +352,7 @@ TEST_CASE("After lost drive feedback only the authenticated fault reset clears i
                                                     {"end_R_um", {0, 0, 0}},
                                                     {"max_speed_um_per_s", 1000},
                                                     {"max_accel_um_per_s2", 5000}}}}});
-  REQUIRE(system.client->SendPlan(back).ok());
-  REQUIRE_MESSAGE(
-      system.WaitFor(
-          [](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
-          milliseconds(15000)),
-      system.controller->Log());
+  system.RunFirstPlan(back);
   CHECK(Distance(system.client->last_state().measured_cp_r_um(), 0, 0, 0) < 1.0);
 }
 
@@ -478,11 +479,6 @@ TEST_CASE(
                                                     {"end_R_um", {200, -100, 0}},
                                                     {"max_speed_um_per_s", 1000},
                                                     {"max_accel_um_per_s2", 5000}}}}});
-  REQUIRE(system.client->SendPlan(plan).ok());
-  REQUIRE_MESSAGE(
-      system.WaitFor(
-          [](const ioct::v1::ControllerState& s) { return s.plans_completed() == 1 && !s.is_busy(); },
-          milliseconds(15000)),
-      system.controller->Log());
+  system.RunFirstPlan(plan);
   CHECK(system.client->last_state().faults_size() == 0);
 }

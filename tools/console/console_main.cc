@@ -40,9 +40,8 @@ constexpr const char* kUsage = R"(usage: ioct-console [options]
   --no-window               draw without a window (for scripts without a display)
   --bscan-model M           FILE.onnx or 'classical' (default), as ioct-demo
   --tip-calibration N       volumes of the needle-tip offset calibration, as ioct-demo (default 6)
-  --threshold-um X          after a motion, an estimated tip-to-target error above X um, and above
-                            the tip's own uncertainty, asks for a corrective step (default 5, as
-                            ioct-demo; host/correction_decision.h)
+  --threshold-um X          after a motion, an estimated tip-to-target error above X um asks for a
+                            corrective step (default 5, as ioct-demo; host/correction_decision.h)
 )";
 
 struct Arguments {

@@ -434,16 +434,16 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     }
   }
   request_for(pose, p_VT, correction_id, &verify_context);
-  const ioct::host::CorrectionDecision decision =
-      ioct::host::DecideCorrection(correction.GeometricFromOptical(pose.p_VN_um), pose.tip_covariance_um2,
-                                   planned.p_GT, consistency_chi2, options_.correction);
+  const Eigen::Vector3d verified_G = correction.GeometricFromOptical(pose.p_VN_um);  // after any fusion
+  const ioct::host::CorrectionDecision decision = ioct::host::DecideCorrection(
+      verified_G, pose.tip_covariance_um2, planned.p_GT, consistency_chi2, options_.correction);
   record.estimated_error_um = decision.estimated_error_um;
   record.correction_verdict = ioct::host::CorrectionVerdictName(decision.verdict);
   record.correction_significance_chi2 = decision.significance_chi2;
   record.correction_consistency_chi2 = consistency_chi2;
 
   record.error_after_correction_um = record.error_um;
-  record.verify_tip_error_um = (correction.GeometricFromOptical(pose.p_VN_um) - bench->TrueTip_V()).norm();
+  record.verify_tip_error_um = (verified_G - bench->TrueTip_V()).norm();
   record.target_error_um = (planned.p_GT - target_true_V_um).norm();
   record.verify_tip_sigma_um =
       std::sqrt(std::max(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(pose.tip_covariance_um2).eigenvalues().maxCoeff(), 0.0));

@@ -34,9 +34,8 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --json FILE       per-trial records (scene, error_um, error_after_correction_um, timing_ms, ...)
   --plot FILE       PNG of the error distributions (default ioct-demo-errors.png)
   --experiments L   comma-separated subset of accuracy,air,tissue (default all)
-  --threshold-um X  corrective step when the estimated error is above X (default 5) and above the tip's
-                    uncertainty, and the verification agrees with the robot's motion
-                    (host/correction_decision.h)
+  --threshold-um X  corrective step when the estimated error is above X (default 5) and the verification
+                    agrees with the robot's motion (host/correction_decision.h)
   --volumes-at-rest N  volumes fused into one tip estimate at each stop and at verification (default 3;
                     1..9)
   --fault-retries N  a navigation stopped by a controller fault (latched; reset by the operator, signed)

@@ -7,7 +7,6 @@
 #include <string>
 
 #include "ioct/host/segmenter.h"
-#include "ioct/proto/approval_token.h"
 
 namespace ioct::demo {
 
