@@ -183,6 +183,7 @@ json PoseJson(const NeedlePose& pose) {
                     {"tip_fit", s.tip_fit},
                     {"tip_inserted", s.tip_inserted},
                     {"tip_fit_moved_um", s.tip_fit_moved_um},
+                    {"theta_y_from_shaft", s.theta_y_from_shaft},
                     {"tip_fit_footprint_ascans", s.tip_fit_footprint_ascans},
                     {"tip_fit_suppressed_rows", s.tip_fit_suppressed_rows},
                     {"virtual_bscan_columns", s.virtual_bscan_columns}};

@@ -71,6 +71,11 @@ void NeedlePoseOptions::Validate() const {
     fail("gate_probability = " + std::to_string(gate_probability) + "; expected [0, 1)");
   if (!(gate_tissue_fraction >= 0.0 && gate_tissue_fraction <= 1.0))
     fail("gate_tissue_fraction = " + std::to_string(gate_tissue_fraction) + "; expected [0, 1]");
+  if (!(max_elevation_sigma_rad > 0.0 && max_elevation_sigma_rad <= std::numbers::pi / 2.0))
+    fail("max_elevation_sigma_rad = " + std::to_string(max_elevation_sigma_rad) + "; expected (0, pi/2]");
+  if (!std::isfinite(elevation_model_sigma_rad) || elevation_model_sigma_rad < 0.0)
+    fail("elevation_model_sigma_rad = " + std::to_string(elevation_model_sigma_rad) +
+         "; expected a finite value >= 0");
   if (!(refit_angle_rad > 0.0 && refit_angle_rad <= std::numbers::pi / 2.0))
     fail("refit_angle_rad = " + std::to_string(refit_angle_rad) + "; expected (0, pi/2]");
   if (!std::isfinite(gate_margin_um) || gate_margin_um < 0.0)

@@ -2,7 +2,9 @@
 // the networks' prior. The steps are described in needle_tip_fit.h.
 #include "ioct/host/needle_tip_fit.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -101,6 +103,78 @@ void DilateRectangle(const cv::Mat& mask, int radius_u, int radius_v, cv::Mat* t
   }
 }
 
+// Step 4b: the elevation from the top surface of the region's A-scans on the shaft behind the bevel,
+// z = a + slope t + c l + e l^2 by IRLS (Huber at 1.5 robust sigmas), t and l relative to the end. Sets
+// fit->elevation_* (elevation_ok stays false with too few A-scans or too short a section).
+template <typename Along, typename Across>
+void FitElevation(const VolumeGeometry& g, int i0, int j0, int i1, int j1, const std::vector<int>& region,
+                  const std::vector<float>& top, const Along& along, const Across& across, double t_end,
+                  double l_tip, double lateral_half_width, const NeedleTipFitOptions& options,
+                  std::vector<Eigen::Vector3d>* points, std::vector<float>* residuals, NeedleTipFit* fit) {
+  const int ni = i1 - i0 + 1;
+  const double t_far = -options.bevel_length_um - options.elevation_length_um;
+  const double t_near = -options.bevel_length_um;
+  points->clear();
+  double t_min = std::numeric_limits<double>::infinity(), t_max = -t_min, l_min = t_min, l_max = -t_min;
+  for (int j = j0; j <= j1; ++j) {
+    for (int i = i0; i <= i1; ++i) {
+      const std::size_t c = static_cast<std::size_t>(j - j0) * ni + (i - i0);
+      if (!region[c] || std::isnan(top[c])) continue;
+      const double t = along(i, j) - t_end, l = across(i, j) - l_tip;
+      if (t < t_far || t > t_near || std::abs(l) > lateral_half_width) continue;
+      points->emplace_back(t, l, top[c]);
+      t_min = std::min(t_min, t), t_max = std::max(t_max, t);
+      l_min = std::min(l_min, l), l_max = std::max(l_max, l);
+    }
+  }
+  fit->elevation_ascans = static_cast<int>(points->size());
+  const double pitch = std::max(g.spacing_x_um, g.spacing_y_um);
+  if (points->size() < 8 || t_max - t_min < std::max(3.0 * pitch, 0.25 * options.elevation_length_um)) return;
+  const double t_mid = 0.5 * (t_min + t_max);  // centred along t for conditioning
+  // The cross-section's curvature needs A-scans at three lateral positions at least; else the plane only.
+  const bool curvature = l_max - l_min >= 2.0 * std::min(g.spacing_x_um, g.spacing_y_um);
+  auto regressors = [&](const Eigen::Vector3d& p) {
+    return Eigen::Vector4d(1.0, p.x() - t_mid, p.y(), p.y() * p.y());
+  };
+  Eigen::Vector4d beta = Eigen::Vector4d::Zero();
+  Eigen::Matrix4d normal = Eigen::Matrix4d::Zero();
+  double scale = std::numeric_limits<double>::infinity();
+  for (int iteration = 0; iteration < 5; ++iteration) {
+    normal.setZero();
+    Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
+    for (const Eigen::Vector3d& p : *points) {
+      const Eigen::Vector4d x = regressors(p);
+      const double r = std::abs(p.z() - x.dot(beta));
+      const double weight = iteration == 0 || r <= scale ? 1.0 : scale / r;
+      normal += weight * x * x.transpose();
+      rhs += weight * p.z() * x;
+    }
+    if (!curvature) normal.row(3).setZero(), normal.col(3).setZero(), normal(3, 3) = 1.0, rhs[3] = 0.0;
+    const Eigen::LDLT<Eigen::Matrix4d> ldlt(normal);
+    const Eigen::Vector4d next = ldlt.solve(rhs);
+    if (ldlt.info() != Eigen::Success || !next.allFinite()) return;
+    beta = next;
+    residuals->clear();
+    for (const Eigen::Vector3d& p : *points)
+      residuals->push_back(static_cast<float>(std::abs(p.z() - regressors(p).dot(beta))));
+    scale = std::max(1.5 * 1.4826 * Median(residuals), 0.5 * g.spacing_z_um);
+  }
+  // Covariance of the coefficients: the inliers' residual variance times (X^T W X)^-1.
+  double inlier_sum2 = 0.0, inliers = 0.0;
+  for (const Eigen::Vector3d& p : *points) {
+    const double r = p.z() - regressors(p).dot(beta);
+    if (std::abs(r) > scale) continue;
+    inlier_sum2 += r * r, inliers += 1.0;
+  }
+  const double variance =
+      std::max(inlier_sum2 / std::max(inliers - 4.0, 1.0), g.spacing_z_um * g.spacing_z_um / 12.0);
+  const Eigen::Matrix4d covariance = variance * normal.inverse();
+  if (!covariance.allFinite() || !(covariance(1, 1) > 0.0)) return;
+  fit->elevation_slope = beta[1];
+  fit->elevation_slope_sigma = std::sqrt(covariance(1, 1));
+  fit->elevation_ok = true;
+}
+
 }  // namespace
 
 void NeedleFootprintGate::Build(const cv::Mat& probability_map, double map_scale_x, double map_scale_y,
@@ -144,6 +218,8 @@ void NeedleTipFitOptions::Validate() const {
   fraction(shadow_fraction, "shadow_fraction");
   positive(min_contrast_sigma, "min_contrast_sigma");
   positive(covariance_scale, "covariance_scale");
+  positive(bevel_length_um, "bevel_length_um");
+  positive(elevation_length_um, "elevation_length_um");
   if (!std::isfinite(border_pitches) || border_pitches < 0.0)
     fail("border_pitches = " + std::to_string(border_pitches) + "; expected a finite value >= 0");
   if (!std::isfinite(model_sigma_um) || model_sigma_um < 0.0)
@@ -574,6 +650,9 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   }
   // The robust residual's variance (inliers), not the clutter's.
   residual2 = std::min(residual2, scale * scale);
+
+  FitElevation(g, i0, j0, i1, j1, region, top, along, across, t_end, l_tip, near_lateral, options,
+               &scratch->shaft_points, &values, &fit);
 
   const Eigen::Vector2d xy = tip_xy + t_end * u + l_tip * w;
   fit.p_VN_um = {xy.x(), xy.y(), z0};

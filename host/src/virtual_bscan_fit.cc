@@ -367,6 +367,16 @@ bool NeedlePoseEstimator::MeasureTipInVolume(const Volume& volume, NeedlePose* p
     pose->tip_covariance_um2 = tip.covariance_um2;
     *tip_xy = tip.p_VN_um.head<2>();
     *tip_sz = {virtual_bscan_.AlongLineUm({tip_xy->x(), tip_xy->y(), 0.0}), tip.p_VN_um.z()};
+    // The elevation from the shaft's top surface: dz per horizontal um along the fit's axis, which is the
+    // pose's horizontal direction (or the footprint's after a refit, within refit_angle_rad of it).
+    const double sigma_rad = tip.elevation_slope_sigma / (1.0 + tip.elevation_slope * tip.elevation_slope);
+    if (options_.elevation_from_shaft && tip.elevation_ok && sigma_rad <= options_.max_elevation_sigma_rad) {
+      pose->theta_y_rad = std::atan(tip.elevation_slope);
+      pose->theta_y_sigma_rad = std::hypot(sigma_rad, options_.elevation_model_sigma_rad);
+      pose->direction_V = NeedleAxisFromAngles(pose->theta_z_rad, pose->theta_y_rad);
+      pose->R_VN = RotationVNFromAngles(pose->theta_z_rad, pose->theta_y_rad);
+      pose->summary.theta_y_from_shaft = true;
+    }
   }
   return true;
 }

@@ -218,6 +218,52 @@ TEST_CASE("FitNeedleTip follows the bevel's roll laterally") {
   CHECK(std::abs(e.y()) < 0.5 * c.needle.radius_um);
 }
 
+TEST_CASE("FitNeedleTip measures the needle's elevation from the shaft behind the bevel") {
+  // The prior's pitch is 2 deg off: the elevation is measured from the top surface, not taken from it.
+  // Rolled bevels and steep and flat needles; the bevel face (302 um long, sloping) is not the shaft.
+  for (const double theta_y : {0.02, 0.15, 0.35}) {
+    for (const double roll : {0.0, 1.0}) {
+      Case c{.needle = {.theta_y_rad = theta_y, .roll_rad = roll}, .geometry = FineGeometry()};
+      Volume volume;
+      Render(c.needle, c.geometry, &volume);
+      const Eigen::Vector3d prior_axis = Axis(c.needle.theta_z_rad, theta_y + 2.0 * std::numbers::pi / 180.0);
+      NeedleTipFitScratch scratch;
+      const NeedleTipFit fit =
+          FitNeedleTip(volume, c.needle.tip_um - 100.0 * prior_axis, prior_axis, NeedleTipFitOptions{}, &scratch);
+      REQUIRE_MESSAGE(fit.ok(), fit.message);
+      REQUIRE(fit.elevation_ok);
+      const double error_deg = (std::atan(fit.elevation_slope) - theta_y) * 180.0 / std::numbers::pi;
+      const double sigma_deg = fit.elevation_slope_sigma * 180.0 / std::numbers::pi;
+      INFO("theta_y " << theta_y << " roll " << roll << ": error " << error_deg << " deg, sigma " << sigma_deg
+                      << " deg over " << fit.elevation_ascans << " A-scans");
+      CHECK(std::abs(error_deg) < 0.25);
+      CHECK(sigma_deg > 0.0);
+      CHECK(sigma_deg < 0.25);
+    }
+  }
+}
+
+TEST_CASE("FitNeedleTip measures the elevation at 47 um lateral pitch with the needle's bevel length") {
+  const VolumeGeometry g = CoarseGeometry();
+  for (const double theta_y : {0.05, 0.2}) {
+    Case c{.needle = {.tip_um = {1500.0, 1900.0, 1200.0}, .theta_z_rad = 0.3, .theta_y_rad = theta_y,
+                      .radius_um = 150.0},
+           .geometry = g};
+    // This needle's bevel is 2 r / tan(b) = 822 um long: the needle model tells the fit.
+    NeedleTipFitOptions options;
+    options.bevel_length_um = 2.0 * c.needle.radius_um / std::tan(c.needle.bevel_angle_rad) + 30.0;
+    options.elevation_length_um = 600.0;
+    options.behind_um = 1200.0;
+    const NeedleTipFit fit = FitCase(c, 300.0, Eigen::Vector3d::Zero(), options);
+    REQUIRE_MESSAGE(fit.ok(), fit.message);
+    REQUIRE(fit.elevation_ok);
+    const double error_deg = (std::atan(fit.elevation_slope) - theta_y) * 180.0 / std::numbers::pi;
+    INFO("theta_y " << theta_y << ": error " << error_deg << " deg, sigma "
+                    << fit.elevation_slope_sigma * 180.0 / std::numbers::pi << " deg");
+    CHECK(std::abs(error_deg) < 1.0);
+  }
+}
+
 TEST_CASE("FitNeedleTip measures a glass pipette's weaker double wall") {
   Case c{.needle = {.glass = true}, .geometry = FineGeometry()};
   const NeedleTipFit fit = FitCase(c, 200.0);

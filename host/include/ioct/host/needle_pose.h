@@ -111,6 +111,16 @@ struct NeedlePoseOptions {
   /// is repeated along the footprint's direction (the tip search only; theta_z stays the projection's).
   /// (0, pi/2].
   double refit_angle_rad = 0.035;
+  /// theta_y from the 3-D fit's shaft surface behind the bevel (NeedleTipFit::elevation_slope) instead of
+  /// the virtual B-scan's line fit of the needle's band (which includes the bevel and tilts the tip
+  /// down), when the fit measured it with a standard deviation of at most max_elevation_sigma_rad.
+  /// (0, pi/2].
+  /// elevation_model_sigma_rad is added in quadrature to the fit's own standard deviation: what the
+  /// shaft's surface does not show (on the simulator the fit claims ~0.03 deg, the median error is
+  /// 0.22 deg); finite, >= 0.
+  bool elevation_from_shaft = true;
+  double max_elevation_sigma_rad = 0.02;
+  double elevation_model_sigma_rad = 0.005;
   /// Standard deviation of each axis of the networks' tip when the 3-D fit did not measure it, added to the
   /// network pixel's quantisation, um. Finite, > 0.
   double network_tip_sigma_um = 40.0;
@@ -180,6 +190,8 @@ struct PoseSummary {
   bool tissue_in_slice = false;   ///< the B-scan network found the ILM in the slice (the fit was gated)
   bool tip_inserted = false;  ///< the tip lies below the ILM above it: inserted_tip_sigma_um was added
   bool tip_fit_refitted = false;  ///< fitted a second time along the footprint's own direction
+  /// theta_y came from the shaft's top surface (elevation_from_shaft), not the B-scan's line fit.
+  bool theta_y_from_shaft = false;
   double tip_fit_moved_um = 0.0;
   int tip_fit_footprint_ascans = 0;
   int tip_fit_suppressed_rows = 0;

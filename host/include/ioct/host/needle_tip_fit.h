@@ -23,6 +23,11 @@
 ///     shaft's), interpolated between the samples: sub-pitch. Its lateral position is the amplitude-weighted
 ///     centre of the lines just behind it; its depth the top surface of the front A-scans, an IRLS line
 ///     extrapolated to the end along the surface's own slope.
+///  4b. The elevation: the top surface of the region's A-scans along the shaft behind the bevel (a
+///     cylinder's top line is parallel to its axis), z = a + slope t + c l + e l^2 (t along, l lateral:
+///     the cylinder's cross-section and a corridor slightly off the needle's line) fitted by iteratively
+///     reweighted least squares; the needle's own theta_y, not the slope of a segmented band that
+///     includes the bevel.
 ///  5. Covariance in (along the axis in XY, lateral, depth) from the fit: the grid's quantisation along
 ///     each direction, the noise over the edge's slope along the axis, the depth line's robust residual and
 ///     the slope's coupling of depth to the end, plus a floor (`model_sigma_um`), times
@@ -98,6 +103,12 @@ struct NeedleTipFitOptions {
   /// A tip whose footprint touches the volume's XY border within this many A-scan pitches may go on
   /// outside: kTipAtBorder. Finite, >= 0.
   double border_pitches = 1.0;
+  /// The needle's elevation (theta_y) from its top surface along the shaft: a cylinder's top line is
+  /// parallel to its axis, the bevel's face is not. The section used ends `bevel_length_um` behind the
+  /// tip (the bevel: outer diameter / tan(bevel angle), 302 um for a 36 G needle at 20 deg, plus a margin)
+  /// and is `elevation_length_um` long. Finite, > 0.
+  double bevel_length_um = 330.0;
+  double elevation_length_um = 400.0;
   /// Floor of each standard deviation of the covariance: what the fit does not see (bevel roll, the
   /// needle model), um. Finite, >= 0.
   double model_sigma_um = 8.0;
@@ -135,6 +146,14 @@ struct [[nodiscard]] NeedleTipFit {
   int footprint_ascans = 0;     ///< A-scans in the needle's region
   int corridor_ascans = 0;      ///< A-scans examined
   int suppressed_rows = 0;      ///< depths whose background level is above the noise (fixed pattern)
+  /// The needle's elevation from its shaft's top surface (see bevel_length_um): dz / dt along the prior
+  /// axis' horizontal direction (optical depth per horizontal um; theta_y = atan of it) and its standard
+  /// deviation from the fit's residuals. elevation_ok is false when the section behind the bevel has too
+  /// few A-scans or spans too little length (then the caller keeps its own angle).
+  bool elevation_ok = false;
+  double elevation_slope = 0.0;
+  double elevation_slope_sigma = 0.0;
+  int elevation_ascans = 0;
   /// Principal direction of the footprint in XY (amplitude-weighted), oriented like the prior's: when it
   /// differs from the prior's direction, the corridor was off the needle (the caller may fit again along it).
   Eigen::Vector2d footprint_axis_xy = Eigen::Vector2d::UnitY();
@@ -183,6 +202,7 @@ struct NeedleTipFitScratch {
   std::vector<int> stack;
   std::vector<double> profile;
   std::vector<Eigen::Vector3d> near_points;
+  std::vector<Eigen::Vector3d> shaft_points;  // (t, l, z) of the elevation's section
 };
 
 /// Measures the tip around the prior `prior_tip_V_um` with the axis `prior_axis_V` (unit, towards the
