@@ -37,6 +37,7 @@ void CorrectionOptions::Validate() const {
   check("threshold_um", threshold_um, 0.0, 1000.0, false);
   check("significance_chi2", significance_chi2, 0.0, 1000.0, false);
   check("consistency_chi2", consistency_chi2, 0.0, 1e6, true);
+  check("inserted_significance_chi2", inserted_significance_chi2, 0.0, 1000.0, false);
 }
 
 const char* CorrectionVerdictName(CorrectionVerdict verdict) {
@@ -60,10 +61,15 @@ double InnovationChi2(const Eigen::Vector3d& a, const Eigen::Matrix3d& covarianc
 
 CorrectionDecision DecideCorrection(const Eigen::Vector3d& p_N, const Eigen::Matrix3d& tip_covariance_um2,
                                     const Eigen::Vector3d& p_T, double consistency_chi2,
-                                    const CorrectionOptions& options) {
+                                    const CorrectionOptions& options,
+                                    const VerificationMeasurement* measurement) {
   options.Validate();
   CorrectionDecision decision;
   const Eigen::Vector3d offset = p_T - p_N;
+  if (measurement != nullptr)
+    decision.measurement_significance_chi2 = Chi2(p_T - measurement->p_N, measurement->covariance_um2);
+  const bool inserted_test =
+      measurement != nullptr && measurement->inside_retina && options.inserted_significance_chi2 > 0.0;
   decision.estimated_error_um = offset.allFinite() ? offset.norm() : std::numeric_limits<double>::infinity();
   decision.significance_chi2 = Chi2(offset, tip_covariance_um2);
   decision.consistency_chi2 = std::isnan(consistency_chi2) ? std::numeric_limits<double>::infinity()
@@ -84,6 +90,14 @@ CorrectionDecision DecideCorrection(const Eigen::Vector3d& p_N, const Eigen::Mat
                        Num(options.threshold_um) + " um but within the verification's uncertainty (chi2 " +
                        Num(decision.significance_chi2) + " <= " + Num(options.significance_chi2) +
                        "): no corrective step";
+  } else if (inserted_test && decision.measurement_significance_chi2 <= options.inserted_significance_chi2) {
+    decision.verdict = CorrectionVerdict::kNotSignificant;
+    decision.message = "estimated error " + Num(decision.estimated_error_um) + " um > " +
+                       Num(options.threshold_um) +
+                       " um, but the tip is inside the retina and the verification alone does not show the "
+                       "offset (chi2 " +
+                       Num(decision.measurement_significance_chi2) + " <= " +
+                       Num(options.inserted_significance_chi2) + "): no corrective step";
   } else {
     decision.verdict = CorrectionVerdict::kCorrect;
     decision.message = "estimated error " + Num(decision.estimated_error_um) + " um > " +

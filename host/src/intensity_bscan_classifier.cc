@@ -147,4 +147,9 @@ std::unique_ptr<Segmenter> MakeIntensityBScanClassifier(const IntensityBScanOpti
   return std::make_unique<IntensityBScanClassifier>(options);
 }
 
+std::unique_ptr<Segmenter> MakeBScanClasses(const SegmenterOptions& options) {
+  if (options.model_path == kClassicalBScanModel) return MakeIntensityBScanClassifier();
+  return MakeSegmenter(options);
+}
+
 }  // namespace ioct::host

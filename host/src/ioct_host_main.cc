@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "ioct/host/intensity_bscan_classifier.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/heidelberg_vol_reader.h"
 #include "ioct/host/layer_boundaries.h"
@@ -34,7 +35,7 @@ using nlohmann::json;
 constexpr const char* kUsage =
     "usage:\n"
     "  ioct-host estimate --volume FILE [--json] [--projection-model FILE.onnx|.pt]\n"
-    "                     [--bscan-model FILE] [--engine opencv|libtorch] [--device cpu|cuda|opencl]\n"
+    "                     [--bscan-model FILE|classical] [--engine opencv|libtorch] [--device cpu|cuda|opencl]\n"
     "                     [--threads N] [--warmup N] [--spacing-x-um X] [--spacing-y-um Y]\n"
     "                     [--spacing-z-um Z]\n"
     "  ioct-host layers --volume FILE [--bscan J] --json [--bscan-model FILE] [--engine ...]\n"
@@ -251,7 +252,7 @@ int Estimate(const Arguments& arguments) {
   try {
     estimator = std::make_unique<ioct::host::NeedlePoseEstimator>(
         ioct::host::MakeSegmenter(NetworkOptions(arguments, "projection")),
-        ioct::host::MakeSegmenter(NetworkOptions(arguments, "bscan")));
+        ioct::host::MakeBScanClasses(NetworkOptions(arguments, "bscan")));
   } catch (const UsageError&) {
     throw;
   } catch (const std::exception& error) {

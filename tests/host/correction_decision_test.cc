@@ -71,6 +71,29 @@ TEST_CASE("A covariance that is not positive definite never makes an offset look
   CHECK(decision.significance_chi2 == std::numeric_limits<double>::infinity());
 }
 
+TEST_CASE("Inside the retina a step needs an offset the verification's own measurement shows") {
+  // The fused estimate (5 um sigma) says 15 um off; the unfused inserted measurement has 25 um per axis:
+  // chi2 = (15/25)^2 = 0.36 -> no step inside the retina, a step outside it.
+  using ioct::host::VerificationMeasurement;
+  const VerificationMeasurement inserted{.p_N = {15, 0, 0}, .covariance_um2 = Isotropic(25.0), .inside_retina = true};
+  const auto decision = DecideCorrection({15, 0, 0}, Isotropic(5.0), {0, 0, 0}, 1.0, CorrectionOptions{}, &inserted);
+  CHECK(decision.verdict == CorrectionVerdict::kNotSignificant);
+  CHECK(decision.measurement_significance_chi2 == doctest::Approx(0.36));
+  CHECK(decision.message.find("inside the retina") != std::string::npos);
+  VerificationMeasurement outside = inserted;
+  outside.inside_retina = false;
+  CHECK(DecideCorrection({15, 0, 0}, Isotropic(5.0), {0, 0, 0}, 1.0, CorrectionOptions{}, &outside).step());
+  // 80 um off by the measurement alone: chi2 10.2 > 7.8, a step also inside the retina.
+  const VerificationMeasurement far{.p_N = {80, 0, 0}, .covariance_um2 = Isotropic(25.0), .inside_retina = true};
+  CHECK(DecideCorrection({60, 0, 0}, Isotropic(5.0), {0, 0, 0}, 1.0, CorrectionOptions{}, &far).step());
+  // Turned off, the fused estimate alone decides.
+  CorrectionOptions off;
+  off.inserted_significance_chi2 = 0.0;
+  CHECK(DecideCorrection({15, 0, 0}, Isotropic(5.0), {0, 0, 0}, 1.0, off, &inserted).step());
+  // Without a measurement nothing changes.
+  CHECK(DecideCorrection({15, 0, 0}, Isotropic(5.0), {0, 0, 0}, 1.0, CorrectionOptions{}).step());
+}
+
 TEST_CASE("InnovationChi2 is the squared distance in units of the joint covariance") {
   CHECK(ioct::host::InnovationChi2({3, 4, 0}, Isotropic(3.0), {0, 0, 0}, Isotropic(4.0)) ==
         doctest::Approx(1.0));
@@ -85,6 +108,9 @@ TEST_CASE("CorrectionOptions::Validate names the field and the accepted range") 
   options = {};
   options.consistency_chi2 = 0.0;
   CHECK_THROWS_WITH_AS(options.Validate(), doctest::Contains("consistency_chi2"), std::invalid_argument);
+  options = {};
+  options.inserted_significance_chi2 = -1.0;
+  CHECK_THROWS_WITH_AS(options.Validate(), doctest::Contains("inserted_significance_chi2"), std::invalid_argument);
   options = {};
   options.significance_chi2 = std::numeric_limits<double>::quiet_NaN();
   CHECK_THROWS_AS(DecideCorrection({0, 0, 0}, Isotropic(1.0), {0, 0, 0}, -1.0, options), std::invalid_argument);

@@ -293,9 +293,12 @@ int main(int argc, char** argv) {
         const ioct::host::RefractionCorrection correction(layers, options.planner.refraction);
         ioct::host::CorrectionOptions correction_options;
         correction_options.threshold_um = arguments.threshold_um;
-        const ioct::host::CorrectionDecision decision =
-            ioct::host::DecideCorrection(correction.GeometricFromOptical(pose.p_VN_um), pose.tip_covariance_um2,
-                                         planned.p_GT, -1.0, correction_options);
+        const ioct::host::VerificationMeasurement measurement{
+            .p_N = correction.GeometricFromOptical(pose.p_VN_um),
+            .covariance_um2 = pose.tip_covariance_um2,
+            .inside_retina = pose.summary.tip_inserted};
+        const ioct::host::CorrectionDecision decision = ioct::host::DecideCorrection(
+            measurement.p_N, measurement.covariance_um2, planned.p_GT, -1.0, correction_options, &measurement);
         robot_text += ", " + decision.message;
         (void)machine.Handle(decision.step() ? WorkflowEvent::kCorrectionNeeded : WorkflowEvent::kWithinTolerance,
                              decision.step() ? next_plan_id : 0, decision.message);

@@ -412,6 +412,9 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   layers_for(pose, p_VT, &verify_context);
   const ioct::host::RefractionCorrection correction(verify_context.layers, options_.planner.refraction);
   double consistency_chi2 = -1.0;  // no carried estimate: no consistency test
+  const ioct::host::VerificationMeasurement measurement{.p_N = correction.GeometricFromOptical(pose.p_VN_um),
+                                                        .covariance_um2 = pose.tip_covariance_um2,
+                                                        .inside_retina = pose.summary.tip_inserted};
   if (options_.fuse_odometry && last_stop_T_RG) {
     // Two independent measurements of the same tip: the verification's estimate, and the last stop's
     // estimate carried here by the robot's measured motion (its covariance plus the robot's own error),
@@ -436,11 +439,13 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   request_for(pose, p_VT, correction_id, &verify_context);
   const Eigen::Vector3d verified_G = correction.GeometricFromOptical(pose.p_VN_um);  // after any fusion
   const ioct::host::CorrectionDecision decision = ioct::host::DecideCorrection(
-      verified_G, pose.tip_covariance_um2, planned.p_GT, consistency_chi2, options_.correction);
+      verified_G, pose.tip_covariance_um2, planned.p_GT, consistency_chi2, options_.correction, &measurement);
   record.estimated_error_um = decision.estimated_error_um;
   record.correction_verdict = ioct::host::CorrectionVerdictName(decision.verdict);
   record.correction_significance_chi2 = decision.significance_chi2;
   record.correction_consistency_chi2 = consistency_chi2;
+  record.correction_measurement_chi2 = decision.measurement_significance_chi2;
+  record.verify_tip_inserted = measurement.inside_retina;
 
   record.error_after_correction_um = record.error_um;
   record.verify_tip_error_um = (verified_G - bench->TrueTip_V()).norm();

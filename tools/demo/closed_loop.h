@@ -64,6 +64,8 @@ struct TrialRecord {
   double estimated_error_um = -1.0;  ///< what the host measured before deciding on the correction
   std::string correction_verdict;    ///< CorrectionVerdictName of that decision ("" before verification)
   double correction_significance_chi2 = -1.0;  ///< CorrectionDecision::significance_chi2
+  double correction_measurement_chi2 = -1.0;   ///< CorrectionDecision::measurement_significance_chi2
+  bool verify_tip_inserted = false;            ///< the verified tip lay inside the retina
   double correction_consistency_chi2 = -1.0;   ///< verification vs carried estimate; < 0: not tested
   /// Scoring only (the simulator's truth, never used in the loop): at verification, the estimated tip's
   /// distance from the true tip, and the planned target's from the true target, geometric um.

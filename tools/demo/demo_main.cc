@@ -224,6 +224,8 @@ nlohmann::json ToJson(const TrialRecord& r) {
           {"estimated_error_um", number_or_null(r.estimated_error_um)},
           {"correction_verdict", r.correction_verdict},
           {"correction_significance_chi2", number_or_null(r.correction_significance_chi2)},
+          {"correction_measurement_chi2", number_or_null(r.correction_measurement_chi2)},
+          {"verify_tip_inserted", r.verify_tip_inserted},
           {"correction_consistency_chi2", number_or_null(r.correction_consistency_chi2)},
           {"verify_tip_error_um", number_or_null(r.verify_tip_error_um)},
           {"target_error_um", number_or_null(r.target_error_um)},

@@ -5,10 +5,9 @@
 namespace ioct::demo {
 
 std::unique_ptr<ioct::host::Segmenter> MakeBScanClasses(const std::string& bscan_model) {
-  if (bscan_model == "classical") return ioct::host::MakeIntensityBScanClassifier();
   ioct::host::SegmenterOptions options;
   options.model_path = bscan_model;
-  return ioct::host::MakeSegmenter(options);
+  return ioct::host::MakeBScanClasses(options);
 }
 
 }  // namespace ioct::demo

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "debug_images.h"
+#include "ioct/host/intensity_bscan_classifier.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/calibration.h"
 #include "ioct/host/needle_pose.h"
@@ -138,7 +139,7 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& op
     *field->second = value;
   }
   return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(projection),
-                                                           ioct::host::MakeSegmenter(bscan), pose);
+                                                           ioct::host::MakeBScanClasses(bscan), pose);
 }
 
 json EvaluateSimulated(const Options& options, double lost_fraction,

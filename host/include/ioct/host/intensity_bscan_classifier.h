@@ -41,4 +41,11 @@ struct IntensityBScanOptions {
 /// Builds the classifier. Throws std::invalid_argument for invalid options.
 std::unique_ptr<Segmenter> MakeIntensityBScanClassifier(const IntensityBScanOptions& options = {});
 
+/// The name that selects this classifier wherever a B-scan model file is accepted (`--bscan-model`).
+inline constexpr const char* kClassicalBScanModel = "classical";
+
+/// The B-scan classes' source: model_path == kClassicalBScanModel -> this classifier (the other fields
+/// unused), otherwise MakeSegmenter(options) (a trained network; throws as it does).
+std::unique_ptr<Segmenter> MakeBScanClasses(const SegmenterOptions& options);
+
 }  // namespace ioct::host
