@@ -63,10 +63,16 @@ void Cia402DriveConfig::Validate() const {
       Invalid("master_heartbeat_timeout " + std::to_string(master_heartbeat_timeout.count()) +
               " ms outside 1..65535 (0x1016 consumer heartbeat time, UNSIGNED16 ms)");
     }
+  }
+  if (master_node_id != 0 || rpdo_timeout.count() > 0) {
     const auto option = static_cast<std::int16_t>(abort_connection_option);
     if (option < 0 || option > 3) {
       Invalid("abort_connection_option " + std::to_string(option) + " outside 0..3 (CiA 402 0x6007)");
     }
+  }
+  if (rpdo_timeout.count() < 0 || rpdo_timeout.count() > 65535) {
+    Invalid("rpdo_timeout " + std::to_string(rpdo_timeout.count()) +
+            " ms outside 0..65535 (0x1400:05 RPDO event timer, UNSIGNED16 ms; 0 = not configured)");
   }
 }
 
@@ -115,6 +121,14 @@ DriverStatus Cia402Drive::Configure(SdoClient& sdo) {
   if (!status.ok()) return status;
   status = ConfigurePdo(sdo, CspRpdo1(config_.node_id));
   if (!status.ok()) return status;
+  if (config_.rpdo_timeout.count() > 0) {
+    // The deadline is armed by the drive with the first RPDO1 after this write (CiA 301), i.e. once the
+    // cyclic loop runs: the blocking start-up sends none.
+    const auto timeout_ms = static_cast<std::uint16_t>(config_.rpdo_timeout.count());
+    status = sdo.WriteU16({od::kRpdo1Communication, od::kPdoEventTimerSub}, timeout_ms);
+    if (!status.ok())
+      return Refused(status, "RPDO1 event timer (RPDO timeout) = %u ms", static_cast<unsigned>(timeout_ms));
+  }
   status = ConfigurePdo(sdo, CspTpdo1(config_.node_id));
   if (!status.ok()) return status;
   status = ConfigurePdo(sdo, config_.map_following_error_tpdo
@@ -144,14 +158,16 @@ DriverStatus Cia402Drive::Configure(SdoClient& sdo) {
 }
 
 DriverStatus Cia402Drive::ConfigureMasterSupervision(SdoClient& sdo) {
-  if (config_.master_node_id == 0) return DriverStatus::Ok();
-  // The action first: once 0x1016 is set, the drive supervises from the master's next heartbeat on.
+  if (config_.master_node_id == 0 && config_.rpdo_timeout.count() == 0) return DriverStatus::Ok();
+  // The action first: once 0x1016 is set, the drive supervises from the master's next heartbeat on
+  // (and the RPDO deadline, written with RPDO1 below, from the first RPDO1 on).
   const auto option = static_cast<std::int16_t>(config_.abort_connection_option);
   DriverStatus status = sdo.WriteI16({od::kAbortConnectionOptionCode, 0}, option);
   if (!status.ok()) {
     return Refused(status, "abort connection option code = %d (%s)", option,
                    AbortConnectionOptionName(option));
   }
+  if (config_.master_node_id == 0) return DriverStatus::Ok();
   const std::uint32_t entry = ConsumerHeartbeatEntry(
       config_.master_node_id, static_cast<std::uint16_t>(config_.master_heartbeat_timeout.count()));
   status = sdo.WriteU32({od::kConsumerHeartbeatTime, 1}, entry);
@@ -166,8 +182,14 @@ DriverStatus Cia402Drive::Release(SdoClient& sdo) {
   IOCT_CHECK(sdo.node_id() == config_.node_id, "Cia402Drive::Release: SDO client of node " +
                                                    std::to_string(sdo.node_id()) + " for drive " +
                                                    std::to_string(config_.node_id));
-  if (config_.master_node_id == 0) return DriverStatus::Ok();
-  return sdo.WriteU32({od::kConsumerHeartbeatTime, 1}, 0);
+  DriverStatus first;
+  if (config_.rpdo_timeout.count() > 0)
+    first = sdo.WriteU16({od::kRpdo1Communication, od::kPdoEventTimerSub}, 0);  // before its silence
+  if (config_.master_node_id != 0) {
+    const DriverStatus status = sdo.WriteU32({od::kConsumerHeartbeatTime, 1}, 0);
+    if (first.ok()) first = status;
+  }
+  return first;
 }
 
 bool Cia402Drive::OnFrame(const hal::CanFrame& frame) {

@@ -52,6 +52,8 @@ const char* EmcyCodeText(std::uint16_t error_code) {
       return "recovered from bus off";
     case emcy_code::kPdoLength:
       return "PDO not processed due to length error";
+    case emcy_code::kRpdoTimeout:
+      return "RPDO timeout";
     case emcy_code::kFollowingError:
       return "following error";
     case emcy_code::kSoftwarePositionLimit:

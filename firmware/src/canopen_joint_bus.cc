@@ -21,6 +21,7 @@ ioct::drivers::Cia402DriveConfig DriveConfigFor(const ControllerConfig& config, 
   drive.following_error_window_um = 2.0 * config.following_error_limit_um;
   drive.master_node_id = config.controller_node_id;
   drive.master_heartbeat_timeout = config.drive_supervision_timeout;
+  drive.rpdo_timeout = config.drive_rpdo_timeout;
   // Quick stop, not fault: the drive brakes on its own quick-stop ramp (a controlled stop of the needle)
   // whatever its fault reaction 0x605E is; the controller latches the stop itself (docs/safety.md).
   drive.abort_connection_option = ioct::drivers::AbortConnectionOption::kQuickStop;

@@ -159,6 +159,14 @@ void ControllerConfig::Validate() const {
   }
   CheckRange("drive_supervision_timeout_ms", static_cast<double>(drive_supervision_timeout.count()),
              static_cast<double>(3 * controller_heartbeat_period.count()), 10'000, false);
+  if (drive_rpdo_timeout.count() != 0) {
+    // The RPDOs go out once per cycle: the deadline must leave room for two late or lost ones.
+    const auto three_cycles_ms = (3 * period.count() + 999) / 1000;
+    if (drive_rpdo_timeout.count() < three_cycles_ms || drive_rpdo_timeout.count() > 10'000) {
+      Refuse("drive_rpdo_timeout_ms = " + std::to_string(drive_rpdo_timeout.count()) + "; accepted 0 (not " +
+             "configured) or [" + std::to_string(three_cycles_ms) + ", 10000] (at least 3 cycle periods)");
+    }
+  }
   CheckRange("tpdo_timeout_cycles", tpdo_timeout_cycles, 2, 100, false);
   CheckRange("fault_reset_timeout_ms", static_cast<double>(fault_reset_timeout.count()), 10, 10'000, false);
   CheckRange("max_approval_validity_ms", static_cast<double>(max_approval_validity.count()), 100, 600'000,
@@ -237,8 +245,9 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
        "max_contact_speed_um_per_s", "period_us", "can_bitrate_bit_per_s", "heartbeat_timeout_ms",
        "following_error_limit_um", "plan_start_tolerance_um", "stop_decel_um_per_s2", "state_period_ms",
        "drive_heartbeat_period_ms", "controller_node_id", "controller_heartbeat_period_ms",
-       "drive_supervision_timeout_ms", "tpdo_timeout_cycles", "fault_reset_timeout_ms",
-       "max_approval_validity_ms", "session_idle_timeout_ms", "safety_io_max_age_ms", "approval_key_file"},
+       "drive_supervision_timeout_ms", "drive_rpdo_timeout_ms", "tpdo_timeout_cycles",
+       "fault_reset_timeout_ms", "max_approval_validity_ms", "session_idle_timeout_ms",
+       "safety_io_max_age_ms", "approval_key_file"},
       "");
   ControllerConfig config = DefaultControllerConfig();
   if (root.contains("joints")) {
@@ -308,6 +317,7 @@ ControllerConfig ParseControllerConfig(const std::string& json_text) {
   milliseconds("drive_heartbeat_period_ms", config.drive_heartbeat_period);
   milliseconds("controller_heartbeat_period_ms", config.controller_heartbeat_period);
   milliseconds("drive_supervision_timeout_ms", config.drive_supervision_timeout);
+  milliseconds("drive_rpdo_timeout_ms", config.drive_rpdo_timeout);
   milliseconds("fault_reset_timeout_ms", config.fault_reset_timeout);
   milliseconds("max_approval_validity_ms", config.max_approval_validity);
   milliseconds("session_idle_timeout_ms", config.session_idle_timeout);

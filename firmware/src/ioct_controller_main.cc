@@ -178,6 +178,14 @@ int Run(const Options& options) {
                 config.controller_node_id, static_cast<long long>(config.controller_heartbeat_period.count()),
                 static_cast<long long>(config.drive_supervision_timeout.count()));
   Log("info", line);
+  if (config.drive_rpdo_timeout.count() > 0) {
+    std::snprintf(line, sizeof line,
+                  "the drives quick-stop after %lld ms without an RPDO (0x1400:05, 0x6007 = 3)",
+                  static_cast<long long>(config.drive_rpdo_timeout.count()));
+  } else {
+    std::snprintf(line, sizeof line, "drive_rpdo_timeout_ms = 0: the drives do not supervise the RPDOs");
+  }
+  Log("info", line);
 
   hal::PosixClock clock;
   std::unique_ptr<hal::CanBus> can = hal::OpenCanBus(hal::ParseCanEndpoint(options.can));

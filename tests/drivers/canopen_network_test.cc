@@ -451,11 +451,81 @@ TEST_CASE(
   }
 }
 
+TEST_CASE(
+    "Simulated drives quick-stop by themselves when only the master's RPDOs stop, and report EMCY 0x8250") {
+  // A master whose cycle goes on (SYNC, heartbeat) but whose RPDOs no longer reach the drives: the
+  // heartbeat supervision cannot see it, the RPDO deadline (0x1400:05) does.
+  testing::SimulatedNetwork sim({1, 2});
+  CanopenNetwork network(sim.bus(), MasterHeartbeat());
+  std::vector<std::unique_ptr<Cia402Drive>> drives;
+  for (std::uint8_t node = 1; node <= 2; ++node) {
+    Cia402DriveConfig config = SupervisedConfig(node);
+    config.rpdo_timeout = 30ms;
+    drives.push_back(std::make_unique<Cia402Drive>(config));
+    network.AddDrive(*drives.back());
+  }
+  REQUIRE(network.ConfigureDrives(sim).ok());
+  REQUIRE(network.StartDrives(sim.Now()).ok());
+  for (auto& drive : drives) drive->RequestPower(PowerTarget::kEnabled);
+  hal::TimePoint last_rpdo{};
+  const auto tick = [&](bool rpdos) {
+    for (auto& drive : drives) {
+      if (drive->operation_enabled() && !drive->faulted()) (void)drive->WriteTarget(drive->target_um() + 0.5);
+    }
+    if (rpdos) {
+      (void)network.SendRpdos();
+      last_rpdo = sim.Now();
+    }
+    (void)network.SendSync();
+    (void)network.SendHeartbeat(sim.Now());
+    sim.Advance(1ms);
+  };
+  for (int t = 0; t < 500; ++t) {
+    (void)network.Poll(sim.Now());
+    tick(true);
+  }
+  CHECK_FALSE(network.AnyFault());
+  for (std::size_t j = 0; j < 2; ++j) {
+    REQUIRE(sim.drive(j).power_state() == PowerState::kOperationEnabled);
+    CHECK(sim.drive(j).rpdo_timeouts() == 0);
+  }
+  sim.Drain();
+  std::array<double, 2> at_stop{};
+  for (int t = 0; t < 300; ++t) {
+    tick(false);  // no Poll: the master does not react; only the drives' own deadline can stop them
+    for (std::size_t j = 0; j < 2; ++j) {
+      if (at_stop[j] == 0.0 && sim.drive(j).power_state() != PowerState::kOperationEnabled) {
+        at_stop[j] = sim.drive(j).position_actual_counts() / 10.0;
+        CHECK(sim.Now() - last_rpdo > 30ms);
+        CHECK(sim.Now() - last_rpdo <= 32ms);
+      }
+    }
+  }
+  for (std::size_t j = 0; j < 2; ++j) {
+    CAPTURE(j);
+    CHECK(at_stop[j] != 0.0);
+    CHECK(sim.drive(j).power_state() == PowerState::kSwitchOnDisabled);
+    CHECK(sim.drive(j).rpdo_timeouts() == 1);
+    CHECK(sim.drive(j).heartbeat_events() == 0);  // the heartbeat went on throughout
+  }
+  // The master latches what the drives said.
+  (void)network.Poll(sim.Now());
+  for (std::size_t j = 0; j < 2; ++j) {
+    CAPTURE(j);
+    CHECK(drives[j]->fault() == DriveFault::kEmcy);
+    CHECK(drives[j]->last_emcy().error_code == emcy_code::kRpdoTimeout);
+    CHECK(drives[j]->last_emcy().error_register == 0x11);
+  }
+}
+
 TEST_CASE("CanopenNetwork::ReleaseDrives ends the supervision of every drive") {
   testing::SimulatedNetwork sim({1, 2});
   CanopenNetwork network(sim.bus(), MasterHeartbeat());
-  Cia402Drive a(SupervisedConfig(1));
-  Cia402Drive b(SupervisedConfig(2));
+  Cia402DriveConfig supervised = SupervisedConfig(1);
+  supervised.rpdo_timeout = 30ms;  // the RPDO deadline ends with the release too
+  Cia402Drive a(supervised);
+  supervised.node_id = 2;
+  Cia402Drive b(supervised);
   network.AddDrive(a);
   network.AddDrive(b);
   REQUIRE(network.ConfigureDrives(sim).ok());
@@ -474,6 +544,8 @@ TEST_CASE("CanopenNetwork::ReleaseDrives ends the supervision of every drive") {
   sim.Advance(1000ms);  // silence after the release is not a loss
   CHECK(sim.drive(0).heartbeat_events() == 0);
   CHECK(sim.drive(1).heartbeat_events() == 0);
+  CHECK(sim.drive(0).rpdo_timeouts() == 0);
+  CHECK(sim.drive(1).rpdo_timeouts() == 0);
   CHECK(sim.drive(0).power_state() == PowerState::kOperationEnabled);
 }
 

@@ -405,3 +405,110 @@ TEST_CASE("Cia402Drive configures the supervision of a simulated drive, which re
   REQUIRE(sdo.ReadU32({od::kConsumerHeartbeatTime, 1}, entry).ok());
   CHECK(entry == 0);
 }
+
+TEST_CASE("Cia402Drive::Configure writes the RPDO1 deadline 0x1400:05 after RPDO1, byte for byte") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  ScriptDrive(bus, {0, 0}, 0);
+  Cia402DriveConfig config = Supervised(2);
+  config.rpdo_timeout = 100ms;
+  Cia402Drive drive(config);
+  SdoClient sdo(bus, clock, 2);
+  const DriverStatus status = drive.Configure(sdo);
+  REQUIRE_MESSAGE(status.ok(), status.ToString());
+  std::vector<CanFrame> timer;
+  std::size_t at_timer = 0;
+  std::size_t at_rpdo_valid = 0;
+  std::size_t at_option = 0;
+  for (std::size_t i = 0; i < bus.sent().size(); ++i) {
+    const CanFrame& frame = bus.sent()[i];
+    if (frame.id != cob::kSdoRx + 2) continue;
+    const std::uint16_t index = ReadU16(&frame.data[1]);
+    if (index == od::kAbortConnectionOptionCode) at_option = i;
+    if (index == od::kRpdo1Communication && frame.data[3] == 5) {
+      timer.push_back(frame);
+      at_timer = i;
+    }
+    // The last write of 0x1400:01 validates RPDO1 (COB-ID 0x202, bit 31 clear).
+    if (index == od::kRpdo1Communication && frame.data[3] == 1 && ReadU32(&frame.data[4]) == 0x202)
+      at_rpdo_valid = i;
+  }
+  // 0x1400:05 UNSIGNED16 = 100 ms: expedited download, 2 bytes indicated (0x2B).
+  REQUIRE(timer.size() == 1);
+  CHECK(timer[0].data == std::array<std::uint8_t, 8>{0x2B, 0x00, 0x14, 0x05, 0x64, 0x00, 0x00, 0x00});
+  CHECK(at_option < at_timer);      // the action is in place before the deadline can be armed
+  CHECK(at_rpdo_valid < at_timer);  // RPDO1 configured and valid first (CiA 301 order)
+
+  // Without it (0), 0x1400:05 is not touched: drives without the object still start.
+  hal::MockCanBus plain_bus;
+  ScriptDrive(plain_bus, {0, 0}, 0);
+  Cia402Drive plain(Supervised(2));
+  SdoClient plain_sdo(plain_bus, clock, 2);
+  REQUIRE(plain.Configure(plain_sdo).ok());
+  for (const CanFrame& frame : RequestsFor(plain_bus, od::kRpdo1Communication)) CHECK(frame.data[3] != 5);
+}
+
+TEST_CASE("Cia402Drive with only an RPDO timeout writes 0x6007 and 0x1400:05, not 0x1016") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  ScriptDrive(bus, {0, 0}, 0);
+  Cia402DriveConfig config = Config(2);
+  config.rpdo_timeout = 40ms;
+  Cia402Drive drive(config);
+  SdoClient sdo(bus, clock, 2);
+  REQUIRE(drive.Configure(sdo).ok());
+  CHECK(RequestsFor(bus, od::kAbortConnectionOptionCode).size() == 1);
+  CHECK(RequestsFor(bus, od::kConsumerHeartbeatTime).empty());
+  bus.ClearSent();
+  REQUIRE(drive.Release(sdo).ok());
+  const std::vector<CanFrame> released = RequestsFor(bus, od::kRpdo1Communication);
+  REQUIRE(released.size() == 1);
+  CHECK(released[0].data == std::array<std::uint8_t, 8>{0x2B, 0x00, 0x14, 0x05, 0x00, 0x00, 0x00, 0x00});
+  CHECK(RequestsFor(bus, od::kConsumerHeartbeatTime).empty());
+}
+
+TEST_CASE("Cia402Drive::Release ends the RPDO deadline before the heartbeat supervision") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  ScriptDrive(bus, {0, 0}, 0);
+  Cia402DriveConfig config = Supervised(2);
+  config.rpdo_timeout = 100ms;
+  Cia402Drive drive(config);
+  SdoClient sdo(bus, clock, 2);
+  REQUIRE(drive.Release(sdo).ok());
+  REQUIRE(bus.sent().size() == 2);
+  CHECK(bus.sent()[0].data == std::array<std::uint8_t, 8>{0x2B, 0x00, 0x14, 0x05, 0x00, 0x00, 0x00, 0x00});
+  CHECK(bus.sent()[1].data == std::array<std::uint8_t, 8>{0x23, 0x16, 0x10, 0x01, 0x00, 0x00, 0x00, 0x00});
+}
+
+TEST_CASE("A drive that refuses 0x1400:05 fails the start-up naming the RPDO timeout and the abort code") {
+  hal::MockCanBus bus;
+  testing::SimulatedNetwork clock({9});
+  ScriptDrive(bus, {od::kRpdo1Communication, 5}, sdo_abort::kNoSubindex);
+  Cia402DriveConfig config = Supervised(2);
+  config.rpdo_timeout = 100ms;
+  Cia402Drive drive(config);
+  SdoClient sdo(bus, clock, 2);
+  const DriverStatus status = drive.Configure(sdo);
+  CHECK(status.code() == DriverCode::kSdoAbort);
+  CHECK(status.abort_code() == 0x06090011);
+  const std::string message(status.message());
+  CHECK(message.find("RPDO1 event timer (RPDO timeout) = 100 ms could not be set: node 2 SDO download "
+                     "0x1400:05 aborted: 0x06090011") == 0);
+}
+
+TEST_CASE("Cia402DriveConfig accepts an RPDO timeout of 0..65535 ms") {
+  Cia402DriveConfig config = Config(2);
+  config.rpdo_timeout = 0ms;
+  CHECK_NOTHROW(Cia402Drive{config});
+  config.rpdo_timeout = 65535ms;
+  CHECK_NOTHROW(Cia402Drive{config});
+  config.rpdo_timeout = 65536ms;
+  CHECK_THROWS_WITH_AS(Cia402Drive{config}, doctest::Contains("rpdo_timeout 65536 ms outside 0..65535"),
+                       std::invalid_argument);
+  config.rpdo_timeout = -1ms;
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+  config.rpdo_timeout = 50ms;
+  config.abort_connection_option = static_cast<AbortConnectionOption>(7);  // checked for the RPDO too
+  CHECK_THROWS_AS(Cia402Drive{config}, std::invalid_argument);
+}

@@ -294,3 +294,140 @@ TEST_CASE("NMT reset communication returns 0x1016 to not used and keeps 0x6007")
   REQUIRE(sdo.ReadI16({od::kAbortConnectionOptionCode, 0}, option).ok());
   CHECK(option == 3);
 }
+
+// ---- RPDO deadline (CiA 301 event timer of a receive PDO, 0x1400:05) ----
+
+namespace {
+
+// RPDO1 of node kNode with the default mapping (controlword 0x6040, target 0x607A), event-driven.
+CanFrame Rpdo1(std::uint16_t controlword, std::int32_t target_counts = 0) {
+  CanFrame frame;
+  frame.id = cob::kRpdo1 + kNode;
+  frame.dlc = 6;
+  WriteU16(&frame.data[0], controlword);
+  WriteU32(&frame.data[2], static_cast<std::uint32_t>(target_counts));
+  return frame;
+}
+
+// A drive operational and enabled through its RPDO1 (one every 1 ms), the RPDO deadline at
+// `deadline_ms` (written before the first RPDO), the abort connection option at `abort_option`.
+struct RpdoDrive {
+  testing::SimulatedNetwork sim{std::vector<std::uint8_t>{kNode}};
+  SdoClient sdo{sim.bus(), sim, kNode};
+
+  RpdoDrive(std::uint16_t deadline_ms, std::int16_t abort_option) {
+    REQUIRE(sdo.WriteI16({od::kAbortConnectionOptionCode, 0}, abort_option).ok());
+    REQUIRE(sdo.WriteU16({od::kRpdo1Communication, od::kPdoEventTimerSub}, deadline_ms).ok());
+    REQUIRE(sim.bus().Send(MakeNmtFrame(NmtCommand::kStart, kNode)).ok());
+    for (const std::uint16_t controlword : {0x0006, 0x0007, 0x000F}) {
+      REQUIRE(sim.bus().Send(Rpdo1(controlword)).ok());
+      sim.Advance(1ms);
+    }
+    REQUIRE(sim.drive(0).power_state() == PowerState::kOperationEnabled);
+  }
+  // `duration` on the 1 ms grid with one RPDO1 (enable operation) per step.
+  void Feed(std::chrono::milliseconds duration) {
+    for (auto t = 0ms; t < duration; t += 1ms) {
+      REQUIRE(sim.bus().Send(Rpdo1(0x000F)).ok());
+      last_rpdo = sim.Now();
+      sim.Advance(1ms);
+    }
+  }
+  hal::TimePoint last_rpdo{};
+};
+
+}  // namespace
+
+TEST_CASE("The simulated drive's RPDO event timer 0x1400:05 is an UNSIGNED16, 0 by default, byte for byte") {
+  testing::SimulatedNetwork sim({kNode});
+  SdoClient sdo(sim.bus(), sim, kNode);
+  std::uint8_t highest = 0;
+  REQUIRE(sdo.ReadU8({od::kRpdo1Communication, 0}, highest).ok());
+  CHECK(highest == 5);  // highest sub-index supported
+  std::uint16_t timer = 0xFFFF;
+  REQUIRE(sdo.ReadU16({od::kRpdo1Communication, od::kPdoEventTimerSub}, timer).ok());
+  CHECK(timer == 0);  // not monitored
+  CHECK(sdo.WriteU32({od::kRpdo1Communication, od::kPdoEventTimerSub}, 100).abort_code() ==
+        sdo_abort::kLengthTooHigh);
+  // Expedited download of 2 bytes (0x2B) to 0x1400:05 = 100 ms; upload answers 2 bytes (0x4B).
+  auto answer = Exchange(sim, Request({0x2B, 0x00, 0x14, 0x05, 0x64, 0x00, 0, 0}));
+  REQUIRE(answer);
+  CHECK(answer->data == std::array<std::uint8_t, 8>{0x60, 0x00, 0x14, 0x05, 0, 0, 0, 0});
+  answer = Exchange(sim, Request({0x40, 0x00, 0x14, 0x05, 0, 0, 0, 0}));
+  REQUIRE(answer);
+  CHECK(answer->data == std::array<std::uint8_t, 8>{0x4B, 0x00, 0x14, 0x05, 0x64, 0x00, 0, 0});
+}
+
+TEST_CASE(
+    "A simulated drive whose RPDOs stop quick-stops on its own after the event timer, with EMCY 0x8250") {
+  RpdoDrive drive(50, 3);
+  drive.Feed(300ms);
+  tools::SimulatedDrive& sim_drive = drive.sim.drive(0);
+  REQUIRE(sim_drive.power_state() == PowerState::kOperationEnabled);
+  CHECK(sim_drive.rpdo_timeouts() == 0);  // one RPDO per ms: well within the deadline
+  (void)TakeEmcys(drive.sim);
+
+  int steps = 0;
+  while (sim_drive.power_state() == PowerState::kOperationEnabled && steps < 1000) {
+    drive.sim.Advance(1ms);
+    ++steps;
+  }
+  const auto reacted = drive.sim.Now() - drive.last_rpdo;
+  CHECK(reacted > 50ms);
+  CHECK(reacted <= 52ms);  // the 1 ms step grid
+  CHECK(sim_drive.power_state() == PowerState::kQuickStopActive);
+  CHECK(sim_drive.rpdo_timeouts() == 1);
+  CHECK(sim_drive.heartbeat_events() == 0);
+  CHECK(sim_drive.communication_error());
+  std::vector<EmcyMessage> emcys = TakeEmcys(drive.sim);
+  REQUIRE(emcys.size() == 1);
+  CHECK(emcys[0].error_code == emcy_code::kRpdoTimeout);  // 0x8250
+  CHECK(emcys[0].error_register == (error_register::kGeneric | error_register::kCommunication));
+  drive.sim.Advance(100ms);
+  CHECK(sim_drive.power_state() == PowerState::kSwitchOnDisabled);
+  CHECK(sim_drive.rpdo_timeouts() == 1);  // one event, then the deadline waits for the next RPDO
+
+  // The RPDO coming back clears the error (EMCY 0x0000) and re-arms the deadline.
+  drive.Feed(10ms);
+  CHECK_FALSE(sim_drive.communication_error());
+  emcys = TakeEmcys(drive.sim);
+  REQUIRE(emcys.size() == 1);
+  CHECK(emcys[0].error_code == emcy_code::kNoError);
+  CHECK(emcys[0].error_register == 0x00);
+  drive.sim.Advance(60ms);
+  CHECK(sim_drive.rpdo_timeouts() == 2);
+}
+
+TEST_CASE("The RPDO deadline follows 0x6007, is off at 0, and only runs in NMT operational") {
+  SUBCASE("1: fault signal, with error code 0x8250") {
+    RpdoDrive drive(50, 1);
+    drive.Feed(100ms);
+    drive.sim.Advance(80ms);
+    CHECK(drive.sim.drive(0).power_state() == PowerState::kFault);
+    std::uint16_t error_code = 0;
+    REQUIRE(drive.sdo.ReadU16({od::kErrorCode, 0}, error_code).ok());
+    CHECK(error_code == 0x8250);
+  }
+  SUBCASE("0x1400:05 = 0: no deadline, the drive holds operation enabled without RPDOs") {
+    RpdoDrive drive(0, 3);
+    drive.Feed(100ms);
+    drive.sim.Advance(1000ms);
+    CHECK(drive.sim.drive(0).power_state() == PowerState::kOperationEnabled);
+    CHECK(drive.sim.drive(0).rpdo_timeouts() == 0);
+  }
+  SUBCASE("written again: disarmed until the next RPDO") {
+    RpdoDrive drive(50, 3);
+    drive.Feed(100ms);
+    REQUIRE(drive.sdo.WriteU16({od::kRpdo1Communication, od::kPdoEventTimerSub}, 50).ok());
+    drive.sim.Advance(500ms);
+    CHECK(drive.sim.drive(0).rpdo_timeouts() == 0);
+    CHECK(drive.sim.drive(0).power_state() == PowerState::kOperationEnabled);
+  }
+  SUBCASE("pre-operational: no PDOs, no deadline") {
+    RpdoDrive drive(50, 3);
+    drive.Feed(100ms);
+    REQUIRE(drive.sim.bus().Send(MakeNmtFrame(NmtCommand::kEnterPreOperational, kNode)).ok());
+    drive.sim.Advance(500ms);
+    CHECK(drive.sim.drive(0).rpdo_timeouts() == 0);
+  }
+}

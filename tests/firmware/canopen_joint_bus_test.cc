@@ -99,16 +99,19 @@ TEST_CASE("CanopenJointBus::Shutdown stops the drives, then ends their supervisi
   REQUIRE_MESSAGE(status.ok(), status.ToString());
   CHECK(stopped[1]);
   CHECK(stopped[3]);
-  // Then 0x1016:01 = 0 to every drive: expedited download of 4 bytes, all zero.
+  // Then, per drive, 0x1400:05 = 0 (the RPDO deadline, 2 bytes) and 0x1016:01 = 0 (4 bytes), in that
+  // order: expedited downloads, values zero.
   std::vector<std::uint32_t> released;
+  const std::array<std::uint8_t, 8> rpdo_deadline_off = {0x2B, 0x00, 0x14, 0x05, 0, 0, 0, 0};
+  const std::array<std::uint8_t, 8> heartbeat_off = {0x23, 0x16, 0x10, 0x01, 0, 0, 0, 0};
   for (const auto& frame : can.sent()) {
     if (frame.id >= 0x601 && frame.id <= 0x603) {
-      const std::array<std::uint8_t, 8> expected = {0x23, 0x16, 0x10, 0x01, 0, 0, 0, 0};
-      CHECK(frame.data == expected);
+      const bool first_of_node = released.size() % 2 == 0;
+      CHECK(frame.data == (first_of_node ? rpdo_deadline_off : heartbeat_off));
       released.push_back(frame.id);
     }
   }
-  CHECK(released == std::vector<std::uint32_t>{0x601, 0x602, 0x603});
+  CHECK(released == std::vector<std::uint32_t>{0x601, 0x601, 0x602, 0x602, 0x603, 0x603});
   int heartbeats = 0;
   for (const auto& frame : can.sent()) heartbeats += frame.id == 0x77F;
   CHECK(heartbeats >= 1);
@@ -203,4 +206,8 @@ TEST_CASE("DriveConfigFor carries scaling, limits and supervision times from the
   CHECK(drive.master_node_id == 127);
   CHECK(drive.master_heartbeat_timeout == std::chrono::milliseconds(100));
   CHECK(drive.abort_connection_option == ioct::drivers::AbortConnectionOption::kQuickStop);
+  // And of its RPDOs: RPDO1 within 100 ms (0x1400:05), else the same quick stop.
+  CHECK(drive.rpdo_timeout == std::chrono::milliseconds(100));
+  config.drive_rpdo_timeout = std::chrono::milliseconds(0);
+  CHECK(DriveConfigFor(config, 1).rpdo_timeout == std::chrono::milliseconds(0));
 }

@@ -169,3 +169,22 @@ TEST_CASE("ParseControllerConfig refuses text that is no JSON, or holds a number
   CHECK_THROWS_WITH_AS(ParseControllerConfig("{\"joints\": ["), doctest::Contains("not valid JSON"),
                        std::invalid_argument);
 }
+
+TEST_CASE("drive_rpdo_timeout_ms defaults to 100 ms and accepts 0 or 3 cycle periods to 10000 ms") {
+  CHECK(ParseControllerConfig(kMinimal).drive_rpdo_timeout == std::chrono::milliseconds(100));
+  CHECK(ParseControllerConfig(R"({"drive_rpdo_timeout_ms": 0})").drive_rpdo_timeout ==
+        std::chrono::milliseconds(0));
+  CHECK(ParseControllerConfig(R"({"drive_rpdo_timeout_ms": 6})").drive_rpdo_timeout ==
+        std::chrono::milliseconds(6));  // 3 cycles of the default 2 ms
+  CHECK_THROWS_WITH_AS(
+      ParseControllerConfig(R"({"drive_rpdo_timeout_ms": 5})"),
+      doctest::Contains("drive_rpdo_timeout_ms = 5; accepted 0 (not configured) or [6, 10000]"),
+      std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"drive_rpdo_timeout_ms": 10001})"),
+                       doctest::Contains("drive_rpdo_timeout_ms = 10001"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"drive_rpdo_timeout_ms": -1})"),
+                       doctest::Contains("drive_rpdo_timeout_ms = -1"), std::invalid_argument);
+  // 3 cycles of 2.5 ms round up to 8 ms.
+  CHECK_THROWS_WITH_AS(ParseControllerConfig(R"({"period_us": 2500, "drive_rpdo_timeout_ms": 7})"),
+                       doctest::Contains("[8, 10000]"), std::invalid_argument);
+}

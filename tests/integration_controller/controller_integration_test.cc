@@ -88,6 +88,7 @@ struct System {
         {"safety_io_max_age_ms", 100},  // default 30 ms (tests/firmware); 50 ms stalls were seen here
         {"drive_heartbeat_period_ms", 100},
         {"drive_supervision_timeout_ms", kDriveSupervisionMs},
+        {"drive_rpdo_timeout_ms", kDriveSupervisionMs},  // the drives' RPDO deadline (0x1400:05)
         {"approval_key_file", "approval.key"}};
     std::ofstream(dir + "/controller.json") << config.dump(2);
     const int udp_port = 20000 + (::getpid() * 13 + n * 101) % 20000;
@@ -450,6 +451,27 @@ TEST_CASE(
                   system.controller->Log());
 }
 
+TEST_CASE("A drive whose RPDOs are lost stops by itself on its RPDO deadline while the heartbeat goes on") {
+  System system;
+  (void)system.StartAndMove(system.LongPlan(65));
+  system.drives->Send("rpdo 2 off");  // node 2 hears SYNC, heartbeat and SDO, but no RPDO1
+  const auto lost_since = std::chrono::steady_clock::now();
+  REQUIRE_MESSAGE(
+      system.WaitFor([](const ioct::v1::ControllerState& s) { return HasFault(s, "DRIVE_FAULT", 2); },
+                     milliseconds(5000)),
+      system.controller->Log());
+  // The drive's deadline (kDriveSupervisionMs) + its EMCY + the controller's state period and transport.
+  CHECK(std::chrono::steady_clock::now() - lost_since < milliseconds(kDriveSupervisionMs + 1000));
+  const nlohmann::json status = system.DriveStatus();
+  INFO(status.dump());
+  CHECK(status["joints"][1]["rpdo_timeouts"] == 1);
+  CHECK(status["joints"][1]["master_heartbeat_events"] == 0);  // the heartbeat did not stop
+  CHECK(status["joints"][0]["rpdo_timeouts"] == 0);
+  CHECK(status["joints"][2]["rpdo_timeouts"] == 0);
+  system.CheckStoppedShortOfEnd();
+  system.drives->Send("rpdo 2 on");
+}
+
 TEST_CASE("A controller that stops in order quick-stops the drives and ends their supervision first") {
   System system;
   (void)system.StartAndMove(system.LongPlan(70));
@@ -464,6 +486,7 @@ TEST_CASE("A controller that stops in order quick-stops the drives and ends thei
     CAPTURE(j);
     CHECK(status["joints"][j]["power_state"] == "switch-on-disabled");
     CHECK(status["joints"][j]["master_heartbeat_events"] == 0);  // released before the silence
+    CHECK(status["joints"][j]["rpdo_timeouts"] == 0);            // 0x1400:05 = 0 first
   }
 }
 

@@ -119,6 +119,7 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options, const ioct::proto
       // The drives quick-stop by themselves after this long without the controller's heartbeat:
       // generous here, like the TPDO timeout above, for the same shared machine.
       {"drive_supervision_timeout_ms", 500},
+      {"drive_rpdo_timeout_ms", 500},  // the drives' RPDO deadline, as generous for the same reason
       // As generous as the TPDO timeout, for the same reason: on a loaded 2-core VM whole-process stalls
       // of 30-55 ms were seen (safety I/O samples that old latched IO_LOST); the default is 30 ms.
       {"safety_io_max_age_ms", 200},

@@ -5,6 +5,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <array>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -88,7 +89,8 @@ class Simulator {
       now_ = Clock::now();
       if (status.ok()) {
         for (auto& drive : drives_) {
-          if (!faults_.silent(drive->node_id()) && !faults_.bus_off()) drive->OnFrame(frame, now_);
+          if (!faults_.silent(drive->node_id()) && !faults_.bus_off() && !RpdoLost(*drive, frame))
+            drive->OnFrame(frame, now_);
         }
       } else if (status.code() != ioct::hal::HalCode::kTimeout) {
         std::cerr << "ioct-drive-sim: receive: " << status.ToString() << std::endl;
@@ -112,6 +114,13 @@ class Simulator {
   }
 
  private:
+  // An RPDO (1..4, COB-ID 0x200/0x300/0x400/0x500 + node) to a node whose RPDOs are lost ("rpdo NODE off").
+  bool RpdoLost(const ioct::tools::SimulatedDrive& drive, const ioct::hal::CanFrame& frame) const {
+    const std::uint32_t function = frame.id >> 7;
+    const bool rpdo = function == 4 || function == 6 || function == 8 || function == 10;
+    return rpdo && (frame.id & 0x7F) == drive.node_id() && rpdo_lost_[drive.node_id()];
+  }
+
   ioct::tools::SimulatedDrive* Find(int node) {
     for (auto& drive : drives_) {
       if (drive->node_id() == node) return drive.get();
@@ -133,6 +142,8 @@ class Simulator {
            {"mode", drive->mode()},
            {"statusword", drive->statusword()},
            {"master_heartbeat_events", drive->heartbeat_events()},
+           {"rpdo_timeouts", drive->rpdo_timeouts()},
+           {"rpdos_lost", rpdo_lost_[drive->node_id()]},
            {"silent", faults_.silent(drive->node_id())}});
     }
     return {{"time_s", std::chrono::duration<double>(now_ - start_).count()},
@@ -256,6 +267,14 @@ class Simulator {
         faults_.SetSilent(id, b == "on");
         return "ok";
       }
+      if (command == "rpdo") {
+        // "off": the node's RPDOs are lost on the way (the master's heartbeat and SYNC still arrive).
+        if (b != "on" && b != "off") return "error: rpdo NODE on|off";
+        for (auto& drive : drives_) {
+          if (node == 0 || drive->node_id() == node) rpdo_lost_[drive->node_id()] = b == "off";
+        }
+        return "ok";
+      }
       if (command == "drop") {
         faults_.SetDropPercent(id, std::stod(b));
         return "ok";
@@ -267,7 +286,7 @@ class Simulator {
     } catch (const std::exception&) {
       return "error: bad arguments for '" + command + "'";
     }
-    return "error: unknown command '" + command + "' (fault|silent|drop|delay|busoff|status|quit)";
+    return "error: unknown command '" + command + "' (fault|silent|rpdo|drop|delay|busoff|status|quit)";
   }
 
   void OpenControlSocket() {
@@ -322,6 +341,7 @@ class Simulator {
   std::vector<TimedEvent>& events_ = options_.events;
   TimePoint start_{};
   TimePoint now_{};
+  std::array<bool, 128> rpdo_lost_{};
   int control_fd_ = -1;
   bool stdin_open_ = true;
   std::string stdin_buffer_;

@@ -83,10 +83,12 @@ void SimulatedDrive::BuildDictionary() {
   };
   consumer.after_write = [this] {
     master_heartbeat_seen_ = false;
-    ClearCommunicationError();
+    ClearCommunicationError(heartbeat_error_);
   };
   master_heartbeat_seen_ = false;
-  communication_error_ = false;
+  heartbeat_error_ = false;
+  rpdo_deadline_armed_ = {};
+  rpdo_error_ = false;
   d.AddU8(od::kIdentity, 0, 4, Access::kConstant);
   d.AddU32(od::kIdentity, 1, 0x000010C7, Access::kConstant);  // vendor id (simulation)
   d.AddU32(od::kIdentity, 2, 0x00000402, Access::kConstant);  // product code
@@ -98,9 +100,15 @@ void SimulatedDrive::BuildDictionary() {
     const auto tpdo_comm = static_cast<std::uint16_t>(0x1800 + n);
     const std::uint32_t rpdo_id = (drivers::cob::kRpdo1 + 0x100u * n + node) | (n == 0 ? 0 : kPdoInvalid);
     const std::uint32_t tpdo_id = (drivers::cob::kTpdo1 + 0x100u * n + node) | (n == 0 ? 0 : kPdoInvalid);
-    d.AddU8(rpdo_comm, 0, 2, Access::kConstant);
+    d.AddU8(rpdo_comm, 0, 5, Access::kConstant);
     d.AddU32(rpdo_comm, 1, rpdo_id, Access::kReadWrite);
     d.AddU8(rpdo_comm, 2, 255, Access::kReadWrite);
+    // Event timer (CiA 301): for an RPDO the deadline between two receptions, ms; 0 = not monitored.
+    // Writing it disarms the deadline until the next reception of the RPDO.
+    d.AddU16(rpdo_comm, 5, 0, Access::kReadWrite).after_write = [this, n] {
+      rpdo_deadline_armed_[n] = false;
+      ClearCommunicationError(rpdo_error_);
+    };
     d.AddU8(tpdo_comm, 0, 5, Access::kConstant);
     d.AddU32(tpdo_comm, 1, tpdo_id, Access::kReadWrite);
     d.AddU8(tpdo_comm, 2, 255, Access::kReadWrite);

@@ -6,7 +6,9 @@
 /// with encoder quantisation and a seeded positioning error that the encoder does not see (the
 /// paper's robot: 5 +- 2 um per axis), following-error supervision (0x6065/0x6066, EMCY 0x8611), and
 /// supervision of its master: a heartbeat consumer (0x1016, CiA 301) whose heartbeat event sends EMCY
-/// 0x8130 and, while operation enabled, performs the abort connection option code (0x6007, CiA 402).
+/// 0x8130 and, while operation enabled, performs the abort connection option code (0x6007, CiA 402),
+/// and an RPDO deadline (the event timer 0x1400+n:05 of a receive PDO, CiA 301) whose expiry sends
+/// EMCY 0x8250 (RPDO timeout) and performs the same 0x6007 action.
 ///
 /// Master supervision in detail (docs/can.md, "Drive simulator"): 0x1016 has one entry, sub 1 = (node id
 /// << 16) | time ms, 0 by default (not used). Monitoring starts with the first heartbeat (or boot-up) of
@@ -17,7 +19,14 @@
 /// EMCY is the fault's), 2 disable voltage (switch on disabled), 3 quick stop (quick stop active, then per
 /// 0x605A). The communication error clears, with EMCY 0x0000, when the master's heartbeat comes back or
 /// 0x1016 is written again.
+///
+/// RPDO deadline: 0x1400+n:05 (UNSIGNED16 ms, 0 by default = not monitored). Monitoring starts with the
+/// first reception of that RPDO after the entry was written (CiA 301) and only in NMT operational (PDOs
+/// exist only there; leaving operational disarms it). When no RPDO n arrived for longer than the time:
+/// EMCY 0x8250 (error register generic + communication), the 0x6007 action while operation enabled,
+/// and the deadline waits for the next RPDO n, whose arrival clears the error with EMCY 0x0000.
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -71,8 +80,11 @@ class SimulatedDrive {
   std::uint16_t statusword() const;
   /// Heartbeat events of the master supervision (0x1016) since construction.
   std::uint64_t heartbeat_events() const { return heartbeat_events_; }
-  /// A heartbeat event is present (error register bit 4) until the master's heartbeat returns.
-  bool communication_error() const { return communication_error_; }
+  /// RPDO deadline expiries (0x1400+n:05) since construction.
+  std::uint64_t rpdo_timeouts() const { return rpdo_timeouts_; }
+  /// A heartbeat event or an RPDO timeout is present (error register bit 4) until the master's
+  /// heartbeat, or the RPDO, returns.
+  bool communication_error() const { return heartbeat_error_ || rpdo_error_; }
 
  private:
   void BuildDictionary();
@@ -83,7 +95,11 @@ class SimulatedDrive {
   void BeginQuickStop();
   void OnMasterHeartbeat(std::uint8_t producer, hal::TimePoint now);
   void SuperviseMaster(hal::TimePoint now);
-  void ClearCommunicationError();
+  void SuperviseRpdos(hal::TimePoint now);
+  /// A lost connection to the master: EMCY `emcy_code`, then the 0x6007 action if operation enabled.
+  void LoseConnection(std::uint16_t emcy_code);
+  /// Clears `error` (heartbeat_error_ or rpdo_error_) with an EMCY error reset if it was set.
+  void ClearCommunicationError(bool& error);
   void OnSync();
   void SendTpdo(int number);
   void ApplyRpdo(int number, const hal::CanFrame& frame);
@@ -117,8 +133,12 @@ class SimulatedDrive {
   hal::TimePoint at_rest_since_{};
   bool master_heartbeat_seen_ = false;  ///< 0x1016 consumer active: a heartbeat arrived since the write
   hal::TimePoint master_heartbeat_last_{};
-  bool communication_error_ = false;
+  bool heartbeat_error_ = false;  ///< a heartbeat event of 0x1016, until the master's heartbeat returns
   std::uint64_t heartbeat_events_ = 0;
+  std::array<bool, 2> rpdo_deadline_armed_{};  ///< 0x1400+n:05 set and RPDO n received since
+  std::array<hal::TimePoint, 2> last_rpdo_{};
+  bool rpdo_error_ = false;  ///< an RPDO timeout, until that RPDO arrives again
+  std::uint64_t rpdo_timeouts_ = 0;
   bool following_error_timing_ = false;
   bool at_rest_ = true;
   bool booted_ = false;

@@ -22,8 +22,8 @@ constexpr auto kSettleTime = std::chrono::milliseconds(20);
 
 std::uint8_t SimulatedDrive::ErrorRegister() const {
   std::uint8_t value = 0;
-  if (error_code_ != 0 || communication_error_) value |= drivers::error_register::kGeneric;
-  if (communication_error_) value |= drivers::error_register::kCommunication;
+  if (error_code_ != 0 || communication_error()) value |= drivers::error_register::kGeneric;
+  if (communication_error()) value |= drivers::error_register::kCommunication;
   return value;
 }
 
@@ -49,12 +49,12 @@ void SimulatedDrive::OnMasterHeartbeat(std::uint8_t producer, hal::TimePoint now
     return;
   master_heartbeat_seen_ = true;  // the first heartbeat starts the monitoring (CiA 301)
   master_heartbeat_last_ = std::max(master_heartbeat_last_, now);
-  ClearCommunicationError();
+  ClearCommunicationError(heartbeat_error_);
 }
 
-void SimulatedDrive::ClearCommunicationError() {
-  if (!communication_error_) return;
-  communication_error_ = false;
+void SimulatedDrive::ClearCommunicationError(bool& error) {
+  if (!error) return;
+  error = false;
   SendEmcy(drivers::emcy_code::kNoError);  // error reset; the register shows what remains
   UpdateObjects();
 }
@@ -69,15 +69,38 @@ void SimulatedDrive::SuperviseMaster(hal::TimePoint now) {
   // Heartbeat event: report it, act on it, and wait for the master's next heartbeat.
   master_heartbeat_seen_ = false;
   ++heartbeat_events_;
-  communication_error_ = true;
+  heartbeat_error_ = true;
+  LoseConnection(drivers::emcy_code::kLifeGuardHeartbeat);
+}
+
+void SimulatedDrive::SuperviseRpdos(hal::TimePoint now) {
+  for (std::size_t n = 0; n < rpdo_deadline_armed_.size(); ++n) {
+    if (!rpdo_deadline_armed_[n]) continue;
+    const auto comm = static_cast<std::uint16_t>(od::kRpdo1Communication + n);
+    const std::uint32_t time_ms = dictionary_.GetU32(comm, od::kPdoEventTimerSub);
+    if (nmt_state_ != NmtState::kOperational || (dictionary_.GetU32(comm, 1) & kPdoInvalid) != 0 ||
+        time_ms == 0) {
+      rpdo_deadline_armed_[n] = false;  // no PDOs outside operational, or the PDO / deadline is gone
+      continue;
+    }
+    if (now - last_rpdo_[n] <= std::chrono::milliseconds(time_ms)) continue;
+    // RPDO timeout: report it, act on it, and wait for the next reception of that RPDO.
+    rpdo_deadline_armed_[n] = false;
+    ++rpdo_timeouts_;
+    rpdo_error_ = true;
+    LoseConnection(drivers::emcy_code::kRpdoTimeout);
+  }
+}
+
+void SimulatedDrive::LoseConnection(std::uint16_t emcy_code) {
   const auto option = static_cast<drivers::AbortConnectionOption>(
       static_cast<std::int16_t>(dictionary_.GetU32(od::kAbortConnectionOptionCode, 0)));
   if (power_state_ == PowerState::kOperationEnabled &&
       option == drivers::AbortConnectionOption::kFaultSignal) {
-    EnterFault(drivers::emcy_code::kLifeGuardHeartbeat);  // sends the EMCY
+    EnterFault(emcy_code);  // sends the EMCY
     return;
   }
-  SendEmcy(drivers::emcy_code::kLifeGuardHeartbeat);
+  SendEmcy(emcy_code);
   if (power_state_ == PowerState::kOperationEnabled) {
     if (option == drivers::AbortConnectionOption::kDisableVoltage) {
       power_state_ = PowerState::kSwitchOnDisabled;  // transition 9
@@ -240,6 +263,11 @@ void SimulatedDrive::OnFrame(const hal::CanFrame& frame, hal::TimePoint now) {
   for (int n = 0; n < 2; ++n) {
     const std::uint32_t cob_id = dictionary_.GetU32(static_cast<std::uint16_t>(0x1400 + n), 1);
     if ((cob_id & kPdoInvalid) == 0 && frame.id == cob_id) {
+      if (dictionary_.GetU32(static_cast<std::uint16_t>(0x1400 + n), od::kPdoEventTimerSub) != 0) {
+        rpdo_deadline_armed_[n] = true;  // the first reception after the write starts the deadline
+        last_rpdo_[n] = std::max(last_rpdo_[n], now);
+        ClearCommunicationError(rpdo_error_);
+      }
       const std::uint32_t type = dictionary_.GetU32(static_cast<std::uint16_t>(0x1400 + n), 2);
       if (type <= 240) {
         pending_rpdo_[n] = frame;  // synchronous: applied at the next SYNC
@@ -321,6 +349,7 @@ void SimulatedDrive::Step(hal::TimePoint now) {
   last_step_ = now;
   now_ = std::max(now_, now);
   SuperviseMaster(now);  // before the motion: a stop takes effect in this step
+  SuperviseRpdos(now);
   if (dt_s > 0.0) {
     double setpoint = stage_.position_counts();  // unpowered / stopped: the stage holds where it is
     if (power_state_ == PowerState::kOperationEnabled) {

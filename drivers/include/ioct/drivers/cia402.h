@@ -15,6 +15,10 @@ inline constexpr std::uint16_t kErrorRegister = 0x1001;
 inline constexpr std::uint16_t kConsumerHeartbeatTime = 0x1016;
 inline constexpr std::uint16_t kHeartbeatProducerTime = 0x1017;  ///< u16, ms
 inline constexpr std::uint16_t kIdentity = 0x1018;  ///< sub 1 vendor, 2 product, 3 revision, 4 serial
+/// CiA 301 RPDO1 communication parameter (RPDO n: + n - 1): sub 1 COB-ID, 2 transmission type,
+/// 5 event timer (u16, ms): for an RPDO the deadline between two receptions, 0 = not monitored.
+inline constexpr std::uint16_t kRpdo1Communication = 0x1400;
+inline constexpr std::uint8_t kPdoEventTimerSub = 5;
 /// CiA 402 abort connection option code (i16): the drive's action on a heartbeat event, bus-off, ...
 inline constexpr std::uint16_t kAbortConnectionOptionCode = 0x6007;
 inline constexpr std::uint16_t kErrorCode = 0x603F;

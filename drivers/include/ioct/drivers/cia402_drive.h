@@ -8,8 +8,11 @@
 /// synchronous, writes the following-error window 0x6065, selects CSP and reads the position. With a
 /// master node id configured it first sets up the drive's own supervision of the master: consumer
 /// heartbeat time 0x1016:01 = (master node id << 16) | timeout ms (CiA 301) and abort connection option
-/// code 0x6007 (CiA 402), so that a drive whose master falls silent stops by itself. Release() ends that
-/// supervision deliberately (0x1016:01 = 0) when the master shuts down in order.
+/// code 0x6007 (CiA 402), so that a drive whose master falls silent stops by itself. With an RPDO
+/// timeout configured it also sets RPDO1's event timer 0x1400:05 (CiA 301), the drive's deadline between
+/// two RPDO1s: a drive that stops receiving its targets acts per 0x6007 too (EMCY 0x8250) even while
+/// the master's heartbeat goes on. Release() ends both supervisions deliberately (0x1400:05 = 0, then
+/// 0x1016:01 = 0) when the master shuts down in order.
 ///
 /// Cyclic path (no heap, no blocking, bounded): per tick the owner (CanopenNetwork) feeds received
 /// frames to OnFrame(), calls Update(now), the controller reads the state and calls WriteTarget(), and
@@ -50,12 +53,16 @@ struct Cia402DriveConfig {
   /// Also map TPDO2 = 0x60F4 following error actual (one more frame per cycle on the bus).
   bool map_following_error_tpdo = false;
   /// Drive-side supervision of the master: the node id whose heartbeat the drive consumes (0x1016:01),
-  /// 1..127 and not node_id; 0 leaves 0x1016 and 0x6007 as they are (no supervision configured).
+  /// 1..127 and not node_id; 0 leaves 0x1016 as it is, and 0x6007 too unless rpdo_timeout is set.
   std::uint8_t master_node_id = 0;
   /// The drive's consumer heartbeat time for the master, 1..65535 ms (UNSIGNED16 in 0x1016).
   std::chrono::milliseconds master_heartbeat_timeout{100};
-  /// What the drive does when the master's heartbeat stops while operation enabled (0x6007).
+  /// What the drive does when the master's heartbeat (or RPDO1) stops while operation enabled (0x6007).
   AbortConnectionOption abort_connection_option = AbortConnectionOption::kQuickStop;
+  /// RPDO1 deadline the drive monitors (0x1400:05 event timer, UNSIGNED16 ms, CiA 301): 0 leaves the
+  /// object as it is (not configured, for drives without RPDO deadline monitoring), else 1..65535 ms.
+  /// Independent of master_node_id; the drive's action on a timeout is its 0x6007.
+  std::chrono::milliseconds rpdo_timeout{0};
   /// Throws std::invalid_argument naming the field, its value and the accepted range.
   void Validate() const;
 };
@@ -84,8 +91,9 @@ class Cia402Drive {
   /// Returns the first failing step (an SDO abort names object and reason; kDevice for a device type
   /// that is not CiA 402).
   DriverStatus Configure(SdoClient& sdo);
-  /// Ends the drive-side supervision of the master (0x1016:01 = 0) for an orderly shutdown; nothing to
-  /// do (Ok) without a master node id. Blocking (SDO).
+  /// Ends the drive-side supervision of the master for an orderly shutdown: 0x1400:05 = 0 if an RPDO
+  /// timeout was configured, then 0x1016:01 = 0 if a master node id was; nothing to do (Ok) without
+  /// either. Returns the first failing write's status. Blocking (SDO).
   DriverStatus Release(SdoClient& sdo);
 
   // ---- cyclic path (no heap, no blocking) ----

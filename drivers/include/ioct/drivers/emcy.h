@@ -31,6 +31,7 @@ inline constexpr std::uint16_t kCanErrorPassive = 0x8120;
 inline constexpr std::uint16_t kLifeGuardHeartbeat = 0x8130;
 inline constexpr std::uint16_t kRecoveredBusOff = 0x8140;
 inline constexpr std::uint16_t kPdoLength = 0x8210;
+inline constexpr std::uint16_t kRpdoTimeout = 0x8250;  ///< CiA 301: an RPDO's event timer (deadline) expired
 inline constexpr std::uint16_t kFollowingError = 0x8611;         ///< CiA 402: position following error
 inline constexpr std::uint16_t kSoftwarePositionLimit = 0x8612;  ///< CiA 402 (manufacturer use common)
 inline constexpr std::uint16_t kEncoder = 0x7305;                ///< incremental sensor 1 fault

@@ -72,6 +72,12 @@ struct ControllerConfig {
   /// that hears no controller heartbeat for this long while operation enabled sends EMCY 0x8130 and
   /// quick-stops by itself (0x6007 = 3). At least 3 controller heartbeat periods, at most 10000 ms.
   std::chrono::milliseconds drive_supervision_timeout{100};
+  /// Drive-side supervision of the controller's RPDOs: each drive's RPDO1 deadline (event timer
+  /// 0x1400:05, CiA 301). A drive that receives no RPDO1 for this long while operation enabled sends
+  /// EMCY 0x8250 and quick-stops by itself (0x6007 = 3), even while the heartbeat goes on. 0 = not
+  /// configured (for drives without RPDO deadline monitoring), else at least 3 cycle periods, at most
+  /// 10000 ms.
+  std::chrono::milliseconds drive_rpdo_timeout{100};
   /// After an operator's fault reset every drive must be operation enabled within this time, 10..10000 ms;
   /// otherwise FAULT_RESET_FAILED is latched naming the drive.
   std::chrono::milliseconds fault_reset_timeout{500};
