@@ -21,3 +21,14 @@ ioct_fuzzer(ioct-fuzz-heidelberg-vol heidelberg_vol_fuzzer.cc ioct_host_io)  # H
 ioct_fuzzer(ioct-fuzz-bscan-assembler bscan_assembler_fuzzer.cc ioct_host_io)  # BScanAssembler::Add
 ioct_fuzzer(ioct-fuzz-canopen-frames canopen_frames_fuzzer.cc ioct_drive_sim_lib)  # CAN bus: drive model, EMCY, simulator
 ioct_fuzzer(ioct-fuzz-controller-config controller_config_fuzzer.cc ioct_firmware)  # the controller's JSON config
+ioct_fuzzer(ioct-fuzz-modbus-replies modbus_replies_fuzzer.cc ioct_firmware)  # safety I/O module replies
+# The JSON inputs of the simulator and the console: their parsers' sources compiled in, so that the
+# fuzz build needs neither the renderer nor the host's vision and DNN code.
+ioct_fuzzer(ioct-fuzz-scene-json scene_json_fuzzer.cc ioct_host_io nlohmann_json::nlohmann_json)
+target_sources(ioct-fuzz-scene-json PRIVATE ${PROJECT_SOURCE_DIR}/tools/sim/src/scene_json.cc
+                                            ${PROJECT_SOURCE_DIR}/tools/sim/src/scene_parameters.cc)
+target_include_directories(ioct-fuzz-scene-json PRIVATE ${PROJECT_SOURCE_DIR}/tools/sim/include)
+ioct_fuzzer(ioct-fuzz-operator-script operator_script_fuzzer.cc ioct_host_io nlohmann_json::nlohmann_json)
+target_sources(ioct-fuzz-operator-script PRIVATE ${PROJECT_SOURCE_DIR}/host/src/operator_script.cc
+                                                 ${PROJECT_SOURCE_DIR}/host/src/layer_profile.cc
+                                                 ${PROJECT_SOURCE_DIR}/host/src/refraction.cc)
