@@ -406,15 +406,28 @@ TEST_CASE("Cia402Drive configures the supervision of a simulated drive, which re
   CHECK(entry == 0);
 }
 
-TEST_CASE("Cia402Drive::Configure writes the RPDO1 deadline 0x1400:05 after RPDO1, byte for byte") {
+namespace {
+
+// Node 2 behind a MockCanBus that answers as ScriptDrive does (refusing `refused`), configured with
+// `config` and an RPDO timeout of `rpdo_timeout`.
+struct ScriptedStartUp {
   hal::MockCanBus bus;
-  testing::SimulatedNetwork clock({9});
-  ScriptDrive(bus, {0, 0}, 0);
-  Cia402DriveConfig config = Supervised(2);
-  config.rpdo_timeout = 100ms;
-  Cia402Drive drive(config);
-  SdoClient sdo(bus, clock, 2);
-  const DriverStatus status = drive.Configure(sdo);
+  testing::SimulatedNetwork clock{std::vector<std::uint8_t>{9}};
+  Cia402Drive drive;
+  SdoClient sdo{bus, clock, 2};
+  ScriptedStartUp(Cia402DriveConfig config, std::chrono::milliseconds rpdo_timeout,
+                  ObjectAddress refused = {0, 0}, std::uint32_t abort_code = 0)
+      : drive((config.rpdo_timeout = rpdo_timeout, config)) {
+    ScriptDrive(bus, refused, abort_code);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("Cia402Drive::Configure writes the RPDO1 deadline 0x1400:05 after RPDO1, byte for byte") {
+  ScriptedStartUp start_up(Supervised(2), 100ms);
+  const hal::MockCanBus& bus = start_up.bus;
+  const DriverStatus status = start_up.drive.Configure(start_up.sdo);
   REQUIRE_MESSAGE(status.ok(), status.ToString());
   std::vector<CanFrame> timer;
   std::size_t at_timer = 0;
@@ -440,27 +453,19 @@ TEST_CASE("Cia402Drive::Configure writes the RPDO1 deadline 0x1400:05 after RPDO
   CHECK(at_rpdo_valid < at_timer);  // RPDO1 configured and valid first (CiA 301 order)
 
   // Without it (0), 0x1400:05 is not touched: drives without the object still start.
-  hal::MockCanBus plain_bus;
-  ScriptDrive(plain_bus, {0, 0}, 0);
-  Cia402Drive plain(Supervised(2));
-  SdoClient plain_sdo(plain_bus, clock, 2);
-  REQUIRE(plain.Configure(plain_sdo).ok());
-  for (const CanFrame& frame : RequestsFor(plain_bus, od::kRpdo1Communication)) CHECK(frame.data[3] != 5);
+  ScriptedStartUp plain(Supervised(2), 0ms);
+  REQUIRE(plain.drive.Configure(plain.sdo).ok());
+  for (const CanFrame& frame : RequestsFor(plain.bus, od::kRpdo1Communication)) CHECK(frame.data[3] != 5);
 }
 
 TEST_CASE("Cia402Drive with only an RPDO timeout writes 0x6007 and 0x1400:05, not 0x1016") {
-  hal::MockCanBus bus;
-  testing::SimulatedNetwork clock({9});
-  ScriptDrive(bus, {0, 0}, 0);
-  Cia402DriveConfig config = Config(2);
-  config.rpdo_timeout = 40ms;
-  Cia402Drive drive(config);
-  SdoClient sdo(bus, clock, 2);
-  REQUIRE(drive.Configure(sdo).ok());
+  ScriptedStartUp start_up(Config(2), 40ms);
+  hal::MockCanBus& bus = start_up.bus;
+  REQUIRE(start_up.drive.Configure(start_up.sdo).ok());
   CHECK(RequestsFor(bus, od::kAbortConnectionOptionCode).size() == 1);
   CHECK(RequestsFor(bus, od::kConsumerHeartbeatTime).empty());
   bus.ClearSent();
-  REQUIRE(drive.Release(sdo).ok());
+  REQUIRE(start_up.drive.Release(start_up.sdo).ok());
   const std::vector<CanFrame> released = RequestsFor(bus, od::kRpdo1Communication);
   REQUIRE(released.size() == 1);
   CHECK(released[0].data == std::array<std::uint8_t, 8>{0x2B, 0x00, 0x14, 0x05, 0x00, 0x00, 0x00, 0x00});
@@ -468,28 +473,17 @@ TEST_CASE("Cia402Drive with only an RPDO timeout writes 0x6007 and 0x1400:05, no
 }
 
 TEST_CASE("Cia402Drive::Release ends the RPDO deadline before the heartbeat supervision") {
-  hal::MockCanBus bus;
-  testing::SimulatedNetwork clock({9});
-  ScriptDrive(bus, {0, 0}, 0);
-  Cia402DriveConfig config = Supervised(2);
-  config.rpdo_timeout = 100ms;
-  Cia402Drive drive(config);
-  SdoClient sdo(bus, clock, 2);
-  REQUIRE(drive.Release(sdo).ok());
+  ScriptedStartUp start_up(Supervised(2), 100ms);
+  const hal::MockCanBus& bus = start_up.bus;
+  REQUIRE(start_up.drive.Release(start_up.sdo).ok());
   REQUIRE(bus.sent().size() == 2);
   CHECK(bus.sent()[0].data == std::array<std::uint8_t, 8>{0x2B, 0x00, 0x14, 0x05, 0x00, 0x00, 0x00, 0x00});
   CHECK(bus.sent()[1].data == std::array<std::uint8_t, 8>{0x23, 0x16, 0x10, 0x01, 0x00, 0x00, 0x00, 0x00});
 }
 
 TEST_CASE("A drive that refuses 0x1400:05 fails the start-up naming the RPDO timeout and the abort code") {
-  hal::MockCanBus bus;
-  testing::SimulatedNetwork clock({9});
-  ScriptDrive(bus, {od::kRpdo1Communication, 5}, sdo_abort::kNoSubindex);
-  Cia402DriveConfig config = Supervised(2);
-  config.rpdo_timeout = 100ms;
-  Cia402Drive drive(config);
-  SdoClient sdo(bus, clock, 2);
-  const DriverStatus status = drive.Configure(sdo);
+  ScriptedStartUp start_up(Supervised(2), 100ms, {od::kRpdo1Communication, 5}, sdo_abort::kNoSubindex);
+  const DriverStatus status = start_up.drive.Configure(start_up.sdo);
   CHECK(status.code() == DriverCode::kSdoAbort);
   CHECK(status.abort_code() == 0x06090011);
   const std::string message(status.message());
