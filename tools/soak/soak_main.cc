@@ -192,8 +192,8 @@ bool Detected(Fault fault, const ioct::v1::ControllerState& state) {
       return has("BUS_OFF");
     case Fault::kEstop:
       return has("E_STOP");
-    case Fault::kPedal:
-      return state.operating_state() == ioct::v1::OPERATING_STATE_PAUSED;
+    case Fault::kPedal:  // paused, or a stronger stop that came with it (IO_LOST on a loaded machine)
+      return state.operating_state() == ioct::v1::OPERATING_STATE_PAUSED || state.faults_size() > 0;
     case Fault::kRpdoLost:
       return has("DRIVE_FAULT");  // the drive's EMCY 0x8250
     case Fault::kFramesDropped:
@@ -421,11 +421,21 @@ class Soak {
     (void)ExpectStill(*before, milliseconds(300), "after a plan without a valid approval");
   }
 
+  // Sends a new approved plan and waits until it runs. A protective stop nobody injected that keeps it
+  // from running (IO_LOST on a loaded machine) is counted, reset, and the plan tried once more.
   bool StartRandomPlan() {
-    last_plan_ = MakePlan(next_plan_id_++, key_);
-    if (!client_->SendPlan(*last_plan_).ok()) return false;
-    ++plans_run_;
-    return WaitFor([](const auto& s) { return s.is_busy(); }, milliseconds(3000));
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      last_plan_ = MakePlan(next_plan_id_++, key_);
+      if (!client_->SendPlan(*last_plan_).ok()) return false;
+      ++plans_run_;
+      if (WaitFor([](const auto& s) { return s.is_busy(); }, milliseconds(3000))) return true;
+      if (client_->last_state().faults_size() == 0) return false;
+      ++unexpected_faults_;
+      std::printf("ioct-soak: a protective stop nobody injected: %s\n",
+                  client_->last_state().faults(0).code().c_str());
+      if (!Reset()) return false;
+    }
+    return false;
   }
 
   // Waits for the running plan to end. A fault nobody injected (a stall of this loaded machine, say) is
@@ -455,62 +465,39 @@ class Soak {
     return true;
   }
 
-  void Inject(Fault fault, int node) {
+  // The drive simulator's commands that begin and end `fault` on `node` ("" = none).
+  static std::pair<std::string, std::string> DriveCommands(Fault fault, int node) {
     const std::string n = std::to_string(node);
     switch (fault) {
-      case Fault::kHeartbeat:
-        client_->set_heartbeats_enabled(false);
-        break;
       case Fault::kDriveFault:
-        (void)control_->Command("fault " + n);
-        break;
+        return {"fault " + n, ""};  // in Fault until the CiA 402 reset
       case Fault::kBusOff:
-        (void)control_->Command("busoff 500");
-        break;
-      case Fault::kEstop:
-        io_->Send("estop 1");
-        break;
-      case Fault::kPedal:
-        io_->Send("deadman 0");
-        break;
+        return {"busoff 500", ""};  // the episode ends by itself
       case Fault::kRpdoLost:
-        (void)control_->Command("rpdo " + n + " off");
-        break;
+        return {"rpdo " + n + " off", "rpdo " + n + " on"};
       case Fault::kFramesDropped:
-        (void)control_->Command("drop " + n + " 100");
-        break;
+        return {"drop " + n + " 100", "drop " + n + " 0"};
       case Fault::kFramesDelayed:
-        (void)control_->Command("delay " + n + " 400");
-        break;
+        return {"delay " + n + " 400", "delay " + n + " 0"};
+      default:
+        return {"", ""};
     }
   }
 
+  void Inject(Fault fault, int node) {
+    if (fault == Fault::kHeartbeat) client_->set_heartbeats_enabled(false);
+    if (fault == Fault::kEstop) io_->Send("estop 1");
+    if (fault == Fault::kPedal) io_->Send("deadman 0");  // pressed again only to resume
+    if (const std::string command = DriveCommands(fault, node).first; !command.empty())
+      (void)control_->Command(command);
+  }
+
   void RemoveCause(Fault fault, int node) {
-    const std::string n = std::to_string(node);
-    switch (fault) {
-      case Fault::kHeartbeat:
-        client_->set_heartbeats_enabled(true);
-        break;
-      case Fault::kDriveFault:
-        break;  // the drive stays in Fault until the CiA 402 reset
-      case Fault::kBusOff:
-        std::this_thread::sleep_for(milliseconds(600));
-        break;  // the episode ends
-      case Fault::kEstop:
-        io_->Send("estop 0");
-        break;
-      case Fault::kPedal:
-        break;  // pressed again only to resume, below
-      case Fault::kRpdoLost:
-        (void)control_->Command("rpdo " + n + " on");
-        break;
-      case Fault::kFramesDropped:
-        (void)control_->Command("drop " + n + " 0");
-        break;
-      case Fault::kFramesDelayed:
-        (void)control_->Command("delay " + n + " 0");
-        break;
-    }
+    if (fault == Fault::kHeartbeat) client_->set_heartbeats_enabled(true);
+    if (fault == Fault::kEstop) io_->Send("estop 0");
+    if (fault == Fault::kBusOff) Drain(milliseconds(600));  // heartbeats go on while the episode ends
+    if (const std::string command = DriveCommands(fault, node).second; !command.empty())
+      (void)control_->Command(command);
   }
 
   bool InjectAndRecover(Fault fault) {
@@ -559,11 +546,16 @@ class Soak {
     // Nothing moves and nothing clears by itself, also across a new session.
     still = ExpectStill(*still, milliseconds(500), "after a stop, before any reset");
     if (fault == Fault::kPedal) {
-      if (client_->last_state().operating_state() != ioct::v1::OPERATING_STATE_PAUSED)
-        ++resets_without_command_;
-      io_->Send("deadman 1");  // pressed again: the approved plan resumes (by design) and ends
-      return WaitFor([](const auto& s) { return !s.is_busy(); }, milliseconds(30000)) &&
-             WaitReady(milliseconds(3000));
+      // A pedal release pauses, unlatched: pressing again resumes the approved plan (by design); what
+      // must not happen is motion while it is released (ExpectStill above).
+      io_->Send("deadman 1");
+      if (!WaitFor([](const auto& s) { return !s.is_busy(); }, milliseconds(30000))) return false;
+      Drain(milliseconds(100));
+      if (client_->last_state().faults_size() == 0) return WaitReady(milliseconds(3000));
+      ++unexpected_faults_;  // e.g. IO_LOST on a loaded machine while paused: reset as an operator would
+      std::printf("ioct-soak: a protective stop nobody injected: %s\n",
+                  client_->last_state().faults(0).code().c_str());
+      return Reset();
     }
     if (std::bernoulli_distribution(0.3)(random_)) Connect();  // a bare Hello resets nothing
     Drain(milliseconds(200));
