@@ -297,10 +297,12 @@ class Soak {
       auto connected = MotionClient::Connect(endpoint.value(), milliseconds(3000), milliseconds(20));
       if (connected.ok()) {
         client_ = std::make_unique<MotionClient>(std::move(connected.value()));
-        (void)WaitFor([](const auto&) { return true; }, milliseconds(1000));
-        return;
+        // A session exists once the controller sends it a state; while the old one is not yet closed
+        // it answers BUSY (one host at a time) and sends none.
+        if (WaitFor([](const auto&) { return true; }, milliseconds(1000))) return;
+        client_.reset();
       }
-      std::this_thread::sleep_for(milliseconds(100));  // the old session is still being closed
+      std::this_thread::sleep_for(milliseconds(100));
     }
     throw std::runtime_error("ioct-soak: cannot connect to the controller");
   }
