@@ -127,7 +127,15 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& op
                                                  {"end_level", &fit.end_level},
                                                  {"front_length_um", &fit.front_length_um},
                                                  {"model_sigma_um", &fit.model_sigma_um},
-                                                 {"covariance_scale", &fit.covariance_scale}};
+                                                 {"covariance_scale", &fit.covariance_scale},
+                                                 {"behind_um", &fit.behind_um},
+                                                 {"shadow_depth_um", &fit.shadow_depth_um},
+                                                 {"max_reflection_um", &fit.max_reflection_um},
+                                                 {"shadow_fraction", &fit.shadow_fraction},
+                                                 {"min_contrast_sigma", &fit.min_contrast_sigma},
+                                                 {"border_pitches", &fit.border_pitches},
+                                                 {"bevel_length_um", &fit.bevel_length_um},
+                                                 {"elevation_length_um", &fit.elevation_length_um}};
   for (const auto& [name, value] : options.tip_fit_settings) {
     const auto field = fields.find(name);
     if (field == fields.end()) {
