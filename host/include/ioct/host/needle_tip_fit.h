@@ -91,7 +91,7 @@ struct NeedleTipFitOptions {
   bool require_shadow = false;
   double shadow_depth_um = 80.0;
   double max_reflection_um = 100.0;
-  double shadow_fraction = 0.3;
+  double shadow_fraction = 0.2;  // 0.3 let the retina's nuclear layers under a bright ILM pass as shadow
   /// The end: where the profile along the axis falls below this share of the front part's level. (0, 1).
   double end_level = 0.5;
   /// Length of the needle's front part whose level the end is judged against, um; at least three
