@@ -4,8 +4,9 @@ than measured (docs/vision.md). Usage: check_eval_pose.py IOCT_EVAL_POSE WORK_DI
 
 The bounds are 2x the figures this run measured with the 3-D tip fit (issue 11, 2026-12-18, seed 1000,
 10 volumes, width scale 0.5; narrow volumes are harder than the full width): 7 of 10 poses at 0 / 20 %
-lost, median tip 20.6 / 25.0 um, metal needles 16.2 / 16.4 um, theta_z 0.56 / 0.31 deg, theta_y 5.1 /
-5.3 deg. A volume without a pose counts as a failure (the found count), not as a missing sample."""
+lost, median tip 20.6 / 25.0 um, metal needles 16.2 / 16.4 um, theta_z 0.56 / 0.31 deg; theta_y 0.40 /
+0.46 deg since it comes from the shaft's surface (5.1 / 5.3 deg from the B-scan band before). A volume
+without a pose counts as a failure (the found count), not as a missing sample."""
 import json
 import os
 import subprocess
@@ -14,7 +15,7 @@ import sys
 MAX_MEDIAN_TIP_UM = 50.0
 MAX_MEDIAN_METAL_TIP_UM = 33.0
 MAX_MEDIAN_THETA_Z_DEG = 1.2
-MAX_MEDIAN_THETA_Y_DEG = 10.6
+MAX_MEDIAN_THETA_Y_DEG = 0.92
 MIN_OK = 6  # of 10 per run (7 measured)
 
 
