@@ -217,7 +217,10 @@ bool Cia402Drive::OnFrame(const hal::CanFrame& frame) {
   if (frame.id == cob::kEmcy + node) {
     if (const auto emcy = DecodeEmcy(frame)) {
       last_emcy_ = *emcy;
-      if (!emcy->IsReset()) Latch(DriveFault::kEmcy);
+      if (!emcy->IsReset()) {
+        if (fault_emcy_code_ == 0) fault_emcy_code_ = emcy->error_code;
+        Latch(DriveFault::kEmcy);
+      }
     }
     return true;
   }
@@ -259,6 +262,7 @@ void Cia402Drive::Latch(DriveFault fault) {
 
 void Cia402Drive::RequestFaultReset() {
   fault_ = DriveFault::kNone;
+  fault_emcy_code_ = 0;
   fault_reset_pending_ = true;
   fault_reset_edge_sent_ = false;
   restart_supervision_ = supervising_;

@@ -120,6 +120,7 @@ void CanopenJointBus::Read(TimePoint now, std::span<JointFeedback> feedback) {
     feedback[i].position_um = drive.position_actual_um();
     feedback[i].enabled = drive.operation_enabled();
     feedback[i].fault = FaultCodeOf(drive.fault());
+    feedback[i].emcy_error_code = drive.faulted() ? drive.fault_emcy_code() : 0;
   }
 }
 

@@ -39,11 +39,16 @@ bool MotionController::HasLatched(FaultCode code) const {
   return false;
 }
 
-void MotionController::Latch(FaultCode code, std::uint8_t node_id, double value, double limit) {
+void MotionController::Latch(FaultCode code, std::uint8_t node_id, double value, double limit,
+                             std::uint16_t emcy_error_code) {
   for (std::size_t i = 0; i < latched_count_; ++i) {
-    if (latched_[i].code == code && latched_[i].node_id == node_id) return;
+    if (latched_[i].code == code && latched_[i].node_id == node_id) {
+      // The drive's EMCY may arrive a tick after its statusword's fault bit: the state then names it.
+      if (latched_[i].emcy_error_code == 0) latched_[i].emcy_error_code = emcy_error_code;
+      return;
+    }
   }
-  const FaultRecord record{code, node_id, value, limit};
+  const FaultRecord record{code, node_id, value, limit, emcy_error_code};
   if (latched_count_ < kMaxFaults) latched_[latched_count_++] = record;
   ControllerEvent event;
   event.kind = ControllerEvent::Kind::kFaultRaised;
@@ -204,7 +209,7 @@ void MotionController::Supervise(TimePoint now) {
     all_enabled = all_enabled && joint.enabled;
     all_positions = all_positions && joint.has_position;
     if (joint.fault != FaultCode::kNone) {
-      Latch(joint.fault, config_.joints[i].node_id, 0.0, 0.0);
+      Latch(joint.fault, config_.joints[i].node_id, 0.0, 0.0, joint.emcy_error_code);
     } else if (was_enabled_ && !joint.enabled && !estop_ && !io_lost_ && latched_count_ == 0) {
       Latch(FaultCode::kDriveFault, config_.joints[i].node_id, 0.0, 0.0);  // left operation enabled
     }
@@ -370,7 +375,7 @@ void MotionController::Publish(TimePoint now, bool send) {
   s.fault_count = 0;
   // Before the I/O module first answers, IO_LOST is reported but not latched (nothing has stopped yet).
   if (io_lost_ && !HasLatched(FaultCode::kIoLost))
-    s.faults[s.fault_count++] = FaultRecord{FaultCode::kIoLost, 0, 0.0, 0.0};
+    s.faults[s.fault_count++] = FaultRecord{.code = FaultCode::kIoLost};
   for (std::size_t i = 0; i < latched_count_ && s.fault_count < kMaxFaults; ++i)
     s.faults[s.fault_count++] = latched_[i];
   s.contact_detected = contact_input_ || contact_seen_in_plan_;

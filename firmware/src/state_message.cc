@@ -1,8 +1,10 @@
 #include "ioct/firmware/state_message.h"
 
 #include <chrono>
+#include <cstdio>
 #include <sstream>
 
+#include "ioct/drivers/emcy.h"
 #include "ioct/firmware/plan_acceptance.h"
 
 namespace ioct::firmware {
@@ -12,6 +14,19 @@ std::string Num(double value) {
   std::ostringstream out;
   out << value;
   return out.str();
+}
+
+// "EMCY 0x8250 (RPDO timeout)": the code as the drive's manual and CiA 301 table 21 print it, and its name.
+std::string Emcy(std::uint16_t error_code) {
+  char hex[8];
+  std::snprintf(hex, sizeof hex, "0x%04X", static_cast<unsigned>(error_code));
+  return std::string("EMCY ") + hex + " (" + ioct::drivers::EmcyCodeText(error_code) + ")";
+}
+
+// For drive faults other than kDriveFault: the drive's own EMCY, when it sent one, after the message.
+std::string WithEmcy(std::string message, std::uint16_t error_code) {
+  if (error_code == 0) return message;
+  return message + "; the drive reported " + Emcy(error_code);
 }
 
 void SetPoint(const Vec3& p, ioct::v1::Point3Um* out) {
@@ -43,14 +58,19 @@ std::string FaultMessage(const FaultRecord& fault) {
       return "no heartbeat from the host within " + Num(fault.limit) +
              " ms: controlled stop, holding position";
     case FaultCode::kFollowingError:
-      return node + ": following error " + Num(fault.value) + " um exceeds the limit of " + Num(fault.limit) +
-             " um: all joints quick-stopped";
+      return WithEmcy(node + ": following error " + Num(fault.value) + " um exceeds the limit of " +
+                          Num(fault.limit) + " um: all joints quick-stopped",
+                      fault.emcy_error_code);
     case FaultCode::kDriveFault:
-      return node + " reported a fault or left operation: all joints quick-stopped";
+      if (fault.emcy_error_code != 0)
+        return node + " reported " + Emcy(fault.emcy_error_code) + ": all joints quick-stopped";
+      return node + " reported a fault or left operation (no EMCY): all joints quick-stopped";
     case FaultCode::kDriveSilent:
-      return node + " stopped sending its heartbeat: all joints quick-stopped";
+      return WithEmcy(node + " stopped sending its heartbeat: all joints quick-stopped",
+                      fault.emcy_error_code);
     case FaultCode::kTpdoLost:
-      return node + ": position feedback (TPDO1) lost: all joints quick-stopped";
+      return WithEmcy(node + ": position feedback (TPDO1) lost: all joints quick-stopped",
+                      fault.emcy_error_code);
     case FaultCode::kBusOff:
       return "CAN controller is bus-off: all joints stopped";
     case FaultCode::kEmergencyStop:
@@ -91,6 +111,7 @@ void ToControllerState(const StateSnapshot& s, const ControllerConfig& config,
     fault->set_code(FaultCodeName(s.faults[i].code));
     fault->set_message(FaultMessage(s.faults[i]));
     fault->set_node_id(s.faults[i].node_id);
+    fault->set_emcy_error_code(s.faults[i].emcy_error_code);
   }
   out->set_contact_detected(s.contact_detected);
   out->set_controller_time_ns(

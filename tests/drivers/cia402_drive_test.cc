@@ -127,6 +127,39 @@ TEST_CASE("Cia402Drive latches a drive fault and an EMCY and quick-stops until r
   CHECK(ReadU16(&drive.PrepareRpdo().data[0]) == 0x0006);
 }
 
+TEST_CASE("Cia402Drive keeps the code of the first EMCY behind its fault until a fault reset") {
+  Cia402Drive drive(Config(2));
+  drive.RequestPower(PowerTarget::kEnabled);
+  (void)drive.OnFrame(Tpdo(2, 0x0237, 0, kStart));
+  CHECK(drive.fault_emcy_code() == 0);
+  EmcyMessage emcy;
+  emcy.node_id = 2;
+  emcy.error_code = emcy_code::kRpdoTimeout;
+  emcy.error_register = error_register::kGeneric | error_register::kCommunication;
+  (void)drive.OnFrame(MakeEmcyFrame(emcy));
+  emcy.error_code = emcy_code::kLifeGuardHeartbeat;  // a second error: the first one is the reason
+  (void)drive.OnFrame(MakeEmcyFrame(emcy));
+  emcy.error_code = emcy_code::kNoError;  // the drive's error reset (its RPDOs came back)
+  emcy.error_register = 0;
+  (void)drive.OnFrame(MakeEmcyFrame(emcy));
+  CHECK(drive.fault() == DriveFault::kEmcy);
+  CHECK(drive.last_emcy().error_code == 0x0000);
+  CHECK(drive.fault_emcy_code() == 0x8250);
+  drive.RequestFaultReset();
+  CHECK(drive.fault_emcy_code() == 0);
+  // A statusword fault latched first, its EMCY a frame later: the code is still the drive's reason.
+  (void)drive.OnFrame(Tpdo(2, 0x0240, 0, kStart));  // the reset took: switch on disabled
+  (void)drive.PrepareRpdo();                        // ends the pending reset
+  (void)drive.OnFrame(Tpdo(2, 0x0218, 0, kStart));  // fault
+  REQUIRE(drive.fault() == DriveFault::kDriveFault);
+  CHECK(drive.fault_emcy_code() == 0);
+  emcy.error_code = emcy_code::kOverCurrent;
+  emcy.error_register = error_register::kGeneric | error_register::kCurrent;
+  (void)drive.OnFrame(MakeEmcyFrame(emcy));
+  CHECK(drive.fault() == DriveFault::kDriveFault);
+  CHECK(drive.fault_emcy_code() == 0x2310);
+}
+
 TEST_CASE("Cia402Drive sends one fault-reset edge per request to a drive that stays in fault") {
   Cia402Drive drive(Config(2));
   drive.RequestPower(PowerTarget::kEnabled);

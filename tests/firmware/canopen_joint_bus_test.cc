@@ -3,9 +3,13 @@
 #include <doctest/doctest.h>
 
 #include <array>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "ioct/drivers/emcy.h"
+#include "ioct/firmware/motion_controller.h"
+#include "ioct/firmware/state_message.h"
 #include "ioct/hal/mock_can_bus.h"
 #include "ioct/hal/mock_clock.h"
 
@@ -27,6 +31,45 @@ ioct::hal::CanFrame Tpdo1(std::uint8_t node, std::uint16_t statusword, std::int3
 }
 
 constexpr std::uint16_t kOperationEnabled = 0x0237;  // ready, switched on, enabled, voltage, quick stop off
+
+ioct::hal::CanFrame Emcy(std::uint8_t node, std::uint16_t error_code, std::uint8_t error_register) {
+  ioct::drivers::EmcyMessage emcy;
+  emcy.node_id = node;
+  emcy.error_code = error_code;
+  emcy.error_register = error_register;
+  return ioct::drivers::MakeEmcyFrame(emcy);
+}
+
+// The motion controller on a CanopenJointBus over a mock CAN bus: three drives that answer every SYNC
+// with their TPDO1 (statusword `statusword[node]`), so only the controller's own code is under test.
+struct ControllerOnMockCan {
+  ioct::hal::MockCanBus can;
+  ControllerConfig config = DefaultControllerConfig();
+  std::unique_ptr<ControllerChannels> channels = std::make_unique<ControllerChannels>();
+  CanopenJointBus bus{config, can};
+  MotionController controller{config, bus, *channels, SafetyIoSource::kSimulated};
+  std::array<std::uint16_t, 4> statusword{0, kOperationEnabled, kOperationEnabled, kOperationEnabled};
+  TimePoint now = TimePoint{} + std::chrono::seconds(1);
+
+  ControllerOnMockCan() {
+    can.SetResponder([this](const ioct::hal::CanFrame& sent, ioct::hal::MockCanBus& b) {
+      if (sent.id != 0x080) return;
+      for (std::uint8_t node = 1; node <= 3; ++node) b.Inject(Tpdo1(node, statusword[node], 0, now));
+    });
+  }
+  void Tick(int count = 1) {
+    for (int i = 0; i < count; ++i) {
+      now += config.period;
+      controller.Tick(now);
+    }
+  }
+  // The faults as the host sees them in ControllerState.
+  ioct::v1::ControllerState HostState() const {
+    ioct::v1::ControllerState state;
+    ToControllerState(controller.snapshot(), config, &state);
+    return state;
+  }
+};
 
 }  // namespace
 
@@ -210,4 +253,77 @@ TEST_CASE("DriveConfigFor carries scaling, limits and supervision times from the
   CHECK(drive.rpdo_timeout == std::chrono::milliseconds(100));
   config.drive_rpdo_timeout = std::chrono::milliseconds(0);
   CHECK(DriveConfigFor(config, 1).rpdo_timeout == std::chrono::milliseconds(0));
+}
+
+TEST_CASE("CanopenJointBus reports the code of the EMCY behind a drive fault, and none without a fault") {
+  ioct::hal::MockCanBus can;
+  CanopenJointBus bus(DefaultControllerConfig(), can);
+  const TimePoint now = TimePoint{} + std::chrono::seconds(1);
+  JointFeedback feedback[3];
+  bus.Read(now, feedback);
+  for (std::uint8_t node = 1; node <= 3; ++node) can.Inject(Tpdo1(node, kOperationEnabled, 0, now));
+  can.Inject(Emcy(2, ioct::drivers::emcy_code::kRpdoTimeout, 0x11));
+  bus.Read(now + std::chrono::milliseconds(2), feedback);
+  CHECK(feedback[1].fault == FaultCode::kDriveFault);
+  CHECK(feedback[1].emcy_error_code == 0x8250);
+  CHECK(feedback[0].fault == FaultCode::kNone);
+  CHECK(feedback[0].emcy_error_code == 0);
+  bus.ResetFaults();
+  bus.Read(now + std::chrono::milliseconds(4), feedback);
+  CHECK(feedback[1].fault == FaultCode::kNone);
+  CHECK(feedback[1].emcy_error_code == 0);
+}
+
+TEST_CASE("A drive's EMCY 0x8250 reaches the host as DRIVE_FAULT naming 0x8250 and RPDO timeout") {
+  ControllerOnMockCan rig;
+  rig.Tick(10);
+  REQUIRE(rig.HostState().faults_size() == 0);
+  rig.can.Inject(Emcy(2, ioct::drivers::emcy_code::kRpdoTimeout, 0x11));
+  rig.Tick();
+  const ioct::v1::ControllerState state = rig.HostState();
+  REQUIRE(state.faults_size() == 1);
+  CHECK(state.faults(0).code() == "DRIVE_FAULT");
+  CHECK(state.faults(0).node_id() == 2);
+  CHECK(state.faults(0).emcy_error_code() == 0x8250);
+  CHECK(state.faults(0).message() ==
+        "drive on node 2 reported EMCY 0x8250 (RPDO timeout): all joints quick-stopped");
+  // The drive's error reset (EMCY 0x0000, its RPDOs came back) does not take the reason away.
+  rig.can.Inject(Emcy(2, ioct::drivers::emcy_code::kNoError, 0x00));
+  rig.Tick(5);
+  REQUIRE(rig.HostState().faults_size() == 1);
+  CHECK(rig.HostState().faults(0).emcy_error_code() == 0x8250);
+}
+
+TEST_CASE("The host can tell a drive's heartbeat EMCY 0x8130 from a drive fault without an EMCY") {
+  ControllerOnMockCan rig;
+  rig.Tick(10);
+  rig.can.Inject(Emcy(1, ioct::drivers::emcy_code::kLifeGuardHeartbeat, 0x11));
+  rig.statusword[3] = 0x0218;  // node 3: statusword fault, no EMCY
+  rig.Tick(2);                 // its TPDO1 answers this tick's SYNC: read in the next
+  const ioct::v1::ControllerState state = rig.HostState();
+  REQUIRE(state.faults_size() == 2);
+  CHECK(state.faults(0).node_id() == 1);
+  CHECK(state.faults(0).emcy_error_code() == 0x8130);
+  CHECK(state.faults(0).message().find("EMCY 0x8130 (life guard error or heartbeat error)") !=
+        std::string::npos);
+  CHECK(state.faults(1).node_id() == 3);
+  CHECK(state.faults(1).emcy_error_code() == 0);
+  CHECK(state.faults(1).message() ==
+        "drive on node 3 reported a fault or left operation (no EMCY): all joints quick-stopped");
+}
+
+TEST_CASE("A drive fault latched from the statusword gains the code of the EMCY that follows it") {
+  ControllerOnMockCan rig;
+  rig.Tick(10);
+  rig.statusword[2] = 0x0218;  // fault bit first, as a drive's TPDO may overtake its EMCY
+  rig.Tick(2);
+  REQUIRE(rig.HostState().faults_size() == 1);
+  CHECK(rig.HostState().faults(0).emcy_error_code() == 0);
+  rig.can.Inject(Emcy(2, ioct::drivers::emcy_code::kOverCurrent, 0x03));
+  rig.Tick();
+  const ioct::v1::ControllerState state = rig.HostState();
+  REQUIRE(state.faults_size() == 1);
+  CHECK(state.faults(0).code() == "DRIVE_FAULT");
+  CHECK(state.faults(0).emcy_error_code() == 0x2310);
+  CHECK(state.faults(0).message().find("EMCY 0x2310 (continuous over-current)") != std::string::npos);
 }

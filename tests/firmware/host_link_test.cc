@@ -217,7 +217,7 @@ TEST_CASE("HostLink sends the cyclic thread's snapshots as ControllerState and i
   snapshot.operating_state = OperatingState::kFault;
   snapshot.joint_count = 3;
   snapshot.fault_count = 1;
-  snapshot.faults[0] = FaultRecord{FaultCode::kFollowingError, 2, 120.5, 100.0};
+  snapshot.faults[0] = FaultRecord{FaultCode::kFollowingError, 2, 120.5, 100.0, 0};
   REQUIRE(rig.channels->states.TryPush(snapshot));
   ControllerEvent event;
   event.kind = ControllerEvent::Kind::kPlanRejected;

@@ -140,6 +140,10 @@ class Cia402Drive {
   bool faulted() const { return fault_ != DriveFault::kNone; }
   /// The last EMCY received (error_code 0 if none).
   const EmcyMessage& last_emcy() const { return last_emcy_; }
+  /// The error code (CiA 301 / 402) of the first EMCY with a non-zero code since construction or the
+  /// last RequestFaultReset(), 0 if none: the drive's own reason for its fault, kept when a later EMCY
+  /// 0x0000 (error reset) arrives and whichever supervision latched fault() first.
+  std::uint16_t fault_emcy_code() const { return fault_emcy_code_; }
   NmtState nmt_state() const { return heartbeat_.state(); }
   PowerTarget power_target() const { return power_target_; }
 
@@ -165,6 +169,7 @@ class Cia402Drive {
   hal::TimePoint supervision_start_{};
   DriveFault fault_ = DriveFault::kNone;
   EmcyMessage last_emcy_;
+  std::uint16_t fault_emcy_code_ = 0;
   PowerTarget power_target_ = PowerTarget::kDisabled;
 };
 

@@ -33,6 +33,9 @@ struct FaultRecord {
   std::uint8_t node_id = 0;  ///< CANopen node, 0 when not drive related
   double value = 0.0;        ///< e.g. the following error in um
   double limit = 0.0;        ///< e.g. the configured limit in um
+  /// The drive's own reason for a drive-related fault: the error code of its EMCY (CiA 301 7.2.7, table
+  /// 21; CiA 402), e.g. 0x8250 RPDO timeout, 0x8130 heartbeat error; 0 when it sent none.
+  std::uint16_t emcy_error_code = 0;
 };
 
 /// Most faults reported at once.

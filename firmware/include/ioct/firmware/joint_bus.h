@@ -19,6 +19,9 @@ struct JointFeedback {
   bool has_position = false;           ///< a position was received at least once
   bool enabled = false;                ///< CiA 402 "operation enabled" (0x6041)
   FaultCode fault = FaultCode::kNone;  ///< latched drive-side fault (kDriveFault, kDriveSilent, kTpdoLost)
+  /// With a latched fault, the error code of the drive's first EMCY since the last fault reset (CiA 301),
+  /// 0 when it sent none.
+  std::uint16_t emcy_error_code = 0;
 };
 
 /// Power target for all joints.

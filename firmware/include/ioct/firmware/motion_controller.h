@@ -79,7 +79,9 @@ class MotionController {
   void DrainSafety();
   void StartPlan(const PlanSegments& plan);
   void DropPlan(FaultCode cause);
-  void Latch(FaultCode code, std::uint8_t node_id, double value, double limit);
+  /// Latches a fault once per (code, node); a drive fault latched before its EMCY arrived gains the code.
+  void Latch(FaultCode code, std::uint8_t node_id, double value, double limit,
+             std::uint16_t emcy_error_code = 0);
   bool HasLatched(FaultCode code) const;
   void Supervise(TimePoint now);
   /// After a fault reset: latches FAULT_RESET_FAILED for each drive not enabled within the timeout.
