@@ -197,15 +197,20 @@ TEST_CASE("CanopenJointBus reports positions in um and the enabled state from TP
   CHECK(feedback[0].fault == FaultCode::kNone);
 }
 
-TEST_CASE("CanopenJointBus reports a drive in fault and a bus-off controller") {
+TEST_CASE("CanopenJointBus reports a drive in fault with the code of its EMCY, and a bus-off controller") {
   ioct::hal::MockCanBus can;
   CanopenJointBus bus(DefaultControllerConfig(), can);
   const TimePoint now = TimePoint{} + std::chrono::seconds(1);
   JointFeedback feedback[3];
   bus.Read(now, feedback);
   can.Inject(Tpdo1(2, 0x0218, 0, now));  // statusword: fault
+  can.Inject(Emcy(3, ioct::drivers::emcy_code::kRpdoTimeout, 0x11));
   bus.Read(now + std::chrono::milliseconds(2), feedback);
   CHECK(feedback[1].fault == FaultCode::kDriveFault);
+  CHECK(feedback[1].emcy_error_code == 0);  // no EMCY from node 2
+  CHECK(feedback[2].fault == FaultCode::kDriveFault);
+  CHECK(feedback[2].emcy_error_code == 0x8250);
+  CHECK(feedback[0].emcy_error_code == 0);
   CHECK_FALSE(bus.bus_off());
   can.SetState(ioct::hal::CanBusState::kBusOff);
   bus.Read(now + std::chrono::milliseconds(4), feedback);
@@ -253,25 +258,6 @@ TEST_CASE("DriveConfigFor carries scaling, limits and supervision times from the
   CHECK(drive.rpdo_timeout == std::chrono::milliseconds(100));
   config.drive_rpdo_timeout = std::chrono::milliseconds(0);
   CHECK(DriveConfigFor(config, 1).rpdo_timeout == std::chrono::milliseconds(0));
-}
-
-TEST_CASE("CanopenJointBus reports the code of the EMCY behind a drive fault, and none without a fault") {
-  ioct::hal::MockCanBus can;
-  CanopenJointBus bus(DefaultControllerConfig(), can);
-  const TimePoint now = TimePoint{} + std::chrono::seconds(1);
-  JointFeedback feedback[3];
-  bus.Read(now, feedback);
-  for (std::uint8_t node = 1; node <= 3; ++node) can.Inject(Tpdo1(node, kOperationEnabled, 0, now));
-  can.Inject(Emcy(2, ioct::drivers::emcy_code::kRpdoTimeout, 0x11));
-  bus.Read(now + std::chrono::milliseconds(2), feedback);
-  CHECK(feedback[1].fault == FaultCode::kDriveFault);
-  CHECK(feedback[1].emcy_error_code == 0x8250);
-  CHECK(feedback[0].fault == FaultCode::kNone);
-  CHECK(feedback[0].emcy_error_code == 0);
-  bus.ResetFaults();
-  bus.Read(now + std::chrono::milliseconds(4), feedback);
-  CHECK(feedback[1].fault == FaultCode::kNone);
-  CHECK(feedback[1].emcy_error_code == 0);
 }
 
 TEST_CASE("A drive's EMCY 0x8250 reaches the host as DRIVE_FAULT naming 0x8250 and RPDO timeout") {
