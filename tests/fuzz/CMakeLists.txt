@@ -32,3 +32,6 @@ ioct_fuzzer(ioct-fuzz-operator-script operator_script_fuzzer.cc ioct_host_io nlo
 target_sources(ioct-fuzz-operator-script PRIVATE ${PROJECT_SOURCE_DIR}/host/src/operator_script.cc
                                                  ${PROJECT_SOURCE_DIR}/host/src/layer_profile.cc
                                                  ${PROJECT_SOURCE_DIR}/host/src/refraction.cc)
+ioct_fuzzer(ioct-fuzz-needle-mount needle_mount_fuzzer.cc Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_sources(ioct-fuzz-needle-mount PRIVATE ${PROJECT_SOURCE_DIR}/tools/sim/src/needle_mount.cc)
+target_include_directories(ioct-fuzz-needle-mount PRIVATE ${PROJECT_SOURCE_DIR}/tools/sim/include)

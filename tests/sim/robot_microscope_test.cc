@@ -42,28 +42,6 @@ NeedleMount TestMount() {
 
 }  // namespace
 
-TEST_CASE("NeedleMount round-trips through JSON and bad mounts are refused with the field named") {
-  const NeedleMount mount = TestMount();
-  const NeedleMount back = NeedleMountFromJson(NeedleMountToJson(mount));
-  CHECK(back.X_VR.matrix().isApprox(mount.X_VR.matrix()));
-  CHECK(back.needle_direction_R.isApprox(mount.needle_direction_R));
-  CHECK(back.axis_nodes == mount.axis_nodes);
-  nlohmann::json bad = NeedleMountToJson(mount);
-  bad["needle_direction_R"] = {0.0, 2.0, 0.0};
-  CHECK_THROWS_WITH_AS(NeedleMountFromJson(bad), doctest::Contains("unit vector"), std::invalid_argument);
-  bad = NeedleMountToJson(mount);
-  bad["tip_um"] = 1;
-  CHECK_THROWS_WITH_AS(NeedleMountFromJson(bad), doctest::Contains("tip_um: unknown key"),
-                       std::invalid_argument);
-  bad = NeedleMountToJson(mount);
-  bad["axis_nodes"] = {1, 1, 3};
-  CHECK_THROWS_WITH_AS(NeedleMountFromJson(bad), doctest::Contains("different"), std::invalid_argument);
-  // Pointing up out of the eye (negative pitch in V) cannot be rendered.
-  NeedleMount upward = mount;
-  upward.needle_direction_R = -mount.needle_direction_R;
-  CHECK_THROWS_WITH_AS(upward.Validate(), doctest::Contains("pitch"), std::invalid_argument);
-}
-
 TEST_CASE("ReadRobotTruth reads the drive simulator's true joint positions and says what is missing") {
   const std::string path = TempPath("truth_read.json");
   WriteTruth(path, 10.5, -20.25, 30.0);
