@@ -71,6 +71,16 @@ struct ControllerOnMockCan {
   }
 };
 
+// One fault of the host's ControllerState: DRIVE_FAULT of `node` with `emcy_error_code`, its message
+// containing `text`.
+void CheckDriveFault(const ioct::v1::Fault& fault, std::uint32_t node, std::uint32_t emcy_error_code,
+                     const std::string& text) {
+  CHECK(fault.code() == "DRIVE_FAULT");
+  CHECK(fault.node_id() == node);
+  CHECK(fault.emcy_error_code() == emcy_error_code);
+  CHECK_MESSAGE(fault.message().find(text) != std::string::npos, fault.message());
+}
+
 }  // namespace
 
 TEST_CASE("CanopenJointBus sends one RPDO1 per drive and then the SYNC in each tick") {
@@ -268,11 +278,8 @@ TEST_CASE("A drive's EMCY 0x8250 reaches the host as DRIVE_FAULT naming 0x8250 a
   rig.Tick();
   const ioct::v1::ControllerState state = rig.HostState();
   REQUIRE(state.faults_size() == 1);
-  CHECK(state.faults(0).code() == "DRIVE_FAULT");
-  CHECK(state.faults(0).node_id() == 2);
-  CHECK(state.faults(0).emcy_error_code() == 0x8250);
-  CHECK(state.faults(0).message() ==
-        "drive on node 2 reported EMCY 0x8250 (RPDO timeout): all joints quick-stopped");
+  CheckDriveFault(state.faults(0), 2, 0x8250,
+                  "drive on node 2 reported EMCY 0x8250 (RPDO timeout): all joints quick-stopped");
   // The drive's error reset (EMCY 0x0000, its RPDOs came back) does not take the reason away.
   rig.can.Inject(Emcy(2, ioct::drivers::emcy_code::kNoError, 0x00));
   rig.Tick(5);
@@ -288,14 +295,9 @@ TEST_CASE("The host can tell a drive's heartbeat EMCY 0x8130 from a drive fault 
   rig.Tick(2);                 // its TPDO1 answers this tick's SYNC: read in the next
   const ioct::v1::ControllerState state = rig.HostState();
   REQUIRE(state.faults_size() == 2);
-  CHECK(state.faults(0).node_id() == 1);
-  CHECK(state.faults(0).emcy_error_code() == 0x8130);
-  CHECK(state.faults(0).message().find("EMCY 0x8130 (life guard error or heartbeat error)") !=
-        std::string::npos);
-  CHECK(state.faults(1).node_id() == 3);
-  CHECK(state.faults(1).emcy_error_code() == 0);
-  CHECK(state.faults(1).message() ==
-        "drive on node 3 reported a fault or left operation (no EMCY): all joints quick-stopped");
+  CheckDriveFault(state.faults(0), 1, 0x8130, "EMCY 0x8130 (life guard error or heartbeat error)");
+  CheckDriveFault(state.faults(1), 3, 0,
+                  "drive on node 3 reported a fault or left operation (no EMCY): all joints quick-stopped");
 }
 
 TEST_CASE("A drive fault latched from the statusword gains the code of the EMCY that follows it") {
@@ -309,7 +311,5 @@ TEST_CASE("A drive fault latched from the statusword gains the code of the EMCY 
   rig.Tick();
   const ioct::v1::ControllerState state = rig.HostState();
   REQUIRE(state.faults_size() == 1);
-  CHECK(state.faults(0).code() == "DRIVE_FAULT");
-  CHECK(state.faults(0).emcy_error_code() == 0x2310);
-  CHECK(state.faults(0).message().find("EMCY 0x2310 (continuous over-current)") != std::string::npos);
+  CheckDriveFault(state.faults(0), 2, 0x2310, "EMCY 0x2310 (continuous over-current)");
 }
