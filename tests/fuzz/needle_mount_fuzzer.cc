@@ -14,22 +14,14 @@
 #include "ioct/sim/needle_mount.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  nlohmann::json json;
-  try {
-    json = nlohmann::json::parse(data, data + size);
-  } catch (const nlohmann::json::exception&) {
-    return 0;  // not JSON: the command line reports it
-  }
+  // Without exceptions: a parse error (number overflow included) gives a discarded value.
+  const nlohmann::json json = nlohmann::json::parse(data, data + size, nullptr, /*allow_exceptions=*/false);
+  if (json.is_discarded()) return 0;  // not JSON: the command line reports it
   ioct::sim::NeedleMount mount;
   try {
     mount = ioct::sim::NeedleMountFromJson(json);
   } catch (const std::invalid_argument&) {
     return 0;  // refused, the key named (needle_mount_test.cc checks the messages)
-  }
-  try {
-    mount.Validate();
-  } catch (const std::invalid_argument&) {
-    std::abort();  // accepted but not valid
   }
   // The node ids are the numbers in the file, not a truncation of them (1.9 is no node id).
   if (json.contains("axis_nodes")) {
@@ -37,16 +29,16 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       if (json["axis_nodes"][a].get<double>() != static_cast<double>(mount.axis_nodes[a])) std::abort();
     }
   }
-  const nlohmann::json written = ioct::sim::NeedleMountToJson(mount);
   ioct::sim::NeedleMount again;
   try {
-    again = ioct::sim::NeedleMountFromJson(written);
+    mount.Validate();                                                             // accepted means valid
+    again = ioct::sim::NeedleMountFromJson(ioct::sim::NeedleMountToJson(mount));  // its own JSON too
   } catch (const std::invalid_argument&) {
-    std::abort();  // a valid mount whose own JSON is refused
+    std::abort();
   }
   if (!(again.X_VR.matrix() == mount.X_VR.matrix()) || again.needle_direction_R != mount.needle_direction_R ||
       again.axis_nodes != mount.axis_nodes) {
-    std::abort();
+    std::abort();  // not unchanged through NeedleMountToJson and back
   }
   return 0;
 }
