@@ -3,9 +3,13 @@
 #include <doctest/doctest.h>
 
 #include <array>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "ioct/drivers/emcy.h"
+#include "ioct/firmware/motion_controller.h"
+#include "ioct/firmware/state_message.h"
 #include "ioct/hal/mock_can_bus.h"
 #include "ioct/hal/mock_clock.h"
 
@@ -27,6 +31,55 @@ ioct::hal::CanFrame Tpdo1(std::uint8_t node, std::uint16_t statusword, std::int3
 }
 
 constexpr std::uint16_t kOperationEnabled = 0x0237;  // ready, switched on, enabled, voltage, quick stop off
+
+ioct::hal::CanFrame Emcy(std::uint8_t node, std::uint16_t error_code, std::uint8_t error_register) {
+  ioct::drivers::EmcyMessage emcy;
+  emcy.node_id = node;
+  emcy.error_code = error_code;
+  emcy.error_register = error_register;
+  return ioct::drivers::MakeEmcyFrame(emcy);
+}
+
+// The motion controller on a CanopenJointBus over a mock CAN bus: three drives that answer every SYNC
+// with their TPDO1 (statusword `statusword[node]`), so only the controller's own code is under test.
+struct ControllerOnMockCan {
+  ioct::hal::MockCanBus can;
+  ControllerConfig config = DefaultControllerConfig();
+  std::unique_ptr<ControllerChannels> channels = std::make_unique<ControllerChannels>();
+  CanopenJointBus bus{config, can};
+  MotionController controller{config, bus, *channels, SafetyIoSource::kSimulated};
+  std::array<std::uint16_t, 4> statusword{0, kOperationEnabled, kOperationEnabled, kOperationEnabled};
+  TimePoint now = TimePoint{} + std::chrono::seconds(1);
+
+  ControllerOnMockCan() {
+    can.SetResponder([this](const ioct::hal::CanFrame& sent, ioct::hal::MockCanBus& b) {
+      if (sent.id != 0x080) return;
+      for (std::uint8_t node = 1; node <= 3; ++node) b.Inject(Tpdo1(node, statusword[node], 0, now));
+    });
+  }
+  void Tick(int count = 1) {
+    for (int i = 0; i < count; ++i) {
+      now += config.period;
+      controller.Tick(now);
+    }
+  }
+  // The faults as the host sees them in ControllerState.
+  ioct::v1::ControllerState HostState() const {
+    ioct::v1::ControllerState state;
+    ToControllerState(controller.snapshot(), config, &state);
+    return state;
+  }
+};
+
+// One fault of the host's ControllerState: DRIVE_FAULT of `node` with `emcy_error_code`, its message
+// containing `text`.
+void CheckDriveFault(const ioct::v1::Fault& fault, std::uint32_t node, std::uint32_t emcy_error_code,
+                     const std::string& text) {
+  CHECK(fault.code() == "DRIVE_FAULT");
+  CHECK(fault.node_id() == node);
+  CHECK(fault.emcy_error_code() == emcy_error_code);
+  CHECK_MESSAGE(fault.message().find(text) != std::string::npos, fault.message());
+}
 
 }  // namespace
 
@@ -154,15 +207,20 @@ TEST_CASE("CanopenJointBus reports positions in um and the enabled state from TP
   CHECK(feedback[0].fault == FaultCode::kNone);
 }
 
-TEST_CASE("CanopenJointBus reports a drive in fault and a bus-off controller") {
+TEST_CASE("CanopenJointBus reports a drive in fault with the code of its EMCY, and a bus-off controller") {
   ioct::hal::MockCanBus can;
   CanopenJointBus bus(DefaultControllerConfig(), can);
   const TimePoint now = TimePoint{} + std::chrono::seconds(1);
   JointFeedback feedback[3];
   bus.Read(now, feedback);
   can.Inject(Tpdo1(2, 0x0218, 0, now));  // statusword: fault
+  can.Inject(Emcy(3, ioct::drivers::emcy_code::kRpdoTimeout, 0x11));
   bus.Read(now + std::chrono::milliseconds(2), feedback);
   CHECK(feedback[1].fault == FaultCode::kDriveFault);
+  CHECK(feedback[1].emcy_error_code == 0);  // no EMCY from node 2
+  CHECK(feedback[2].fault == FaultCode::kDriveFault);
+  CHECK(feedback[2].emcy_error_code == 0x8250);
+  CHECK(feedback[0].emcy_error_code == 0);
   CHECK_FALSE(bus.bus_off());
   can.SetState(ioct::hal::CanBusState::kBusOff);
   bus.Read(now + std::chrono::milliseconds(4), feedback);
@@ -210,4 +268,48 @@ TEST_CASE("DriveConfigFor carries scaling, limits and supervision times from the
   CHECK(drive.rpdo_timeout == std::chrono::milliseconds(100));
   config.drive_rpdo_timeout = std::chrono::milliseconds(0);
   CHECK(DriveConfigFor(config, 1).rpdo_timeout == std::chrono::milliseconds(0));
+}
+
+TEST_CASE("A drive's EMCY 0x8250 reaches the host as DRIVE_FAULT naming 0x8250 and RPDO timeout") {
+  ControllerOnMockCan rig;
+  rig.Tick(10);
+  REQUIRE(rig.HostState().faults_size() == 0);
+  rig.can.Inject(Emcy(2, ioct::drivers::emcy_code::kRpdoTimeout, 0x11));
+  rig.Tick();
+  const ioct::v1::ControllerState state = rig.HostState();
+  REQUIRE(state.faults_size() == 1);
+  CheckDriveFault(state.faults(0), 2, 0x8250,
+                  "drive on node 2 reported EMCY 0x8250 (RPDO timeout): all joints quick-stopped");
+  // The drive's error reset (EMCY 0x0000, its RPDOs came back) does not take the reason away.
+  rig.can.Inject(Emcy(2, ioct::drivers::emcy_code::kNoError, 0x00));
+  rig.Tick(5);
+  REQUIRE(rig.HostState().faults_size() == 1);
+  CHECK(rig.HostState().faults(0).emcy_error_code() == 0x8250);
+}
+
+TEST_CASE("The host can tell a drive's heartbeat EMCY 0x8130 from a drive fault without an EMCY") {
+  ControllerOnMockCan rig;
+  rig.Tick(10);
+  rig.can.Inject(Emcy(1, ioct::drivers::emcy_code::kLifeGuardHeartbeat, 0x11));
+  rig.statusword[3] = 0x0218;  // node 3: statusword fault, no EMCY
+  rig.Tick(2);                 // its TPDO1 answers this tick's SYNC: read in the next
+  const ioct::v1::ControllerState state = rig.HostState();
+  REQUIRE(state.faults_size() == 2);
+  CheckDriveFault(state.faults(0), 1, 0x8130, "EMCY 0x8130 (life guard error or heartbeat error)");
+  CheckDriveFault(state.faults(1), 3, 0,
+                  "drive on node 3 reported a fault or left operation (no EMCY): all joints quick-stopped");
+}
+
+TEST_CASE("A drive fault latched from the statusword gains the code of the EMCY that follows it") {
+  ControllerOnMockCan rig;
+  rig.Tick(10);
+  rig.statusword[2] = 0x0218;  // fault bit first, as a drive's TPDO may overtake its EMCY
+  rig.Tick(2);
+  REQUIRE(rig.HostState().faults_size() == 1);
+  CHECK(rig.HostState().faults(0).emcy_error_code() == 0);
+  rig.can.Inject(Emcy(2, ioct::drivers::emcy_code::kOverCurrent, 0x03));
+  rig.Tick();
+  const ioct::v1::ControllerState state = rig.HostState();
+  REQUIRE(state.faults_size() == 1);
+  CheckDriveFault(state.faults(0), 2, 0x2310, "EMCY 0x2310 (continuous over-current)");
 }
