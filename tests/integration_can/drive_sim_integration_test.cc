@@ -7,6 +7,7 @@
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -173,6 +174,13 @@ TEST_CASE("An injected drive fault arrives as EMCY and a fault state, and a rese
 TEST_CASE("A drive that goes silent is reported lost within the TPDO timeout") {
   Rig rig;
   rig.Run(200ms, [] {});
+  // A fault here is the start-up's, not the test's (a fresh-clone CI run on the loaded 2-core VM saw one):
+  // name it and the simulator's log, so that the next one tells which supervision fired.
+  std::string faults;
+  for (const auto& drive : rig.drives)
+    faults += "node " + std::to_string(drive->config().node_id) + ": " + DriveFaultName(drive->fault()) + "; ";
+  INFO(faults);
+  INFO(rig.sim->Log());
   REQUIRE_FALSE(rig.network.AnyFault());
   Command(rig, "silent 3 on");
   rig.Run(300ms, [] {});
