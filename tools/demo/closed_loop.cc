@@ -425,12 +425,12 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     const Eigen::Matrix3d carried_um2 = last_stop_covariance_um2 + options_.robot_motion_sigma_um *
                                                                        options_.robot_motion_sigma_um *
                                                                        Eigen::Matrix3d::Identity();
-    const Eigen::Vector3d measured_G = correction.GeometricFromOptical(pose.p_VN_um);
-    consistency_chi2 = ioct::host::InnovationChi2(measured_G, pose.tip_covariance_um2, predicted_G, carried_um2);
+    consistency_chi2 = ioct::host::InnovationChi2(measurement.p_N, measurement.covariance_um2, predicted_G,
+                                                  carried_um2);
     Eigen::Vector3d fused_G;
     Eigen::Matrix3d fused_um2;
     if (consistency_chi2 <= options_.correction.consistency_chi2 &&
-        ioct::host::FuseByCovariance(predicted_G, carried_um2, measured_G, pose.tip_covariance_um2, &fused_G,
+        ioct::host::FuseByCovariance(predicted_G, carried_um2, measurement.p_N, measurement.covariance_um2, &fused_G,
                                      &fused_um2)) {
       pose.p_VN_um = correction.OpticalFromGeometric(fused_G);
       pose.tip_covariance_um2 = fused_um2;
