@@ -38,6 +38,20 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/ioct_host_main.cc)
   ioct_executable(ioct-host SOURCES src/ioct_host_main.cc DEPS ioct_host)
 endif()
 
+# The host service (issue 13, docs/host_service.md): the navigation session and its device interfaces
+# (include/ioct/host/service/), the operator API server, the config and replay of ioct-hostd. One concept
+# per host/service/*.cc file, picked up without editing this list; *_main.cc are executables.
+file(GLOB IOCT_HOST_SERVICE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/*.cc)
+list(FILTER IOCT_HOST_SERVICE_SOURCES EXCLUDE REGEX ".*_main\\.cc$")
+if(IOCT_HOST_SERVICE_SOURCES)
+  ioct_library(ioct_host_service
+    SOURCES ${IOCT_HOST_SERVICE_SOURCES}
+    PUBLIC_DEPS ioct_host ioct_proto)
+endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/service/hostd_main.cc)
+  ioct_executable(ioct-hostd SOURCES service/hostd_main.cc DEPS ioct_host_service)
+endif()
+
 # Benchmarks beside the code they measure: host/bench/*_benchmark.cc, one executable each.
 file(GLOB IOCT_HOST_BENCHMARKS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*_benchmark.cc)
 foreach(source ${IOCT_HOST_BENCHMARKS})

@@ -12,10 +12,7 @@
 #include <chrono>
 #include <string>
 
-#include "ioct/host/axial_projection.h"
-#include "ioct/host/volume.h"
-#include "ioct/proto/approval_token.h"
-#include "ioct/v1/motion.pb.h"
+#include "ioct/host/service/devices.h"
 
 namespace ioct::demo {
 
@@ -23,27 +20,12 @@ namespace ioct::demo {
 /// this only has to cover the link (the controller refuses more than its max_approval_validity_ms).
 inline constexpr std::chrono::seconds kApprovalValidity{10};
 
-/// Outcome of executing a plan.
-struct ExecutionResult {
-  bool ok = false;
-  std::string message;         ///< why refused or stopped (not approved, replay, fault, timeout)
-  double motion_time_s = 0.0;  ///< from sending the plan to the end of the motion
-};
+using ExecutionResult = ioct::host::service::ExecutionResult;
 
-class Bench {
+/// A simulator bench: the service's devices (host/service/devices.h) plus, for the scoring only, where the
+/// needle really is. The loop passes it on as its MicroscopeSource and RobotLink.
+class Bench : public ioct::host::service::MicroscopeSource, public ioct::host::service::RobotLink {
  public:
-  virtual ~Bench() = default;
-  /// A volume imaged after the end of the last motion. `projection` is filled when the bench assembles
-  /// one on arrival (left empty otherwise: the estimator computes it). False with `why`.
-  virtual bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
-                       std::string* why) = 0;
-  /// Where the robot says the tip is (encoders), R.
-  virtual Eigen::Vector3d MeasuredTip_R() = 0;
-  /// What an approval given now is bound to (ioct/proto/approval_token.h): the robot's current start and an
-  /// expiry `validity` from now on its clock.
-  virtual ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) = 0;
-  /// Executes an approved plan and waits for its end.
-  virtual ExecutionResult Execute(const ioct::v1::Plan& plan) = 0;
   /// Truth for the scoring: the tip in R and in V (geometric), where it really is.
   virtual Eigen::Vector3d TrueTip_R() = 0;
   virtual Eigen::Vector3d TrueTip_V() = 0;
