@@ -315,14 +315,13 @@ int main(int argc, char** argv) {
       mount.needle_direction_R = needle_direction_R;
       return mount;
     };
-    // Moves the robot through `waypoints` with a plan the scripted operator approves (jogs, retraction).
+    // Moves the robot through `waypoints` with a plan the scripted operator approves (jogs, retraction)
+    // through the loop's Approver.
     auto move = [&](ioct::demo::ClosedLoop* loop, ioct::v1::Phase phase,
                     const std::vector<Eigen::Vector3d>& waypoints) {
-      ioct::v1::Plan plan = ioct::demo::StraightPlan(loop->NewPlanId(), phase, bench.MeasuredTip_R(),
-                                                     waypoints, 1000.0, 5000.0);
-      if (plan.segments_size() == 0) return ioct::demo::ExecutionResult{true, "", 0.0};
-      ioct::proto::SignPlan(&plan, bench.ApprovalScopeFor(ioct::demo::kApprovalValidity), key);
-      return bench.Execute(plan);
+      return loop->Move(&bench, phase, waypoints,
+                        phase == ioct::v1::PHASE_RETRACT ? ioct::host::service::PlanStage::kRetract
+                                                         : ioct::host::service::PlanStage::kJog);
     };
 
     // A fault latched by the controller (e.g. drive feedback lost on an overloaded machine) is acknowledged

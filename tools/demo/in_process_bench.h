@@ -22,6 +22,7 @@ class InProcessBench : public Bench {
     return robot_->ApprovalScopeFor(validity);
   }
   ExecutionResult Execute(const ioct::v1::Plan& plan) override { return robot_->Execute(plan); }
+  ioct::host::service::AbortStatus Abort(const std::string& reason) override { return robot_->Abort(reason); }
   Eigen::Vector3d TrueTip_R() override { return robot_->X_VR().inverse() * robot_->TrueTip_V(); }
   Eigen::Vector3d TrueTip_V() override { return robot_->TrueTip_V(); }
 

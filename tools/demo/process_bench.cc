@@ -313,6 +313,8 @@ ExecutionResult ProcessBench::Execute(const ioct::v1::Plan& plan) {
   const ioct::v1::ControllerState state = LatestState();
   if (!done.ok()) {
     result.message = "controller: " + done.ToString();
+    // A Reject (kInvalid) means the plan never ran; a timeout or a lost link leaves it perhaps running.
+    result.may_be_moving = done.code() != ioct::proto::LinkCode::kInvalid;
     return result;
   }
   if (state.faults_size() > 0 || state.plans_completed() <= completed_before) {
@@ -324,6 +326,14 @@ ExecutionResult ProcessBench::Execute(const ioct::v1::Plan& plan) {
   last_motion_end_ = Clock::now();
   result.ok = true;
   return result;
+}
+
+ioct::host::service::AbortStatus ProcessBench::Abort(const std::string& reason) {
+  ioct::host::service::AbortStatus status;
+  const ioct::proto::LinkStatus sent = client_->SendAbort(reason);
+  status.sent = sent.ok();
+  if (!sent.ok()) status.message = "sending the Abort to the controller: " + sent.ToString();
+  return status;
 }
 
 Eigen::Vector3d ProcessBench::TrueTip_R() {

@@ -60,7 +60,11 @@ class ProcessBench : public Bench {
   Eigen::Vector3d MeasuredTip_R() override;
   /// From the controller's latest ControllerState (its approval_nonce and controller_time_ns).
   ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) override;
+  /// Sends the plan and waits for its end (or a fault, a Reject, the motion timeout). may_be_moving on a
+  /// timeout or a lost link after the plan was sent.
   ExecutionResult Execute(const ioct::v1::Plan& plan) override;
+  /// ControllerClient::SendAbort.
+  ioct::host::service::AbortStatus Abort(const std::string& reason) override;
   Eigen::Vector3d TrueTip_R() override;
   Eigen::Vector3d TrueTip_V() override { return mount_.X_VR * TrueTip_R(); }
 

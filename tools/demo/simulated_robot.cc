@@ -72,6 +72,12 @@ ioct::proto::ApprovalScope SimulatedRobot::ApprovalScopeFor(std::chrono::nanosec
   return {nonce_, NowNs() + validity.count()};
 }
 
+ioct::host::service::AbortStatus SimulatedRobot::Abort(const std::string& reason) {
+  ++aborts_;
+  last_abort_reason_ = reason;
+  return {.sent = true, .message = ""};
+}
+
 ExecutionResult SimulatedRobot::Execute(const ioct::v1::Plan& plan) {
   ExecutionResult result;
   if (const auto valid = ioct::proto::ValidatePlan(plan); !valid.ok()) {

@@ -49,6 +49,12 @@ class SimulatedRobot {
   /// segments must start at the commanded position (within 1 um). The tip ends at the last segment's end
   /// plus the error.
   ExecutionResult Execute(const ioct::v1::Plan& plan);
+  /// The controller's Abort: a plan here runs to its end within Execute(), so nothing is moving when this
+  /// comes; the abort is counted and the robot stays where it is. Always sent.
+  ioct::host::service::AbortStatus Abort(const std::string& reason);
+  /// Aborts received, the last one's reason.
+  int aborts() const { return aborts_; }
+  const std::string& last_abort_reason() const { return last_abort_reason_; }
 
   /// What the encoders report (the commanded position: the error is unseen), um in R.
   const Eigen::Vector3d& measured_cp_R() const { return commanded_R_; }
@@ -70,6 +76,8 @@ class SimulatedRobot {
   Eigen::Vector3d true_R_ = Eigen::Vector3d::Zero();
   std::set<std::uint64_t> executed_plans_;
   std::uint64_t nonce_;
+  int aborts_ = 0;
+  std::string last_abort_reason_;
 };
 
 }  // namespace ioct::demo

@@ -35,6 +35,16 @@ struct ExecutionResult {
   bool ok = false;
   std::string message;         ///< why refused or stopped (not approved, replay, fault, timeout)
   double motion_time_s = 0.0;  ///< from sending the plan to the end of the motion
+  /// Not ok, and the plan was sent but its end was not seen (a timeout, the link lost): the robot may
+  /// still be moving, and the caller sends RobotLink::Abort. False when the controller refused the plan
+  /// or stopped it itself (a fault).
+  bool may_be_moving = false;
+};
+
+/// Outcome of sending an Abort: sent, or why it could not be (the link is down).
+struct [[nodiscard]] AbortStatus {
+  bool sent = false;
+  std::string message;  ///< why not sent
 };
 
 /// The motion controller and its robot.
@@ -48,6 +58,11 @@ class RobotLink {
   virtual ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) = 0;
   /// Sends an approved (signed) plan and waits for the end of its motion.
   virtual ExecutionResult Execute(const ioct::v1::Plan& plan) = 0;
+  /// Stops any motion under control (the controller's Abort, motion.proto; it stays stopped until the
+  /// next approved plan). Sent on the operator's abort and when an execution failed while the robot may
+  /// be moving. Returns without waiting for the stop; not sent when the link is down (the controller's
+  /// host-heartbeat watchdog stops a motion whose host is gone).
+  virtual AbortStatus Abort(const std::string& reason) = 0;
 };
 
 }  // namespace ioct::host::service
