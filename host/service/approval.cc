@@ -47,8 +47,8 @@ ApprovalResult Approver::Seek(OperatorLink& operator_link, RobotLink& robot, Pla
       break;
   }
   if (decision.plan_id != id) {
-    result.reason = "approval refused: the operator approved plan " + std::to_string(decision.plan_id) +
-                    ", not " + name;
+    result.reason =
+        "approval refused: the operator approved plan " + std::to_string(decision.plan_id) + ", not " + name;
     return result;
   }
   ioct::proto::SignPlan(plan, robot.ApprovalScopeFor(validity_), key_);

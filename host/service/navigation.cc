@@ -175,7 +175,8 @@ class NavigationSession::Navigation {
       Fail("plan refused: " + verdict.Summary());
       return;
     }
-    Handle(WorkflowEvent::kPlanAccepted, plan_id_, std::to_string(planned_.plan.segments_size()) + " segments");
+    Handle(WorkflowEvent::kPlanAccepted, plan_id_,
+           std::to_string(planned_.plan.segments_size()) + " segments");
     record_.retract_R_um.push_back(ioct::host::FromPoint3Um(planned_.plan.segments(0).end_r_um()));
     current_ = planned_.plan;
     current_verdict_ = verdict;
@@ -202,8 +203,8 @@ class NavigationSession::Navigation {
 
   // wait for approval: the Approver shows the plan to the operator and signs it on their approval.
   void Approve() {
-    const ApprovalResult approval = devices_.approver.Seek(devices_.operator_link, devices_.robot, pending_stage_,
-                                                           pending_verdict_, &pending_);
+    const ApprovalResult approval = devices_.approver.Seek(devices_.operator_link, devices_.robot,
+                                                           pending_stage_, pending_verdict_, &pending_);
     switch (approval.kind) {
       case ApprovalResult::Kind::kAborted:
         OperatorAbort(approval.reason);
@@ -229,7 +230,8 @@ class NavigationSession::Navigation {
     record_.plans_sent.push_back(pending_.plan_id());
     if (!executed.ok) {
       if (executed.may_be_moving) {
-        AbortRobot("execution of plan " + std::to_string(pending_.plan_id()) + " failed: " + executed.message);
+        AbortRobot("execution of plan " + std::to_string(pending_.plan_id()) +
+                   " failed: " + executed.message);
       }
       Handle(WorkflowEvent::kExecutionFailed, 0, executed.message);
       if (!correcting_) Fail("execution: " + record_.log.back());
@@ -282,7 +284,8 @@ class NavigationSession::Navigation {
     }
     if (!replanned) {
       next = PlanSegments(current_, stop_index_, current_.segments_size(), replan_id);
-      *next.mutable_segments(0)->mutable_start_r_um() = ioct::host::ToPoint3Um(devices_.robot.MeasuredTip_R());
+      *next.mutable_segments(0)->mutable_start_r_um() =
+          ioct::host::ToPoint3Um(devices_.robot.MeasuredTip_R());
       outcome += "; the rest of plan " + std::to_string(current_.plan_id());
     }
     (at_j ? record_.replanned : record_.replanned_before_contact) = replanned;
@@ -309,12 +312,12 @@ class NavigationSession::Navigation {
     Log(AddLayersThroughTarget(*session_.probe_, session_.volume_, pose_, p_VT_,
                                session_.estimator_->options().needle_layer_exclusion_um, &verify_context_));
     const ioct::host::RefractionCorrection correction(verify_context_.layers, options_.planner.refraction);
-    const Verification verification = VerifyTip(pose_, correction, last_stop_, devices_.robot.MeasuredTip_R(),
-                                                planned_.p_GT, options_);
+    const Verification verification =
+        VerifyTip(pose_, correction, last_stop_, devices_.robot.MeasuredTip_R(), planned_.p_GT, options_);
     pose_.p_VN_um = verification.tip_V_um;
     pose_.tip_covariance_um2 = verification.tip_covariance_um2;
-    FillPlanningRequest(pose_, p_VT_, correction_id_, devices_.robot.MeasuredTip_R(), options_.planner.refraction,
-                        &verify_context_);
+    FillPlanningRequest(pose_, p_VT_, correction_id_, devices_.robot.MeasuredTip_R(),
+                        options_.planner.refraction, &verify_context_);
     const ioct::host::CorrectionDecision& decision = verification.decision;
     record_.verified = true;
     record_.verified_tip_G_um = verification.tip_G_um;
@@ -341,7 +344,8 @@ class NavigationSession::Navigation {
       Handle(WorkflowEvent::kPlanRefused, 0, "verification inconsistent with the robot's motion");
       return;
     }
-    const ioct::host::PlanningResult step = ioct::host::PlanCorrection(verify_context_.request, options_.planner);
+    const ioct::host::PlanningResult step =
+        ioct::host::PlanCorrection(verify_context_.request, options_.planner);
     const ioct::host::SafetyVerdict step_verdict =
         ioct::host::CheckPlanSafety(verify_context_.request, step, options_.planner, options_.safety);
     if (!step_verdict.accepted()) {
@@ -462,7 +466,8 @@ class NavigationSession::Navigation {
   bool correcting_ = false;
 };
 
-NavigationRecord NavigationSession::Navigate(const NavigationDevices& devices, const std::string& start_detail) {
+NavigationRecord NavigationSession::Navigate(const NavigationDevices& devices,
+                                             const std::string& start_detail) {
   Navigation navigation(*this, devices);
   return navigation.Run(start_detail);
 }

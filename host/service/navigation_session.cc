@@ -34,12 +34,14 @@ NavigationSession::NavigationSession(std::unique_ptr<ioct::host::NeedlePoseEstim
 
 void NavigationSession::set_tip_offset_N_um(const Eigen::Vector3d& offset) {
   if (!offset.allFinite()) {
-    throw std::invalid_argument("NavigationSession::set_tip_offset_N_um: offset is not finite; expected finite um");
+    throw std::invalid_argument(
+        "NavigationSession::set_tip_offset_N_um: offset is not finite; expected finite um");
   }
   options_.tip_offset_N_um = offset;
 }
 
-bool NavigationSession::AcquireVolume(MicroscopeSource& microscope, NavigationTiming* timing, std::string* why) {
+bool NavigationSession::AcquireVolume(MicroscopeSource& microscope, NavigationTiming* timing,
+                                      std::string* why) {
   const auto start = Clock::now();
   const bool acquired = microscope.Acquire(&volume_, &projection_, why);
   timing->acquire_ms += MsSince(start);

@@ -29,8 +29,9 @@ std::string AddLayersThroughTarget(ioct::host::LayerProbe& probe, const ioct::ho
     context->layers.Add(profile);
     const auto& seen = probe.summary();
     line = "layers through the target: ILM seen in " + std::to_string(seen.ilm_confident) + ", RPE in " +
-           std::to_string(seen.rpe_confident) + " of " + std::to_string(profile.column_count()) + " columns, " +
-           std::to_string(probe.columns_from_neighbours()) + " filled from the neighbouring slices";
+           std::to_string(seen.rpe_confident) + " of " + std::to_string(profile.column_count()) +
+           " columns, " + std::to_string(probe.columns_from_neighbours()) +
+           " filled from the neighbouring slices";
   } else {
     line = "layers through the target: " + probed.message;
   }
@@ -38,9 +39,9 @@ std::string AddLayersThroughTarget(ioct::host::LayerProbe& probe, const ioct::ho
   return line;
 }
 
-void FillPlanningRequest(const ioct::host::NeedlePose& pose, const Eigen::Vector3d& p_VT, std::uint64_t plan_id,
-                         const Eigen::Vector3d& p_R_measured_um, const ioct::host::RefractionOptions& refraction,
-                         PlanningContext* context) {
+void FillPlanningRequest(const ioct::host::NeedlePose& pose, const Eigen::Vector3d& p_VT,
+                         std::uint64_t plan_id, const Eigen::Vector3d& p_R_measured_um,
+                         const ioct::host::RefractionOptions& refraction, PlanningContext* context) {
   const ioct::host::RefractionCorrection correction(context->layers, refraction);
   const Eigen::Vector3d p_GN = correction.GeometricFromOptical(pose.p_VN_um);
   const double theta_z = ioct::host::ThetaZFromNeedleDirection(pose.direction_V);

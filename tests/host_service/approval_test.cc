@@ -42,7 +42,7 @@ TEST_CASE("Approver signs a plan only when the operator approves that plan's id"
   CHECK(f.approver.signed_plan_ids() == std::set<std::uint64_t>{5});
 
   SUBCASE("rejected: left unsigned") {
-    f.surgeon.decisions = {{.kind = OperatorDecision::Kind::kReject, .plan_id = 0, .reason = ""}};
+    f.surgeon.decisions = {testing::Reject()};
     ioct::v1::Plan other = Jog(6);
     const ApprovalResult result = f.approver.Seek(f.surgeon, f.robot, PlanStage::kRetract, {}, &other);
     CHECK(result.kind == ApprovalResult::Kind::kRejected);
@@ -51,7 +51,7 @@ TEST_CASE("Approver signs a plan only when the operator approves that plan's id"
     CHECK(!ioct::proto::VerifyApprovalToken(other, f.key).ok());
   }
   SUBCASE("approved for another id: left unsigned") {
-    f.surgeon.decisions = {{.kind = OperatorDecision::Kind::kApprove, .plan_id = 5, .reason = ""}};
+    f.surgeon.decisions = {testing::Approve(5)};
     ioct::v1::Plan other = Jog(6);
     const ApprovalResult result = f.approver.Seek(f.surgeon, f.robot, PlanStage::kJog, {}, &other);
     CHECK(result.kind == ApprovalResult::Kind::kRejected);
@@ -59,7 +59,7 @@ TEST_CASE("Approver signs a plan only when the operator approves that plan's id"
     CHECK(other.approval_token().empty());
   }
   SUBCASE("aborted") {
-    f.surgeon.decisions = {{.kind = OperatorDecision::Kind::kAbort, .plan_id = 0, .reason = "patient moved"}};
+    f.surgeon.decisions = {testing::AbortWith("patient moved")};
     ioct::v1::Plan other = Jog(6);
     const ApprovalResult result = f.approver.Seek(f.surgeon, f.robot, PlanStage::kJog, {}, &other);
     CHECK(result.kind == ApprovalResult::Kind::kAborted);
@@ -79,9 +79,10 @@ TEST_CASE("Approver signs a plan only when the operator approves that plan's id"
 TEST_CASE("Approver refuses without asking a plan the safety checks refused, an empty plan and id 0") {
   Fixture f;
   ioct::v1::Plan refused = Jog(7);
-  CHECK(f.approver.Seek(f.surgeon, f.robot, PlanStage::kPlan, Refused(), &refused).reason.find(
-            "refused by the safety checks") != std::string::npos);
-  ioct::v1::Plan empty = StraightPlan(8, ioct::v1::PHASE_RETRACT, {0.0, 0.0, 0.0}, {{0.1, 0.0, 0.0}}, 1000.0, 5000.0);
+  CHECK(f.approver.Seek(f.surgeon, f.robot, PlanStage::kPlan, Refused(), &refused)
+            .reason.find("refused by the safety checks") != std::string::npos);
+  ioct::v1::Plan empty =
+      StraightPlan(8, ioct::v1::PHASE_RETRACT, {0.0, 0.0, 0.0}, {{0.1, 0.0, 0.0}}, 1000.0, 5000.0);
   CHECK(empty.segments_size() == 0);
   CHECK(f.approver.Seek(f.surgeon, f.robot, PlanStage::kRetract, {}, &empty).reason.find("no segments") !=
         std::string::npos);
@@ -98,7 +99,7 @@ TEST_CASE("Approver clears a token the plan carried before it asks") {
   Fixture f;
   ioct::v1::Plan plan = Jog(9);
   plan.set_approval_token("forged");
-  f.surgeon.decisions = {{.kind = OperatorDecision::Kind::kReject, .plan_id = 0, .reason = ""}};
+  f.surgeon.decisions = {testing::Reject()};
   (void)f.approver.Seek(f.surgeon, f.robot, PlanStage::kJog, {}, &plan);
   CHECK(plan.approval_token().empty());
 }

@@ -82,11 +82,11 @@ class FakeRobot final : public RobotLink {
   Eigen::Vector3d TrueTip_V() const { return X_VR_ * p_R_; }
 
   static constexpr std::uint64_t kNonce = 77;
-  std::vector<ioct::v1::Plan> received;      // every plan sent, accepted or not
+  std::vector<ioct::v1::Plan> received;  // every plan sent, accepted or not
   std::map<std::uint64_t, bool> executed_ids;
-  int executed = 0;                          // plans accepted (and run, or failed by request)
+  int executed = 0;  // plans accepted (and run, or failed by request)
   std::vector<std::string> aborts;
-  std::optional<int> fail_execution_at;      // the n-th accepted plan (0-based) fails
+  std::optional<int> fail_execution_at;  // the n-th accepted plan (0-based) fails
   std::string fail_message = "controller: timeout: no end of motion within 120000 ms";
   bool fail_may_be_moving = true;
 
@@ -99,7 +99,8 @@ class FakeRobot final : public RobotLink {
 class FakeMicroscope final : public MicroscopeSource {
  public:
   explicit FakeMicroscope(const FakeRobot* robot) : robot_(robot) {}
-  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) override {
+  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
+               std::string* why) override {
     ++acquired;
     if (no_volume) {
       *why = "the microscope stopped";
@@ -107,10 +108,10 @@ class FakeMicroscope final : public MicroscopeSource {
     }
     *projection = ioct::host::AxialProjection();
     ioct::host::testing::RenderSyntheticNeedle({.p_VN_um = robot_->TrueTip_V(),
-                                               .theta_z_rad = kThetaZ,
-                                               .theta_y_rad = kThetaY,
-                                               .with_needle = with_needle},
-                                              volume);
+                                                .theta_z_rad = kThetaZ,
+                                                .theta_y_rad = kThetaY,
+                                                .with_needle = with_needle},
+                                               volume);
     return true;
   }
   int acquired = 0;
@@ -121,6 +122,17 @@ class FakeMicroscope final : public MicroscopeSource {
   const FakeRobot* robot_;
 };
 
+// Decisions of the fake surgeon. Approve with id 0 approves whichever plan is shown.
+inline OperatorDecision Approve(std::uint64_t plan_id = 0) {
+  return {.kind = OperatorDecision::Kind::kApprove, .plan_id = plan_id, .reason = ""};
+}
+inline OperatorDecision Reject(const std::string& reason = "") {
+  return {.kind = OperatorDecision::Kind::kReject, .plan_id = 0, .reason = reason};
+}
+inline OperatorDecision AbortWith(const std::string& reason) {
+  return {.kind = OperatorDecision::Kind::kAbort, .plan_id = 0, .reason = reason};
+}
+
 // The surgeon: picks `target_V`, answers each preview with the next decision (approve when none are left),
 // and asks for an abort the first time the session enters `abort_in`.
 class FakeOperator final : public OperatorLink {
@@ -129,7 +141,10 @@ class FakeOperator final : public OperatorLink {
   TargetDecision PickTarget(const TargetView& view) override {
     ++targets_asked;
     CHECK(view.pose.ok());
-    if (abort_at_target) return {.kind = TargetDecision::Kind::kAbort, .p_VT_um = Eigen::Vector3d::Zero(), .reason = "surgeon at the target pick"};
+    if (abort_at_target)
+      return {.kind = TargetDecision::Kind::kAbort,
+              .p_VT_um = Eigen::Vector3d::Zero(),
+              .reason = "surgeon at the target pick"};
     return {.kind = TargetDecision::Kind::kTarget, .p_VT_um = target_V_, .reason = ""};
   }
   OperatorDecision Decide(const PlanPreview& preview) override {
@@ -137,7 +152,7 @@ class FakeOperator final : public OperatorLink {
     previews.push_back(preview.plan);
     CHECK(preview.verdict.accepted());
     CHECK(preview.plan.approval_token().empty());  // shown unsigned
-    OperatorDecision decision{.kind = OperatorDecision::Kind::kApprove, .plan_id = preview.plan.plan_id(), .reason = ""};
+    OperatorDecision decision = Approve(preview.plan.plan_id());
     if (!decisions.empty()) {
       decision = decisions.front();
       decisions.pop_front();

@@ -35,8 +35,8 @@ std::unique_ptr<NavigationSession> MakeSession(const NavigationOptions& options 
   auto estimator = std::make_unique<ioct::host::NeedlePoseEstimator>(
       std::make_unique<ioct::host::testing::ShadowThresholdSegmenter>(0.37f, cv::Size(256, 128)),
       std::make_unique<ioct::host::testing::IntensityBandSegmenter>(cv::Size(256, 256)));
-  return std::make_unique<NavigationSession>(std::move(estimator), std::make_unique<ioct::host::LayerProbe>(nullptr),
-                                             options);
+  return std::make_unique<NavigationSession>(std::move(estimator),
+                                             std::make_unique<ioct::host::LayerProbe>(nullptr), options);
 }
 
 // The devices of one navigation, and the key only the approver and the robot hold.
@@ -47,6 +47,10 @@ struct Bench {
   FakeOperator surgeon{kTarget_V};
   Approver approver{key, std::chrono::seconds(10)};
   NavigationDevices devices() { return {microscope, robot, surgeon, approver, nullptr}; }
+  // One navigation of a new session on these devices.
+  NavigationRecord Navigate(const NavigationOptions& options = AirOptions(), const std::string& detail = "") {
+    return MakeSession(options)->Navigate(devices(), detail);
+  }
 };
 
 std::string Joined(const std::vector<std::string>& lines) {
@@ -56,13 +60,13 @@ std::string Joined(const std::vector<std::string>& lines) {
 }
 
 bool Contains(const std::vector<std::string>& lines, const std::string& part) {
-  return std::any_of(lines.begin(), lines.end(), [&](const std::string& l) { return l.find(part) != std::string::npos; });
+  return std::any_of(lines.begin(), lines.end(),
+                     [&](const std::string& l) { return l.find(part) != std::string::npos; });
 }
 
 TEST_CASE("NavigationSession navigates through the stops at J and before contact, and verifies") {
-  auto session = MakeSession();
   Bench bench;
-  const NavigationRecord record = session->Navigate(bench.devices(), "fake bench");
+  const NavigationRecord record = bench.Navigate(AirOptions(), "fake bench");
   INFO(Joined(record.log));
   REQUIRE(record.ok);
   CHECK(record.failure.empty());
@@ -102,9 +106,8 @@ TEST_CASE("NavigationSession navigates through the stops at J and before contact
 TEST_CASE("NavigationSession with a single plan executes t_A and t_B as one plan") {
   NavigationOptions options = AirOptions();
   options.staged = false;
-  auto session = MakeSession(options);
   Bench bench;
-  const NavigationRecord record = session->Navigate(bench.devices());
+  const NavigationRecord record = bench.Navigate(options);
   INFO(Joined(record.log));
   REQUIRE(record.ok);
   REQUIRE(!bench.surgeon.stages.empty());
@@ -117,10 +120,9 @@ TEST_CASE("NavigationSession with a single plan executes t_A and t_B as one plan
 TEST_CASE("NavigationSession refuses when no volume comes, after the retries, with nothing sent") {
   NavigationOptions options = AirOptions();
   options.pose_retries = 2;
-  auto session = MakeSession(options);
   Bench bench;
   bench.microscope.no_volume = true;
-  const NavigationRecord record = session->Navigate(bench.devices());
+  const NavigationRecord record = bench.Navigate(options);
   INFO(Joined(record.log));
   CHECK(!record.ok);
   CHECK(record.failure == "pose: no volume: the microscope stopped");
@@ -134,16 +136,16 @@ TEST_CASE("NavigationSession refuses when no volume comes, after the retries, wi
 TEST_CASE("NavigationSession refuses when the pose fails in every volume of the retries") {
   NavigationOptions options = AirOptions();
   options.pose_retries = 1;
-  auto session = MakeSession(options);
   Bench bench;
   bench.microscope.with_needle = false;
-  const NavigationRecord record = session->Navigate(bench.devices());
+  const NavigationRecord record = bench.Navigate(options);
   INFO(Joined(record.log));
   CHECK(!record.ok);
   CHECK(record.failure.rfind("pose: ", 0) == 0);
   CHECK(bench.microscope.acquired == 2);
-  CHECK(std::count_if(record.log.begin(), record.log.end(),
-                      [](const std::string& l) { return l.find("on pose_failed") != std::string::npos; }) == 2);
+  CHECK(std::count_if(record.log.begin(), record.log.end(), [](const std::string& l) {
+          return l.find("on pose_failed") != std::string::npos;
+        }) == 2);
   CHECK(bench.surgeon.targets_asked == 0);
   CHECK(bench.robot.received.empty());
 }
@@ -151,9 +153,8 @@ TEST_CASE("NavigationSession refuses when the pose fails in every volume of the 
 TEST_CASE("NavigationSession ends without asking for approval when the safety checks refuse the plan") {
   NavigationOptions options = AirOptions();
   options.safety.require_subretinal_target = true;  // the target lies in the retina, above the RPE band
-  auto session = MakeSession(options);
   Bench bench;
-  const NavigationRecord record = session->Navigate(bench.devices());
+  const NavigationRecord record = bench.Navigate(options);
   INFO(Joined(record.log));
   CHECK(!record.ok);
   CHECK(record.failure.rfind("plan refused: refused: ", 0) == 0);
@@ -164,12 +165,10 @@ TEST_CASE("NavigationSession ends without asking for approval when the safety ch
 }
 
 TEST_CASE("NavigationSession never signs or sends a plan the operator rejected") {
-  auto session = MakeSession();
   Bench bench;
   // t_A approved, the t_B planned again at J rejected.
-  bench.surgeon.decisions = {{.kind = OperatorDecision::Kind::kApprove, .plan_id = 0, .reason = ""},
-                             {.kind = OperatorDecision::Kind::kReject, .plan_id = 0, .reason = "not this way"}};
-  const NavigationRecord record = session->Navigate(bench.devices());
+  bench.surgeon.decisions = {testing::Approve(), testing::Reject("not this way")};
+  const NavigationRecord record = bench.Navigate();
   INFO(Joined(record.log));
   CHECK(!record.ok);
   CHECK(record.failure.find("on rejected (operator did not approve: not this way)") != std::string::npos);
@@ -182,10 +181,9 @@ TEST_CASE("NavigationSession never signs or sends a plan the operator rejected")
 }
 
 TEST_CASE("NavigationSession signs only the plan id the operator approved") {
-  auto session = MakeSession();
   Bench bench;
-  bench.surgeon.decisions = {{.kind = OperatorDecision::Kind::kApprove, .plan_id = 999, .reason = ""}};
-  const NavigationRecord record = session->Navigate(bench.devices());
+  bench.surgeon.decisions = {testing::Approve(999)};
+  const NavigationRecord record = bench.Navigate();
   INFO(Joined(record.log));
   CHECK(!record.ok);
   CHECK(record.failure.find("the operator approved plan 999, not plan 1 (t_A)") != std::string::npos);
@@ -195,10 +193,9 @@ TEST_CASE("NavigationSession signs only the plan id the operator approved") {
 
 TEST_CASE("NavigationSession aborts the robot when an execution fails while it may be moving") {
   SUBCASE("a timeout: the plan may still be running") {
-    auto session = MakeSession();
     Bench bench;
     bench.robot.fail_execution_at = 1;  // the approach from J
-    const NavigationRecord record = session->Navigate(bench.devices());
+    const NavigationRecord record = bench.Navigate();
     INFO(Joined(record.log));
     CHECK(!record.ok);
     CHECK(record.failure.rfind("execution: ", 0) == 0);
@@ -209,12 +206,11 @@ TEST_CASE("NavigationSession aborts the robot when an execution fails while it m
     CHECK(bench.robot.received.size() == 2);
   }
   SUBCASE("a Reject: the plan never ran") {
-    auto session = MakeSession();
     Bench bench;
     bench.robot.fail_execution_at = 0;
     bench.robot.fail_message = "controller: invalid: plan refused";
     bench.robot.fail_may_be_moving = false;
-    const NavigationRecord record = session->Navigate(bench.devices());
+    const NavigationRecord record = bench.Navigate();
     INFO(Joined(record.log));
     CHECK(!record.ok);
     CHECK(record.failure.rfind("execution: ", 0) == 0);
@@ -229,17 +225,17 @@ TEST_CASE("NavigationSession aborts the navigation and the robot when the operat
   {
     NavigationOptions options = AirOptions();
     options.correction.threshold_um = 0.0;  // every verification asks for a corrective step
-    auto session = MakeSession(options);
     Bench bench;
-    const NavigationRecord record = session->Navigate(bench.devices());
+    const NavigationRecord record = bench.Navigate(options);
     INFO(Joined(record.log));
     REQUIRE(record.ok);
     visited = bench.surgeon.states_seen;
   }
   const std::set<WorkflowState> states(visited.begin(), visited.end());
-  for (WorkflowState expected : {WorkflowState::kIdle, WorkflowState::kAcquire, WorkflowState::kEstimate,
-                                 WorkflowState::kWaitForTarget, WorkflowState::kPlan, WorkflowState::kWaitForApproval,
-                                 WorkflowState::kExecute, WorkflowState::kReplan, WorkflowState::kVerify}) {
+  for (WorkflowState expected :
+       {WorkflowState::kIdle, WorkflowState::kAcquire, WorkflowState::kEstimate,
+        WorkflowState::kWaitForTarget, WorkflowState::kPlan, WorkflowState::kWaitForApproval,
+        WorkflowState::kExecute, WorkflowState::kReplan, WorkflowState::kVerify}) {
     CAPTURE(ioct::host::WorkflowStateName(expected));
     CHECK(states.contains(expected));
   }
@@ -247,19 +243,19 @@ TEST_CASE("NavigationSession aborts the navigation and the robot when the operat
     CAPTURE(ioct::host::WorkflowStateName(state));
     NavigationOptions options = AirOptions();
     options.correction.threshold_um = 0.0;
-    auto session = MakeSession(options);
     Bench bench;
     bench.surgeon.abort_in = state;
-    const int plans_before = static_cast<int>(std::count(visited.begin(), std::find(visited.begin(), visited.end(), state),
-                                                         WorkflowState::kExecute));
-    const NavigationRecord record = session->Navigate(bench.devices());
+    const int plans_before = static_cast<int>(std::count(
+        visited.begin(), std::find(visited.begin(), visited.end(), state), WorkflowState::kExecute));
+    const NavigationRecord record = bench.Navigate(options);
     INFO(Joined(record.log));
     CHECK(!record.ok);
-    CHECK(record.failure == std::string("operator abort: surgeon in ") + ioct::host::WorkflowStateName(state));
+    CHECK(record.failure ==
+          std::string("operator abort: surgeon in ") + ioct::host::WorkflowStateName(state));
     REQUIRE(bench.robot.aborts.size() == 1);
     CHECK(bench.robot.aborts[0] == record.failure);
-    CHECK(record.log.back().find(std::string(ioct::host::WorkflowStateName(state)) + " -> aborted on abort") !=
-          std::string::npos);
+    CHECK(record.log.back().find(std::string(ioct::host::WorkflowStateName(state)) +
+                                 " -> aborted on abort") != std::string::npos);
     // Nothing moved after the abort: the plans sent are those of the states before it.
     CHECK(static_cast<int>(bench.robot.received.size()) == plans_before);
   }
@@ -267,20 +263,17 @@ TEST_CASE("NavigationSession aborts the navigation and the robot when the operat
 
 TEST_CASE("NavigationSession aborts when the operator aborts at the target pick or at an approval") {
   SUBCASE("target pick") {
-    auto session = MakeSession();
     Bench bench;
     bench.surgeon.abort_at_target = true;
-    const NavigationRecord record = session->Navigate(bench.devices());
+    const NavigationRecord record = bench.Navigate();
     CHECK(record.failure == "operator abort: surgeon at the target pick");
     CHECK(bench.robot.aborts.size() == 1);
     CHECK(bench.robot.received.empty());
   }
   SUBCASE("the approval of t_B at J") {
-    auto session = MakeSession();
     Bench bench;
-    bench.surgeon.decisions = {{.kind = OperatorDecision::Kind::kApprove, .plan_id = 0, .reason = ""},
-                               {.kind = OperatorDecision::Kind::kAbort, .plan_id = 0, .reason = "bleeding"}};
-    const NavigationRecord record = session->Navigate(bench.devices());
+    bench.surgeon.decisions = {testing::Approve(), testing::AbortWith("bleeding")};
+    const NavigationRecord record = bench.Navigate();
     INFO(Joined(record.log));
     CHECK(record.failure == "operator abort: bleeding");
     CHECK(bench.robot.aborts == std::vector<std::string>{"operator abort: bleeding"});
@@ -324,7 +317,8 @@ TEST_CASE("NavigationSession rejects invalid options and missing components") {
   CHECK_THROWS_AS(NavigationSession(nullptr, std::make_unique<ioct::host::LayerProbe>(nullptr), AirOptions()),
                   std::invalid_argument);
   auto session = MakeSession();
-  CHECK_THROWS_AS(session->set_tip_offset_N_um(Eigen::Vector3d(std::nan(""), 0.0, 0.0)), std::invalid_argument);
+  CHECK_THROWS_AS(session->set_tip_offset_N_um(Eigen::Vector3d(std::nan(""), 0.0, 0.0)),
+                  std::invalid_argument);
 }
 
 }  // namespace

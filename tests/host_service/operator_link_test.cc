@@ -42,7 +42,8 @@ TEST_CASE("ScriptedOperatorLink plays targets, approvals, rejections and aborts 
 }
 
 TEST_CASE("ScriptedOperatorLink answers the wrong kind of action with a reject or an abort") {
-  ScriptedOperatorLink link = Link({{{"approve", true}}, {{"target", {{"x_um", 1.0}, {"y_um", 2.0}, {"z_um", 3.0}}}}});
+  ScriptedOperatorLink link =
+      Link({{{"approve", true}}, {{"target", {{"x_um", 1.0}, {"y_um", 2.0}, {"z_um", 3.0}}}}});
   const ioct::host::NeedlePose pose;
   const ioct::host::Volume volume;
   const TargetDecision target = link.PickTarget({pose, volume});

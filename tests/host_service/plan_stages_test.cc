@@ -68,8 +68,9 @@ TEST_CASE("PlanSegments cuts a plan, renumbers it and ends its target at the las
 }
 
 TEST_CASE("StraightPlan goes through the waypoints and skips those within 0.5 um") {
-  const ioct::v1::Plan plan = StraightPlan(3, ioct::v1::PHASE_RETRACT, {0.0, 0.0, 0.0},
-                                           {{0.2, 0.0, 0.0}, {100.0, 0.0, 0.0}, {100.0, 50.0, 0.0}}, 1000.0, 5000.0);
+  const ioct::v1::Plan plan =
+      StraightPlan(3, ioct::v1::PHASE_RETRACT, {0.0, 0.0, 0.0},
+                   {{0.2, 0.0, 0.0}, {100.0, 0.0, 0.0}, {100.0, 50.0, 0.0}}, 1000.0, 5000.0);
   CHECK(plan.plan_id() == 3);
   REQUIRE(plan.segments_size() == 2);
   CHECK(plan.segments(0).phase() == ioct::v1::PHASE_RETRACT);

@@ -66,9 +66,9 @@ ExecutionResult ClosedLoop::Move(Bench* bench, ioct::v1::Phase phase,
   }
   result = bench->Execute(plan);
   if (!result.ok && result.may_be_moving) {
-    const ioct::host::service::AbortStatus aborted = bench->Abort("plan " + std::to_string(plan.plan_id()) + " (" +
-                                                                  ioct::host::service::PlanStageName(stage) +
-                                                                  ") failed: " + result.message);
+    const ioct::host::service::AbortStatus aborted =
+        bench->Abort("plan " + std::to_string(plan.plan_id()) + " (" +
+                     ioct::host::service::PlanStageName(stage) + ") failed: " + result.message);
     if (!aborted.sent) result.message += "; the abort could not be sent: " + aborted.message;
   }
   return result;
@@ -146,34 +146,22 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   record.scene = ioct::sim::SceneKindName(scene.kind);
   record.seed = scene.seed;
   record.target_true_V_um = target_true_V_um;
-  const ioct::host::service::NavigationRecord navigation = session_.Navigate(
-      {.microscope = *bench, .robot = *bench, .operator_link = surgeon, .approver = approver_, .observer = &scoring},
-      "scene " + record.scene);
-  record.ok = navigation.ok;
-  record.failure = navigation.failure;
-  if (navigation.verified && scoring.after_plan_V()) {
+  static_cast<ioct::host::service::NavigationRecord&>(record) = session_.Navigate({.microscope = *bench,
+                                                                                   .robot = *bench,
+                                                                                   .operator_link = surgeon,
+                                                                                   .approver = approver_,
+                                                                                   .observer = &scoring},
+                                                                                  "scene " + record.scene);
+  if (record.verified && scoring.after_plan_V()) {
     const Eigen::Vector3d& tip_after_plan = *scoring.after_plan_V();
     record.error_um = (tip_after_plan - target_true_V_um).norm();
     record.error_after_correction_um = record.error_um;
-    record.verify_tip_error_um = (navigation.verified_tip_G_um - tip_after_plan).norm();
-    record.target_error_um = (navigation.planned_target_G_um - target_true_V_um).norm();
+    record.verify_tip_error_um = (record.verified_tip_G_um - tip_after_plan).norm();
+    record.target_error_um = (record.planned_target_G_um - target_true_V_um).norm();
   }
-  if (navigation.corrected && scoring.after_correction_V()) {
+  if (record.corrected && scoring.after_correction_V()) {
     record.error_after_correction_um = (*scoring.after_correction_V() - target_true_V_um).norm();
   }
-  record.estimated_error_um = navigation.estimated_error_um;
-  record.correction_verdict = navigation.correction_verdict;
-  record.correction_significance_chi2 = navigation.correction_significance_chi2;
-  record.correction_measurement_chi2 = navigation.correction_measurement_chi2;
-  record.verify_tip_inserted = navigation.verify_tip_inserted;
-  record.correction_consistency_chi2 = navigation.correction_consistency_chi2;
-  record.verify_tip_sigma_um = navigation.verify_tip_sigma_um;
-  record.corrected = navigation.corrected;
-  record.replanned = navigation.replanned;
-  record.replanned_before_contact = navigation.replanned_before_contact;
-  record.retract_R_um = navigation.retract_R_um;
-  record.log = navigation.log;
-  record.timing = navigation.timing;
   record.tip_true_V_um = bench->TrueTip_V();
   return record;
 }

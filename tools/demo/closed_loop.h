@@ -38,40 +38,25 @@ namespace ioct::demo {
 /// Milliseconds per workflow step of one trial (host/service/navigation_record.h).
 using StepTiming = ioct::host::service::NavigationTiming;
 
-/// One navigation's record (the --json contract: scene, error_um, error_after_correction_um, timing_ms).
-struct TrialRecord {
+/// One navigation's record (the --json contract: scene, error_um, error_after_correction_um, timing_ms):
+/// what the host service knew (NavigationRecord: ok, failure, the verification's decision, re-plans,
+/// retract points, workflow log, timing) plus the trial and the scoring's truth.
+struct TrialRecord : ioct::host::service::NavigationRecord {
   std::string experiment;
   std::string scene;
   int trial = 0;
   int attempt = 0;       ///< 0 first; the demo runs a navigation again after a controller fault
   bool retried = false;  ///< this attempt was stopped by a controller fault and run again (next attempt)
   std::uint64_t seed = 0;
-  bool ok = false;
-  std::string failure;     ///< why the trial did not complete
-  double error_um = -1.0;  ///< true tip-to-target error after the plan, geometric
-  double error_after_correction_um = -1.0;
-  double estimated_error_um = -1.0;  ///< what the host measured before deciding on the correction
-  std::string correction_verdict;    ///< CorrectionVerdictName of that decision ("" before verification)
-  double correction_significance_chi2 = -1.0;  ///< CorrectionDecision::significance_chi2
-  double correction_measurement_chi2 = -1.0;   ///< CorrectionDecision::measurement_significance_chi2
-  bool verify_tip_inserted = false;            ///< the verified tip lay inside the retina
-  double correction_consistency_chi2 = -1.0;   ///< verification vs carried estimate; < 0: not tested
-  /// Scoring only (the simulator's truth, never used in the loop): at verification, the estimated tip's
-  /// distance from the true tip, and the planned target's from the true target, geometric um.
+  // Scoring only (the simulator's truth, never used in the loop), geometric um:
+  double error_um = -1.0;                   ///< true tip-to-target error after the plan
+  double error_after_correction_um = -1.0;  ///< the same after the corrective step (= error_um without one)
+  /// At verification, the estimated tip's distance from the true tip, and the planned target's from the
+  /// true target.
   double verify_tip_error_um = -1.0;
   double target_error_um = -1.0;
-  /// Largest standard deviation (sqrt of the covariance's largest eigenvalue) of the tip at verification,
-  /// after any fusion, um: what the host believed about its own measurement.
-  double verify_tip_sigma_um = -1.0;
-  bool corrected = false;
-  bool replanned = false;  ///< staged execution: t_B was planned again at J (false: the first plan's t_B)
-  bool replanned_before_contact = false;  ///< staged: the insertion was planned again before contact
   Eigen::Vector3d target_true_V_um = Eigen::Vector3d::Zero();
   Eigen::Vector3d tip_true_V_um = Eigen::Vector3d::Zero();
-  /// Robot positions (measured, R) to retract through, last first: the start and the end of t_A.
-  std::vector<Eigen::Vector3d> retract_R_um;
-  std::vector<std::string> log;  ///< workflow transitions
-  StepTiming timing;
 };
 
 /// Options of the loop: the host service's navigation options (host/service/navigation_options.h).
@@ -112,7 +97,8 @@ class ClosedLoop {
   /// Moves `bench` through `waypoints_R_um` from where it is with a straight plan (StraightPlan, 1 mm/s,
   /// 5 mm/s^2) of `phase` that the scripted operator approves as `stage` (a jog, the retraction) through
   /// the loop's Approver. Ok with nothing done when there is nothing to move.
-  ExecutionResult Move(Bench* bench, ioct::v1::Phase phase, const std::vector<Eigen::Vector3d>& waypoints_R_um,
+  ExecutionResult Move(Bench* bench, ioct::v1::Phase phase,
+                       const std::vector<Eigen::Vector3d>& waypoints_R_um,
                        ioct::host::service::PlanStage stage);
 
   /// Next plan id of this loop (ids are never reused: the controller refuses replays).

@@ -35,8 +35,8 @@ struct NavigationTiming {
 
 /// One navigation as the host saw it.
 struct NavigationRecord {
-  bool ok = false;       ///< it reached verification's decision (a corrective step may still have failed)
-  std::string failure;   ///< why it did not ("" when ok)
+  bool ok = false;        ///< it reached verification's decision (a corrective step may still have failed)
+  std::string failure;    ///< why it did not ("" when ok)
   bool verified = false;  ///< the tip was measured at verification (the fields below are set)
   /// Verification: the tip after any fusion, G, and the planned target, G.
   Eigen::Vector3d verified_tip_G_um = Eigen::Vector3d::Zero();

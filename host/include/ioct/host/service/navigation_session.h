@@ -62,7 +62,7 @@ struct NavigationDevices {
   MicroscopeSource& microscope;
   RobotLink& robot;
   OperatorLink& operator_link;
-  Approver& approver;  ///< signs plans for `robot` on `operator_link`'s approval
+  Approver& approver;                      ///< signs plans for `robot` on `operator_link`'s approval
   NavigationObserver* observer = nullptr;  ///< optional
 };
 
@@ -82,7 +82,8 @@ class NavigationSession {
   /// Acquires a volume from `microscope` into the session's volume, then estimates its pose (the tip moved
   /// by the options' tip offset). Returns false (pose->message says why: "no volume: ..." when none came)
   /// when no volume or no pose came out. Adds the wait to timing->acquire_ms.
-  bool AcquireAndEstimate(MicroscopeSource& microscope, ioct::host::NeedlePose* pose, NavigationTiming* timing);
+  bool AcquireAndEstimate(MicroscopeSource& microscope, ioct::host::NeedlePose* pose,
+                          NavigationTiming* timing);
 
   /// The needle at rest, seen in `volumes` successive volumes (each imaged after the last motion): the
   /// tip is the per-axis median of the estimates, the rest of the pose (direction, layers) that of the

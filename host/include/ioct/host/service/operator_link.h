@@ -56,8 +56,9 @@ struct TargetDecision {
 
 /// What the service shows when it asks for approval. References valid for the call only.
 struct PlanPreview {
-  const ioct::v1::Plan& plan;                 ///< unsigned; its plan_id is what an approval binds to
-  const ioct::host::SafetyVerdict& verdict;   ///< the safety checks' verdict on it (or on the plan it is part of)
+  const ioct::v1::Plan& plan;  ///< unsigned; its plan_id is what an approval binds to
+  const ioct::host::SafetyVerdict&
+      verdict;  ///< the safety checks' verdict on it (or on the plan it is part of)
   PlanStage stage;
 };
 

@@ -43,8 +43,8 @@ std::string AddLayersThroughTarget(ioct::host::LayerProbe& probe, const ioct::ho
 
 /// Fills `context->request` for plan `plan_id` to `p_VT` from `pose`, with the registration anchored at
 /// the tip (geometric by `context->layers` and `refraction`) and the robot's measured tip `p_R_measured_um`.
-void FillPlanningRequest(const ioct::host::NeedlePose& pose, const Eigen::Vector3d& p_VT, std::uint64_t plan_id,
-                         const Eigen::Vector3d& p_R_measured_um, const ioct::host::RefractionOptions& refraction,
-                         PlanningContext* context);
+void FillPlanningRequest(const ioct::host::NeedlePose& pose, const Eigen::Vector3d& p_VT,
+                         std::uint64_t plan_id, const Eigen::Vector3d& p_R_measured_um,
+                         const ioct::host::RefractionOptions& refraction, PlanningContext* context);
 
 }  // namespace ioct::host::service

@@ -4,7 +4,8 @@
 /// agree (host/pose_fusion.h FuseByCovariance), and the decision on a corrective step
 /// (host/correction_decision.h DecideCorrection).
 ///
-/// Frames and units: V = volume frame (optical depth); G = geometric (refraction.h); R = robot base. um, um^2.
+/// Frames and units: V = volume frame (optical depth); G = geometric (refraction.h); R = robot base. um,
+/// um^2.
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -25,7 +26,7 @@ struct CarriedEstimate {
 
 /// What the verification found.
 struct Verification {
-  ioct::host::VerificationMeasurement measurement;  ///< the verification's own, G, before any fusion
+  ioct::host::VerificationMeasurement measurement;     ///< the verification's own, G, before any fusion
   Eigen::Vector3d tip_V_um = Eigen::Vector3d::Zero();  ///< after any fusion, V
   Eigen::Vector3d tip_G_um = Eigen::Vector3d::Zero();  ///< after any fusion, G
   Eigen::Matrix3d tip_covariance_um2 = Eigen::Matrix3d::Identity();  ///< after any fusion
