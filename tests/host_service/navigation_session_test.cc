@@ -103,6 +103,45 @@ TEST_CASE("NavigationSession navigates through the stops at J and before contact
   CHECK(record.timing.execution_ms > 0.0);
 }
 
+// Records when the robot came to rest, and where the fake robot's true tip was then.
+class RestRecorder final : public NavigationObserver {
+ public:
+  explicit RestRecorder(const FakeRobot* robot) : robot_(robot) {}
+  void OnMotionDone(NavigationMotion motion) override {
+    motions.push_back(motion);
+    tips_V.push_back(robot_->TrueTip_V());
+  }
+  std::vector<NavigationMotion> motions;
+  std::vector<Eigen::Vector3d> tips_V;
+
+ private:
+  const FakeRobot* robot_;
+};
+
+TEST_CASE("NavigationSession takes the corrective step and tells the observer when the robot is at rest") {
+  NavigationOptions options = AirOptions();
+  options.correction.threshold_um = 0.0;  // every verification asks for a corrective step
+  options.correction.inserted_significance_chi2 = 0.0;
+  Bench bench;
+  RestRecorder recorder(&bench.robot);
+  NavigationDevices devices = bench.devices();
+  devices.observer = &recorder;
+  const NavigationRecord record = MakeSession(options)->Navigate(devices);
+  INFO(Joined(record.log));
+  REQUIRE(record.ok);
+  CHECK(record.correction_verdict == "correct");
+  CHECK(record.corrected);
+  REQUIRE(!bench.surgeon.stages.empty());
+  CHECK(bench.surgeon.stages.back() == PlanStage::kCorrectiveStep);
+  CHECK(Contains(record.log, "verify -> correct on correction_needed"));
+  CHECK(Contains(record.log, "verify -> done on within_tolerance (after the corrective step)"));
+  // Once after the plan's last part, once after the corrective step; the robot moved in between.
+  REQUIRE(recorder.motions ==
+          std::vector<NavigationMotion>{NavigationMotion::kPlan, NavigationMotion::kCorrectiveStep});
+  CHECK((recorder.tips_V[1] - bench.robot.TrueTip_V()).norm() < 1e-9);
+  CHECK((recorder.tips_V[1] - recorder.tips_V[0]).norm() > 0.1);
+}
+
 TEST_CASE("NavigationSession with a single plan executes t_A and t_B as one plan") {
   NavigationOptions options = AirOptions();
   options.staged = false;
@@ -225,6 +264,7 @@ TEST_CASE("NavigationSession aborts the navigation and the robot when the operat
   {
     NavigationOptions options = AirOptions();
     options.correction.threshold_um = 0.0;  // every verification asks for a corrective step
+    options.correction.inserted_significance_chi2 = 0.0;
     Bench bench;
     const NavigationRecord record = bench.Navigate(options);
     INFO(Joined(record.log));
@@ -235,14 +275,15 @@ TEST_CASE("NavigationSession aborts the navigation and the robot when the operat
   for (WorkflowState expected :
        {WorkflowState::kIdle, WorkflowState::kAcquire, WorkflowState::kEstimate,
         WorkflowState::kWaitForTarget, WorkflowState::kPlan, WorkflowState::kWaitForApproval,
-        WorkflowState::kExecute, WorkflowState::kReplan, WorkflowState::kVerify}) {
-    CAPTURE(ioct::host::WorkflowStateName(expected));
+        WorkflowState::kExecute, WorkflowState::kReplan, WorkflowState::kVerify, WorkflowState::kCorrect}) {
+    CAPTURE(std::string(ioct::host::WorkflowStateName(expected)));
     CHECK(states.contains(expected));
   }
   for (WorkflowState state : states) {
-    CAPTURE(ioct::host::WorkflowStateName(state));
+    CAPTURE(std::string(ioct::host::WorkflowStateName(state)));
     NavigationOptions options = AirOptions();
     options.correction.threshold_um = 0.0;
+    options.correction.inserted_significance_chi2 = 0.0;
     Bench bench;
     bench.surgeon.abort_in = state;
     const int plans_before = static_cast<int>(std::count(
