@@ -43,8 +43,16 @@ void MotionController::Latch(FaultCode code, std::uint8_t node_id, double value,
                              std::uint16_t emcy_error_code) {
   for (std::size_t i = 0; i < latched_count_; ++i) {
     if (latched_[i].code == code && latched_[i].node_id == node_id) {
-      // The drive's EMCY may arrive a tick after its statusword's fault bit: the state then names it.
-      if (latched_[i].emcy_error_code == 0) latched_[i].emcy_error_code = emcy_error_code;
+      // The drive's EMCY may arrive a tick after its statusword's fault bit: the state then names it,
+      // and so does the log (kFaultUpdated).
+      if (latched_[i].emcy_error_code == 0 && emcy_error_code != 0) {
+        latched_[i].emcy_error_code = emcy_error_code;
+        ControllerEvent event;
+        event.kind = ControllerEvent::Kind::kFaultUpdated;
+        event.fault = latched_[i];
+        event.plan_id = has_plan_ ? plan_.plan_id : 0;
+        Emit(event);
+      }
       return;
     }
   }

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "ioct/drivers/cia402.h"
 #include "ioct/drivers/emcy.h"
 #include "ioct/firmware/motion_controller.h"
 #include "ioct/firmware/state_message.h"
@@ -312,4 +313,33 @@ TEST_CASE("A drive fault latched from the statusword gains the code of the EMCY 
   const ioct::v1::ControllerState state = rig.HostState();
   REQUIRE(state.faults_size() == 1);
   CheckDriveFault(state.faults(0), 2, 0x2310, "EMCY 0x2310 (continuous over-current)");
+  // The log hears of it too: the fault's event, then its update naming the code.
+  std::vector<ControllerEvent> events;
+  for (ControllerEvent event; rig.channels->events.TryPop(&event);) events.push_back(event);
+  int raised = 0, updated = 0;
+  for (const ControllerEvent& event : events) {
+    if (event.kind == ControllerEvent::Kind::kFaultRaised) ++raised;
+    if (event.kind != ControllerEvent::Kind::kFaultUpdated) continue;
+    ++updated;
+    CHECK(event.fault.emcy_error_code == 0x2310);
+    const std::string text = DescribeEvent(event);
+    CHECK_MESSAGE(text.find("its EMCY arrived after it") != std::string::npos, text);
+    CHECK_MESSAGE(text.find("EMCY 0x2310 (continuous over-current)") != std::string::npos, text);
+  }
+  CHECK(raised == 1);
+  CHECK(updated == 1);
+}
+
+TEST_CASE("A following error the drive detects itself is reported without figures it does not have") {
+  ControllerOnMockCan rig;
+  rig.Tick(10);
+  rig.statusword[1] = kOperationEnabled | ioct::drivers::statusword::kFollowingError;
+  rig.Tick(2);
+  const ioct::v1::ControllerState state = rig.HostState();
+  REQUIRE(state.faults_size() >= 1);
+  CHECK(state.faults(0).code() == "FOLLOWING_ERROR");
+  CHECK(state.faults(0).node_id() == 1);
+  const std::string& message = state.faults(0).message();
+  CHECK_MESSAGE(message.find("beyond the drive's own window (0x6065)") != std::string::npos, message);
+  CHECK_MESSAGE(message.find("0 um") == std::string::npos, message);
 }

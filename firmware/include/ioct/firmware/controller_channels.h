@@ -84,6 +84,7 @@ struct ControllerEvent {
     kPlanCompleted,
     kPlanAborted,  ///< stopped by Abort, a fault or the E-stop before its end
     kFaultRaised,
+    kFaultUpdated,       ///< a latched fault's drive sent its EMCY a cycle later: `fault` now names the code
     kFaultResetDone,     ///< latched faults cleared, drives asked to reset and enable; no plan started
     kFaultResetRefused,  ///< the cause persists (`reason`): nothing was reset
   };
