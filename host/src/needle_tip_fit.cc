@@ -41,12 +41,32 @@ double PitchAlong(const VolumeGeometry& g, const Eigen::Vector2d& u) {
 // through it and its neighbours (the axial profile is centred on the interface); a plateau (saturated, or
 // a solid that reflects throughout) gives its upper edge. Optical depth, um; NaN when nothing reaches
 // `half`.
+// A sample above the per-depth background.
+inline double Suppressed(const Volume& volume, const std::vector<double>& background, std::size_t offset, int k) {
+  return static_cast<double>(Sample(volume, offset + static_cast<std::size_t>(k))) -
+         background[static_cast<std::size_t>(k)];
+}
+
+// The peak of a reflection at least two samples deep in the suppressed samples [k_lo, k_hi]: each sample's
+// level is the smaller of itself and its brighter depth neighbour, so that isolated single-sample noise
+// (salt) is not a surface. 0 for an empty range.
+float PeakLevel(const Volume& volume, const std::vector<double>& background, std::size_t offset, int k_lo,
+                int k_hi) {
+  if (k_lo > k_hi) return 0.0f;
+  float peak = 0.0f, previous = 0.0f;
+  float current = static_cast<float>(Suppressed(volume, background, offset, k_lo));
+  for (int k = k_lo; k <= k_hi; ++k) {
+    const float next = k < k_hi ? static_cast<float>(Suppressed(volume, background, offset, k + 1)) : 0.0f;
+    peak = std::max(peak, std::min(current, std::max(previous, next)));
+    previous = current;
+    current = next;
+  }
+  return peak;
+}
+
 double TopSurfaceUm(const Volume& volume, const std::vector<double>& background, std::size_t offset, int k_lo,
                     int k_hi, float half, double dz) {
-  auto value = [&](int k) {
-    return static_cast<double>(Sample(volume, offset + static_cast<std::size_t>(k))) -
-           background[static_cast<std::size_t>(k)];
-  };
+  auto value = [&](int k) { return Suppressed(volume, background, offset, k); };
   int k = k_lo;
   while (k <= k_hi && value(k) < half) ++k;
   if (k > k_hi) return std::numeric_limits<double>::quiet_NaN();
@@ -67,6 +87,24 @@ double TopSurfaceUm(const Volume& volume, const std::vector<double>& background,
   const double curvature = a - 2.0 * b + c;
   const double shift = curvature < 0.0 ? std::clamp(0.5 * (a - c) / curvature, -0.5, 0.5) : 0.0;
   return (k + shift) * dz;
+}
+
+// A metal needle hides what lies below its reflection; tissue goes on reflecting. Whether the A-scan at
+// `offset` is dark below its surface at `top_um`: raw samples against the raw level at the surface (the
+// background suppression would also remove a flat retina's own contrast); the window starts where the
+// surface's bright run (>= half its level) ends, and the run itself is at most max_reflection_um deep.
+bool Shadowed(const Volume& volume, std::size_t offset, double top_um, double dz, const NeedleTipFitOptions& options) {
+  const int K = volume.geometry().samples_per_ascan;
+  const int k_top = std::clamp(static_cast<int>(std::ceil(top_um / dz)), 0, K - 1);
+  const double surface = Sample(volume, offset + static_cast<std::size_t>(k_top));
+  int k_end = k_top;
+  while (k_end + 1 < K && Sample(volume, offset + static_cast<std::size_t>(k_end) + 1) >= 0.5 * surface) ++k_end;
+  const int s0 = std::min(K - 1, k_end + 2);
+  const int s1 = std::min(K - 1, k_end + 2 + static_cast<int>(std::floor(options.shadow_depth_um / dz)));
+  double sum = 0.0;
+  for (int k = s0; k <= s1; ++k) sum += Sample(volume, offset + static_cast<std::size_t>(k));
+  return (k_end - k_top) * dz <= options.max_reflection_um &&
+         !(s1 >= s0 && sum / (s1 - s0 + 1) > options.shadow_fraction * surface);
 }
 
 double Median(std::vector<float>* values) {
@@ -216,6 +254,8 @@ void NeedleTipFitOptions::Validate() const {
   positive(shadow_depth_um, "shadow_depth_um");
   positive(max_reflection_um, "max_reflection_um");
   fraction(shadow_fraction, "shadow_fraction");
+  if (!(below_tissue_level >= 0.0 && below_tissue_level <= 1.0))
+    fail("below_tissue_level = " + std::to_string(below_tissue_level) + "; expected [0, 1] (1: never)");
   positive(min_contrast_sigma, "min_contrast_sigma");
   positive(covariance_scale, "covariance_scale");
   positive(bevel_length_um, "bevel_length_um");
@@ -354,44 +394,42 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   std::vector<float>& top = scratch->top_um;
   amplitude.assign(static_cast<std::size_t>(ni) * nj, -1.0f);  // -1: not examined (or lost)
   top.assign(amplitude.size(), kNoSurface);
-  auto examine = [&](int i, int j, int k_lo, int k_hi) {
+  // `below_tissue`: the footprint's growth, where a surface under tissue may continue the needle (the
+  // reference shaft, which sets the needle's level, never takes one).
+  auto examine = [&](int i, int j, int k_lo, int k_hi, bool below_tissue = false) {
     ensure_rows(k_lo, k_hi);
     const std::size_t offset = g.ascan_offset(i, j);
-    // The peak of a reflection at least two samples deep: each sample's level is the smaller of itself and
-    // its brighter depth neighbour, so that isolated single-sample noise (salt) is not a surface.
-    float peak = 0.0f, previous = 0.0f;
-    float current = Sample(volume, offset + static_cast<std::size_t>(k_lo)) -
-                    static_cast<float>(background[static_cast<std::size_t>(k_lo)]);
-    for (int k = k_lo; k <= k_hi; ++k) {
-      const float next = k < k_hi ? Sample(volume, offset + static_cast<std::size_t>(k) + 1) -
-                                        static_cast<float>(background[static_cast<std::size_t>(k) + 1])
-                                  : 0.0f;
-      peak = std::max(peak, std::min(current, std::max(previous, next)));
-      previous = current;
-      current = next;
-    }
+    const float peak = PeakLevel(volume, background, offset, k_lo, k_hi);
     const std::size_t c = cell(i, j);
     amplitude[c] = peak;
     top[c] = peak > 0.0f
                  ? static_cast<float>(TopSurfaceUm(volume, background, offset, k_lo, k_hi, 0.5f * peak, dz))
                  : kNoSurface;
     ++fit.corridor_ascans;
-    if (options.require_shadow && !std::isnan(top[c])) {
-      // A metal needle hides what lies below its reflection; tissue goes on reflecting. Raw samples against
-      // the raw level at the surface (the background suppression would also remove a flat retina's own
-      // contrast); the window starts where the surface's bright run (>= half its level) ends.
-      const int k_top = std::clamp(static_cast<int>(std::ceil(top[c] / dz)), 0, K - 1);
-      const double surface = Sample(volume, offset + static_cast<std::size_t>(k_top));
-      int k_end = k_top;
-      while (k_end + 1 < K && Sample(volume, offset + static_cast<std::size_t>(k_end) + 1) >= 0.5 * surface)
-        ++k_end;
-      const int s0 = std::min(K - 1, k_end + 2);
-      const int s1 = std::min(K - 1, k_end + 2 + static_cast<int>(std::floor(options.shadow_depth_um / dz)));
-      double sum = 0.0;
-      for (int k = s0; k <= s1; ++k) sum += Sample(volume, offset + static_cast<std::size_t>(k));
-      if ((k_end - k_top) * dz > options.max_reflection_um ||
-          (s1 >= s0 && sum / (s1 - s0 + 1) > options.shadow_fraction * surface))
-        amplitude[c] = 0.0f;
+    if (options.require_shadow && !std::isnan(top[c]) && !Shadowed(volume, offset, top[c], dz, options)) {
+      amplitude[c] = 0.0f;
+      // The first surface from above is not the needle's (tissue goes on reflecting below it), but a needle
+      // inside the retina lies below the ILM and the layers above it: in the growth, the next reflections
+      // below are tried, each after the previous one's bright run, while they reach below_tissue_level of
+      // the shaft's level (a needle's; the retina's own layers reach 0.01-0.15 of it under the background
+      // suppression); the first that is dark below is the needle's surface. Never moves a surface up.
+      double surface_um = top[c];
+      for (int attempt = 0; below_tissue && attempt < 4; ++attempt) {
+        int k = std::clamp(static_cast<int>(std::ceil(surface_um / dz)), k_lo, k_hi);
+        while (k < k_hi && Suppressed(volume, background, offset, k + 1) > Suppressed(volume, background, offset, k))
+          ++k;
+        const double level = Suppressed(volume, background, offset, k);
+        while (k < k_hi && Suppressed(volume, background, offset, k + 1) >= 0.5 * level) ++k;
+        const float next_peak = PeakLevel(volume, background, offset, k + 1, k_hi);
+        if (!(next_peak > 0.0f && next_peak >= options.below_tissue_level * fit.shaft_level)) break;
+        surface_um = TopSurfaceUm(volume, background, offset, k + 1, k_hi, 0.5f * next_peak, dz);
+        if (std::isnan(surface_um)) break;
+        if (Shadowed(volume, offset, surface_um, dz, options)) {
+          top[c] = static_cast<float>(surface_um);
+          amplitude[c] = next_peak;
+          break;
+        }
+      }
     }
   };
   const double reference = std::max(options.reference_length_um, 3.0 * pitch_along);
@@ -483,7 +521,7 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
               options.track_depth_um;
           const int k_lo = std::clamp(static_cast<int>(std::floor((z_parent - step_um) / dz)), 0, K - 1);
           const int k_hi = std::clamp(static_cast<int>(std::ceil((z_parent + step_um) / dz)), 0, K - 1);
-          examine(in, jn, k_lo, k_hi);
+          examine(in, jn, k_lo, k_hi, /*below_tissue=*/true);
         }
         if (!(amplitude[n] >= footprint) || std::isnan(top[n])) continue;
         region[n] = 1;

@@ -5,6 +5,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -30,6 +31,12 @@ struct BevelledNeedle {
   double noise = 6.0;     // uniform noise amplitude
   int artefact_rows = 0;  // bright rows at the top of every A-scan (fixed-pattern reflection)
   std::uint64_t seed = 1;
+  // A retina (optional): a slab from its ILM, tissue_top_um at the tip's x and tilted along x (so that no
+  // depth row holds it everywhere), tissue_thickness_um deep: a bright ILM and RPE line (0.8 x level) and
+  // speckled layers between them (0.15-0.45 x level). The needle hides everything below its surface.
+  double tissue_top_um = std::numeric_limits<double>::quiet_NaN();
+  double tissue_slope_x = 0.2;
+  double tissue_thickness_um = 250.0;
 };
 
 Eigen::Vector3d Axis(double theta_z, double theta_y) {
@@ -94,6 +101,22 @@ void Render(const BevelledNeedle& n, const VolumeGeometry& g, Volume* volume) {
           };
           add(enter, n.glass ? 0.45 * n.level : n.level);
           if (n.glass) add(exit, 0.25 * n.level);
+        }
+      }
+      if (std::isfinite(n.tissue_top_um)) {
+        const double x = i * g.spacing_x_um, y = j * g.spacing_y_um;
+        double enter = std::numeric_limits<double>::infinity(), exit;
+        if (!RayInterval(n, x, y, &enter, &exit)) enter = std::numeric_limits<double>::infinity();
+        const double ilm = n.tissue_top_um + n.tissue_slope_x * (x - n.tip_um.x());
+        const double rpe = ilm + n.tissue_thickness_um;
+        std::uniform_real_distribution<double> speckle(0.15, 0.45);
+        for (int k = 0; k < g.samples_per_ascan; ++k) {
+          const double z = k * g.spacing_z_um;
+          if (z >= enter) break;  // the needle's shadow
+          const double e_ilm = (z - ilm) / psf, e_rpe = (z - rpe) / psf;
+          a[static_cast<std::size_t>(k)] += 0.8 * n.level * (std::exp(-0.5 * e_ilm * e_ilm) +
+                                                             std::exp(-0.5 * e_rpe * e_rpe));
+          if (z > ilm && z < rpe) a[static_cast<std::size_t>(k)] += speckle(rng) * n.level;
         }
       }
       std::uint8_t* out = data.data() + g.ascan_offset(i, j);
@@ -262,6 +285,28 @@ TEST_CASE("FitNeedleTip measures the elevation at 47 um lateral pitch with the n
                     << fit.elevation_slope_sigma * 180.0 / std::numbers::pi << " deg");
     CHECK(std::abs(error_deg) < 1.0);
   }
+}
+
+TEST_CASE("FitNeedleTip follows a needle inside the retina under the layers above it") {
+  // The tip 80 um under a tilted retina's ILM, the shaft behind it in the vitreous. Over the inserted part
+  // the first surface from above is the ILM, which is not dark below: the needle is its brightest
+  // reflection further down, with its shadow under it.
+  Case c{.needle = {}, .geometry = FineGeometry()};
+  c.needle.theta_y_rad = 0.5;
+  c.needle.tissue_top_um = c.needle.tip_um.z() - 80.0;
+  NeedleTipFitOptions options;
+  options.require_shadow = true;  // as the estimator sets it where the slice shows tissue
+  const NeedleTipFit fit = FitCase(c, 150.0, Eigen::Vector3d::Zero(), options);
+  REQUIRE_MESSAGE(fit.ok(), fit.message);
+  const Eigen::Vector3d e = ErrorAlongLateralDepth(fit, c.needle);
+  INFO("along " << e.x() << ", lateral " << e.y() << ", depth " << e.z());
+  CHECK(std::abs(e.x()) < 10.0);
+  CHECK(std::abs(e.y()) < 20.0);  // 14 um: the edge A-scans under tissue are partly needle, partly retina
+  CHECK(std::abs(e.z()) < 10.0);
+  // Without it the footprint ends where the needle enters the retina: the tip is found ~150 um short.
+  options.below_tissue_level = 1.0;
+  const NeedleTipFit short_fit = FitCase(c, 150.0, Eigen::Vector3d::Zero(), options);
+  if (short_fit.ok()) CHECK((short_fit.p_VN_um - c.needle.tip_um).norm() > 50.0);
 }
 
 TEST_CASE("FitNeedleTip measures a glass pipette's weaker double wall") {

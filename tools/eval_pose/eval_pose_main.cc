@@ -132,6 +132,7 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& op
                                                  {"shadow_depth_um", &fit.shadow_depth_um},
                                                  {"max_reflection_um", &fit.max_reflection_um},
                                                  {"shadow_fraction", &fit.shadow_fraction},
+                                                 {"below_tissue_level", &fit.below_tissue_level},
                                                  {"min_contrast_sigma", &fit.min_contrast_sigma},
                                                  {"border_pitches", &fit.border_pitches},
                                                  {"bevel_length_um", &fit.bevel_length_um},

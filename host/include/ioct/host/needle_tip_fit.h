@@ -16,7 +16,9 @@
 ///     surface of the A-scan it was reached from, so that a needle that bends or tapers away from the
 ///     prior's straight axis is followed and bright structures that do not touch the needle are not.
 ///     Optionally limited to an XY gate (NeedleFootprintGate) and to A-scans dark below their reflection
-///     (`require_shadow`): the estimator turns both on where the slice shows tissue.
+///     (`require_shadow`): the estimator turns both on where the slice shows tissue. Where the first surface
+///     from above is tissue (not dark below: the ILM over a needle inside the retina), the growth takes the
+///     next reflection below that reaches `below_tissue_level` of the shaft's level and is dark below.
 ///  4. The tip along the axis: the amplitude map (peaks inside the region, 0 outside) is sampled along lines
 ///     parallel to the axis; the tip is the last position where the profile reaches `end_level` of the
 ///     needle's own front part (the last `front_length` of the footprint, i.e. the bevel's level, not the
@@ -92,6 +94,10 @@ struct NeedleTipFitOptions {
   double shadow_depth_um = 80.0;
   double max_reflection_um = 100.0;
   double shadow_fraction = 0.2;  // 0.3 let the retina's nuclear layers under a bright ILM pass as shadow
+  /// A needle inside the retina: where the first surface from above is tissue (not dark below it), the
+  /// growth takes the top of the A-scan's brightest reflection instead when that peak reaches this share of
+  /// the shaft's level and is dark below (with require_shadow only). [0, 1]; 1 = never.
+  double below_tissue_level = 0.5;
   /// The end: where the profile along the axis falls below this share of the front part's level. (0, 1).
   double end_level = 0.5;
   /// Length of the needle's front part whose level the end is judged against, um; at least three
