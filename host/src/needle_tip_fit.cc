@@ -16,6 +16,12 @@ namespace ioct::host {
 namespace {
 
 constexpr float kNoSurface = std::numeric_limits<float>::quiet_NaN();
+// Steepest slope (optical depth per horizontal um) of the top surface near the end that the depth line
+// accepts: a bevel face descends at the needle's pitch plus the bevel angle, and the vitreous's optical
+// depth steepens it further (a 46 deg needle under n = 1.34 shows at 54 deg, its 20 deg bevel face at
+// ~72 deg: slope 3.0; 3.6 was measured on a simulated volume). It was 2 (63 deg), which cut the
+// extrapolation to the tip short by 30-100 um in depth on steep needles in tissue scenes. 6 = 80.5 deg.
+constexpr double kMaxFrontSlope = 6.0;
 
 NeedleTipFit Failed(NeedleTipFit fit, NeedleTipFitCode code, std::string message) {
   fit.code = code;
@@ -673,7 +679,7 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
     z0 = sz / sw;
     const double variance_t = stt / sw - (st / sw) * (st / sw);
     if (near >= 3 && variance_t > 0.25 * pitch_along * pitch_along) {
-      slope = std::clamp((stz / sw - (st / sw) * (sz / sw)) / variance_t, -2.0, 2.0);
+      slope = std::clamp((stz / sw - (st / sw) * (sz / sw)) / variance_t, -kMaxFrontSlope, kMaxFrontSlope);
       z0 = sz / sw - slope * st / sw;
     }
     values.clear();

@@ -287,6 +287,26 @@ TEST_CASE("FitNeedleTip measures the elevation at 47 um lateral pitch with the n
   }
 }
 
+TEST_CASE("FitNeedleTip extrapolates the depth down a steep bevel face") {
+  // A needle pitched 52 deg (as a 45 deg needle looks in the vitreous's optical depth): its bevel face, on
+  // top with the roll 0, descends at 72 deg (slope 3.1) to the tip on the underside. A depth line limited
+  // to slope 2 ended 18 / 28 um above the tip (roll 0 / 0.5); now 12 um below / 4 um above. The end along
+  // the axis lies 14-17 um beyond the tip on such a steep face, with either limit (the end level is
+  // judged in XY), and the depth follows it down the face: 3 um per um.
+  Case c{.needle = {}, .geometry = FineGeometry()};
+  c.needle.theta_y_rad = 0.9;
+  for (const double roll : {0.0, 0.5}) {
+    c.needle.roll_rad = roll;
+    const NeedleTipFit fit = FitCase(c, 150.0);
+    REQUIRE_MESSAGE(fit.ok(), fit.message);
+    const Eigen::Vector3d e = ErrorAlongLateralDepth(fit, c.needle);
+    INFO("roll " << roll << ": along " << e.x() << ", lateral " << e.y() << ", depth " << e.z());
+    CHECK(std::abs(e.x()) < 20.0);
+    CHECK(std::abs(e.y()) < 15.0);
+    CHECK(std::abs(e.z()) < 15.0);
+  }
+}
+
 TEST_CASE("FitNeedleTip follows a needle inside the retina under the layers above it") {
   // The tip 80 um under a tilted retina's ILM, the shaft behind it in the vitreous. Over the inserted part
   // the first surface from above is the ILM, which is not dark below: the needle is its brightest
