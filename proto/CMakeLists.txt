@@ -2,7 +2,8 @@
 set(IOCT_PROTO_FILES
   ${CMAKE_CURRENT_SOURCE_DIR}/ioct/v1/common.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/ioct/v1/bscan.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/ioct/v1/motion.proto)
+  ${CMAKE_CURRENT_SOURCE_DIR}/ioct/v1/motion.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/ioct/v1/operator.proto)
 
 add_library(ioct_proto_messages STATIC ${IOCT_PROTO_FILES})
 protobuf_generate(TARGET ioct_proto_messages LANGUAGE cpp

@@ -116,7 +116,8 @@ std::string Endpoint::ToString() const {
 // -------------------------------------------------------------------------------------------- Connection
 
 Connection::Connection(int fd, std::size_t max_message_bytes, std::string peer)
-    : fd_(fd), peer_(std::move(peer)), decoder_(std::make_unique<FrameDecoder>(max_message_bytes)) {
+    : fd_(fd), peer_(std::move(peer)), decoder_(std::make_unique<FrameDecoder>(max_message_bytes)),
+      max_send_bytes_(max_message_bytes) {
   SetNonBlocking(fd_);
   int one = 1;
   ::setsockopt(fd_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof(one));  // harmless failure on Unix sockets
@@ -126,7 +127,7 @@ Connection::~Connection() { Close(); }
 
 Connection::Connection(Connection&& other) noexcept
     : fd_(other.fd_), peer_(std::move(other.peer_)), decoder_(std::move(other.decoder_)),
-      payload_(std::move(other.payload_)) {
+      payload_(std::move(other.payload_)), max_send_bytes_(other.max_send_bytes_) {
   other.fd_ = -1;
 }
 
@@ -137,6 +138,7 @@ Connection& Connection::operator=(Connection&& other) noexcept {
     peer_ = std::move(other.peer_);
     decoder_ = std::move(other.decoder_);
     payload_ = std::move(other.payload_);
+    max_send_bytes_ = other.max_send_bytes_;
     other.fd_ = -1;
   }
   return *this;
@@ -181,7 +183,7 @@ LinkResult<Connection> Connection::Connect(const Endpoint& endpoint, std::size_t
 LinkStatus Connection::Send(const google::protobuf::MessageLite& message, std::chrono::milliseconds timeout) {
   if (fd_ < 0) return {LinkCode::kClosed, "send on a closed connection"};
   std::string frame;
-  if (LinkStatus s = EncodeFrame(message, decoder_->max_message_bytes(), &frame); !s.ok()) return s;
+  if (LinkStatus s = EncodeFrame(message, max_send_bytes_, &frame); !s.ok()) return s;
   const auto deadline = Clock::now() + timeout;
   std::size_t sent = 0;
   while (sent < frame.size()) {

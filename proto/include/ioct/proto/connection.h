@@ -42,7 +42,8 @@ class Connection {
   static LinkResult<Connection> Connect(const Endpoint& endpoint, std::size_t max_message_bytes,
                                         std::chrono::milliseconds timeout);
 
-  /// Frames and writes the whole message (partial writes retried) within `timeout`.
+  /// Frames and writes the whole message (partial writes retried) within `timeout`. kOversize when it is
+  /// larger than max_send_bytes() (the receive limit unless set_max_send_bytes() changed it).
   LinkStatus Send(const google::protobuf::MessageLite& message,
                   std::chrono::milliseconds timeout = std::chrono::milliseconds(1000));
 
@@ -50,6 +51,11 @@ class Connection {
   /// kTimeout leaves any partial frame buffered for the next call. kClosed at a frame boundary,
   /// kTruncated inside a frame, kOversize/kBadPrefix/kParse for bad bytes (then close the connection).
   LinkStatus Receive(google::protobuf::MessageLite* message, std::chrono::milliseconds timeout);
+
+  /// The send limit, for links whose directions differ (the operator API: 64 KiB commands in, 16 MiB
+  /// images out). Defaults to the receive limit given at construction.
+  void set_max_send_bytes(std::size_t bytes) { max_send_bytes_ = bytes; }
+  std::size_t max_send_bytes() const { return max_send_bytes_; }
 
   /// True when a complete frame is already buffered (Receive will not block).
   bool HasBufferedFrame() const;
@@ -64,6 +70,7 @@ class Connection {
   std::string peer_;
   std::unique_ptr<FrameDecoder> decoder_;
   std::string payload_;
+  std::size_t max_send_bytes_ = 0;
 };
 
 /// A listening socket. Move-only; closes (and unlinks a Unix socket path) on destruction.

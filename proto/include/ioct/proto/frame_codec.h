@@ -20,6 +20,8 @@ namespace ioct::proto {
 /// Maximum message sizes per kind of connection (bytes).
 inline constexpr std::size_t kMaxBScanMessageBytes = 16u << 20;   ///< microscope -> host
 inline constexpr std::size_t kMaxMotionMessageBytes = 64u << 10;  ///< host <-> controller
+inline constexpr std::size_t kMaxOperatorStreamBytes = 16u << 20;   ///< host -> operator (state, images)
+inline constexpr std::size_t kMaxOperatorCommandBytes = 64u << 10;  ///< operator -> host (commands)
 
 /// Appends the varint32 size prefix and the serialised message to `out`.
 /// Fails (kOversize) when the message is larger than `max_message_bytes`.

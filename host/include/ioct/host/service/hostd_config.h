@@ -1,0 +1,110 @@
+#pragma once
+/// @file The configuration of ioct-hostd (issue 13): a JSON file whose keys each carry their unit. Every
+/// key is checked before anything starts: an unknown key, a value of the wrong type or outside its range
+/// is refused with the key's full name, the value found and what is accepted, e.g.
+///   "replay.rate_hz: -1 is out of range; accepted: a number in (0, 1000]".
+/// The keys, their units and defaults: docs/host_service.md, section "ioct-hostd"; an example that the
+/// tests load: host/service/examples/hostd_replay.json.
+///
+/// Relative paths in the file (models, key file, replay, log) are taken relative to the directory of the
+/// config file, so a config and its files can move together.
+
+#include <chrono>
+#include <cstddef>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
+
+#include "ioct/host/segmenter.h"
+
+namespace ioct::host::service {
+
+/// A live microscope streaming B-scans to the host (bscan.proto).
+struct MicroscopeConfig {
+  std::string endpoint;  ///< where the host listens for it, "tcp:HOST:PORT" or "unix:PATH"
+  std::chrono::milliseconds volume_timeout{5000};  ///< `volume_timeout_ms`: no volume within this is a fault
+};
+
+/// The motion controller (motion.proto).
+struct ControllerConfig {
+  std::string endpoint;  ///< the controller's listening endpoint
+};
+
+/// The two segmentation networks, as ioct-host takes them (--projection-model, --bscan-model, --engine,
+/// --device, --threads).
+struct ModelsConfig {
+  std::string projection_model;  ///< .onnx (OpenCV DNN) or .pt (libtorch); default: the repository's models
+  std::string bscan_model;       ///< a model file or "classical" (intensity_bscan_classifier.h)
+  SegmenterEngine engine = SegmenterEngine::kOpenCvDnn;
+  SegmenterDevice device = SegmenterDevice::kCpu;
+  int threads = 2;               ///< CPU threads for inference and the projection, [1, 64]
+  bool fit_tip_in_volume = true; ///< the 3-D tip fit in the raw intensities (needle_tip_fit.h)
+  /// The options of the projection network (model_path = projection_model).
+  SegmenterOptions ProjectionOptions() const;
+  /// The options of the B-scan classes' source (model_path = bscan_model).
+  SegmenterOptions BScanOptions() const;
+};
+
+/// How volume points map to the robot.
+struct RegistrationConfig {
+  enum class Method { kOnline };  ///< registration.h: rotation from each pose, anchored at the measured tip
+  Method method = Method::kOnline;
+  /// The needle tip's offset in the needle frame N from the point the robot reports (a calibration's
+  /// result), um: `tip_offset_N_um` [x, y, z], each |.| <= 5000.
+  Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
+};
+
+/// The surgeon's approval: the key shared with the controller (approval_token.h).
+struct ApprovalConfig {
+  std::string key_file;  ///< hex key file, mode 0600 (ApprovalKey::FromFile); required with a controller
+};
+
+/// The operator API's listening side (operator_server.h).
+struct OperatorConfig {
+  std::string listen = "tcp:127.0.0.1:7320";  ///< endpoint the operator clients connect to
+  int max_clients = 4;                         ///< connected clients at once, [1, 64]
+  std::chrono::milliseconds state_period{500}; ///< `state_period_ms`: state resent at least this often
+};
+
+/// Recorded volumes served instead of a microscope (volume_replay.h).
+struct ReplayConfig {
+  std::string path;     ///< a volume file or a directory of them (.nrrd/.nhdr, .npz, .vol)
+  double rate_hz = 2.0; ///< volumes per second, (0, 1000]
+  bool once = false;    ///< play the files once, then stop serving volumes (the service goes on)
+};
+
+/// Where the log goes besides stderr.
+struct LogConfig {
+  std::string file;  ///< appended to; empty: stderr only
+};
+
+/// The whole configuration. Exactly one volume source: `microscope` or `replay` (the command line's
+/// --replay sets or overrides `replay`).
+struct HostdConfig {
+  std::optional<MicroscopeConfig> microscope;
+  std::optional<ControllerConfig> controller;
+  ModelsConfig models;
+  RegistrationConfig registration;
+  ApprovalConfig approval;
+  OperatorConfig operator_api;
+  std::optional<ReplayConfig> replay;
+  LogConfig log;
+
+  /// Checks what spans keys: a volume source, the approval key with a controller. Throws
+  /// std::invalid_argument naming the keys.
+  void Validate() const;
+};
+
+/// Parses a configuration document. `base_directory`: what relative paths are relative to (the config
+/// file's directory; "" leaves them as they are). Throws std::invalid_argument naming the key, the value
+/// and the accepted range for the first error found. Does not open any of the files it names, and does
+/// not call HostdConfig::Validate() (the command line may still add the replay).
+HostdConfig ParseHostdConfig(const nlohmann::json& document, const std::string& base_directory);
+
+/// Reads and parses `path` (ParseHostdConfig with the file's directory). Throws std::invalid_argument
+/// for an unreadable file, a JSON syntax error (with its position) or an invalid key, each naming `path`.
+HostdConfig LoadHostdConfig(const std::string& path);
+
+}  // namespace ioct::host::service
