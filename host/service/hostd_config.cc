@@ -181,7 +181,7 @@ RegistrationConfig ParseRegistration(Section section) {
 
 ApprovalConfig ParseApproval(Section section, const std::string& base) {
   ApprovalConfig config;
-  config.key_file = Resolve(section.Text("key_file", ""), base);
+  config.key_file = Resolve(section.Text("key_file", "", true), base);  // "": none (no controller)
   section.Finish();
   return config;
 }

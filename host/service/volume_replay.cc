@@ -103,7 +103,7 @@ bool VolumeReplay::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjecti
       next_due_ = std::max(next_due_ + period, Clock::now());
     } else {
       skipped_.push_back({file, status.message()});
-      if (log_) log_("replay: skipping " + file + ": " + status.message());
+      if (log_) log_("replay: skipped an unreadable file: " + skipped_.back().Describe());
     }
     if (pass_ends) {
       if (read_in_pass_ == 0) {

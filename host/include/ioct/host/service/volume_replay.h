@@ -46,6 +46,8 @@ struct ReplayedVolume {
 struct SkippedFile {
   std::string file;
   std::string reason;  ///< the reader's message
+  /// "FILE: REASON", or the reason alone when it names the file already.
+  std::string Describe() const { return reason.rfind(file, 0) == 0 ? reason : file + ": " + reason; }
 };
 
 /// The replay. Acquire() is called from one thread (the service's acquisition loop); RequestStop() may be
