@@ -90,6 +90,7 @@ class Section {
 
   // An endpoint string ("tcp:HOST:PORT" or "unix:PATH"), checked by the link's own parser.
   std::string EndpointText(const std::string& key, const std::string& fallback) {
+    if (!Has(key) && fallback.empty()) return "";
     const std::string text = Text(key, fallback);
     const auto parsed = ioct::proto::Endpoint::Parse(text);
     if (!parsed.ok()) Fail(Key(key), json(text), "\"tcp:HOST:PORT\" or \"unix:PATH\" (" + parsed.status().message() + ")");
@@ -140,6 +141,7 @@ MicroscopeConfig ParseMicroscope(Section section) {
 ControllerConfig ParseController(Section section) {
   ControllerConfig config;
   config.endpoint = section.EndpointText("endpoint", "");
+  if (config.endpoint.empty()) Section::Fail(section.Key("endpoint"), json(nullptr), "an endpoint string");
   section.Finish();
   return config;
 }
