@@ -77,7 +77,8 @@ class Section {
   }
 
   // One of `choices` (strings).
-  std::string Choice(const std::string& key, const std::string& fallback, std::initializer_list<const char*> choices) {
+  std::string Choice(const std::string& key, const std::string& fallback,
+                     std::initializer_list<const char*> choices) {
     if (!Has(key)) return fallback;
     const json& value = object_[key];
     std::string accepted;
@@ -93,7 +94,8 @@ class Section {
     if (!Has(key) && fallback.empty()) return "";
     const std::string text = Text(key, fallback);
     const auto parsed = ioct::proto::Endpoint::Parse(text);
-    if (!parsed.ok()) Fail(Key(key), json(text), "\"tcp:HOST:PORT\" or \"unix:PATH\" (" + parsed.status().message() + ")");
+    if (!parsed.ok())
+      Fail(Key(key), json(text), "\"tcp:HOST:PORT\" or \"unix:PATH\" (" + parsed.status().message() + ")");
     return text;
   }
 
@@ -109,8 +111,8 @@ class Section {
       if (std::find(known_.begin(), known_.end(), key) != known_.end()) continue;
       std::string accepted;
       for (const std::string& k : known_) accepted += (accepted.empty() ? "" : ", ") + k;
-      throw std::invalid_argument(Key(key) + ": unknown key; accepted in " + (name_.empty() ? "the document" : name_) +
-                                  ": " + accepted);
+      throw std::invalid_argument(Key(key) + ": unknown key; accepted in " +
+                                  (name_.empty() ? "the document" : name_) + ": " + accepted);
     }
   }
 
@@ -157,7 +159,8 @@ ModelsConfig ParseModels(Section section, const std::string& base) {
   config.threads = section.Integer("threads", 2, 1, 64);
   const std::string extension = config.engine == SegmenterEngine::kOpenCvDnn ? ".onnx" : ".pt";
   const std::string models = IOCT_HOST_MODELS_DIR;
-  config.projection_model = Resolve(section.Text("projection_model", models + "/projection" + extension), base);
+  config.projection_model =
+      Resolve(section.Text("projection_model", models + "/projection" + extension), base);
   config.bscan_model = Resolve(section.Text("bscan_model", models + "/bscan" + extension), base);
   config.fit_tip_in_volume = section.Boolean("fit_tip_in_volume", true);
   section.Finish();
@@ -228,11 +231,13 @@ void HostdConfig::Validate() const {
   if (microscope && replay)
     throw std::invalid_argument("microscope and replay: both set; accepted: one volume source");
   if (!microscope && !replay)
-    throw std::invalid_argument("microscope, replay: neither set; accepted: microscope.endpoint or replay.path "
-                                "(or --replay PATH)");
+    throw std::invalid_argument(
+        "microscope, replay: neither set; accepted: microscope.endpoint or replay.path "
+        "(or --replay PATH)");
   if (controller && approval.key_file.empty())
-    throw std::invalid_argument("approval.key_file: missing; accepted: the key file shared with the controller "
-                                "(required with controller.endpoint)");
+    throw std::invalid_argument(
+        "approval.key_file: missing; accepted: the key file shared with the controller "
+        "(required with controller.endpoint)");
 }
 
 HostdConfig ParseHostdConfig(const nlohmann::json& document, const std::string& base_directory) {

@@ -33,6 +33,7 @@
 #include "ioct/host/service/hostd_config.h"
 #include "ioct/host/service/operator_images.h"
 #include "ioct/host/service/operator_server.h"
+#include "ioct/host/service/replay_service.h"
 #include "ioct/host/service/volume_replay.h"
 #include "ioct/host/workflow.h"
 #include "ioct/proto/approval_token.h"
@@ -115,8 +116,8 @@ class Log {
     std::tm utc{};
     gmtime_r(&seconds, &utc);
     char stamp[96];
-    std::snprintf(stamp, sizeof(stamp), "%04d-%02d-%02dT%02d:%02d:%02d.%03lldZ", utc.tm_year + 1900, utc.tm_mon + 1,
-                  utc.tm_mday, utc.tm_hour, utc.tm_min, utc.tm_sec, ms);
+    std::snprintf(stamp, sizeof(stamp), "%04d-%02d-%02dT%02d:%02d:%02d.%03lldZ", utc.tm_year + 1900,
+                  utc.tm_mon + 1, utc.tm_mday, utc.tm_hour, utc.tm_min, utc.tm_sec, ms);
     const std::lock_guard<std::mutex> lock(mutex_);
     std::cerr << stamp << " ioct-hostd: " << line << std::endl;
     if (file_) file_ << stamp << " ioct-hostd: " << line << std::endl;
@@ -131,48 +132,13 @@ std::int64_t HostNs(Clock::time_point t) {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
 }
 
-void SetPoint(const Eigen::Vector3d& p, ioct::v1::Point3Um* point) {
-  point->set_x_um(p.x());
-  point->set_y_um(p.y());
-  point->set_z_um(p.z());
-}
-
-// What the acquisition thread hands to the service loop per volume.
-struct VolumeResult {
-  ioct::v1::VolumeInfo volume;
-  ioct::v1::PoseEstimate pose;
-  std::shared_ptr<const service::ImageSnapshot> images;
-  ioct::host::VolumeGeometry geometry;
-};
-
 // The acquisition thread's output, read by the service loop.
 struct Mailbox {
   std::mutex mutex;
-  std::deque<VolumeResult> results;
+  std::deque<service::VolumeResult> results;
   std::deque<ioct::v1::ServiceFault> faults;
   std::optional<std::string> finished;  // why the source stopped serving volumes
 };
-
-ioct::v1::PoseEstimate PoseMessage(const ioct::host::NeedlePose& pose, std::uint64_t volume_id, double estimate_ms) {
-  ioct::v1::PoseEstimate out;
-  out.set_volume_id(volume_id);
-  out.set_code(ioct::host::PoseCodeName(pose.code));
-  out.set_message(pose.message);
-  out.set_estimate_ms(estimate_ms);
-  if (!pose.ok()) return out;
-  SetPoint(pose.p_VN_um, out.mutable_tip_v_um());
-  SetPoint(pose.p_VN_geometric_um, out.mutable_tip_geometric_v_um());
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) out.add_tip_covariance_v_um2(pose.tip_covariance_um2(r, c));
-  out.set_theta_z_rad(pose.theta_z_rad);
-  out.set_theta_y_rad(pose.theta_y_rad);
-  out.set_theta_z_sigma_rad(pose.theta_z_sigma_rad);
-  out.set_theta_y_sigma_rad(pose.theta_y_sigma_rad);
-  SetPoint(pose.direction_V, out.mutable_direction_v());
-  out.set_ilm_found_at_tip(pose.ilm_found_at_tip);
-  out.set_ilm_depth_at_tip_um(pose.ilm_depth_at_tip_um);
-  return out;
-}
 
 // Acquires, estimates and posts every volume until the source stops (finished or RequestStop()).
 void Acquisition(service::VolumeReplay* replay, ioct::host::NeedlePoseEstimator* estimator, Mailbox* mailbox,
@@ -202,28 +168,13 @@ void Acquisition(service::VolumeReplay* replay, ioct::host::NeedlePoseEstimator*
     const auto start = Clock::now();
     estimator->Estimate(volume, nullptr, &pose);
     const double estimate_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-    VolumeResult result;
-    ioct::v1::VolumeInfo& info = result.volume;
-    const ioct::host::VolumeGeometry& g = volume.geometry();
-    info.set_volume_id(served.volume_id);
-    info.set_source("replay:" + served.file);
-    info.set_has_acquisition_time(false);  // recorded files carry none
-    info.set_received_host_ns(HostNs(served.served));
-    info.set_ascan_count(static_cast<std::uint32_t>(g.ascan_count));
-    info.set_bscan_count(static_cast<std::uint32_t>(g.bscan_count));
-    info.set_samples_per_ascan(static_cast<std::uint32_t>(g.samples_per_ascan));
-    info.set_spacing_x_um(g.spacing_x_um);
-    info.set_spacing_y_um(g.spacing_y_um);
-    info.set_spacing_z_um(g.spacing_z_um);
-    for (int j : volume.LostBScans()) info.add_lost_bscans(static_cast<std::uint32_t>(j));
-    result.pose = PoseMessage(pose, served.volume_id, estimate_ms);
-    result.images = std::make_shared<const service::ImageSnapshot>(
-        service::SnapshotFromEstimate(*estimator, volume, pose, served.volume_id));
-    result.geometry = g;
+    service::VolumeResult result = service::MakeReplayResult(served, volume, *estimator, pose, estimate_ms);
     std::ostringstream line;
-    line << "volume " << served.volume_id << " (" << served.file << "): pose " << ioct::host::PoseCodeName(pose.code);
+    line << "volume " << served.volume_id << " (" << served.file << "): pose "
+         << ioct::host::PoseCodeName(pose.code);
     if (pose.ok()) {
-      line << ", tip (" << pose.p_VN_um.x() << ", " << pose.p_VN_um.y() << ", " << pose.p_VN_um.z() << ") um in V";
+      line << ", tip (" << pose.p_VN_um.x() << ", " << pose.p_VN_um.y() << ", " << pose.p_VN_um.z()
+           << ") um in V";
     } else {
       line << " (" << pose.message << ")";
     }
@@ -237,216 +188,22 @@ void Acquisition(service::VolumeReplay* replay, ioct::host::NeedlePoseEstimator*
   }
 }
 
-ioct::v1::CommandReply Outcome(std::uint64_t id, ioct::v1::CommandOutcome outcome, const std::string& message) {
-  ioct::v1::CommandReply reply;
-  reply.set_command_id(id);
-  reply.set_ok(outcome == ioct::v1::COMMAND_OUTCOME_DONE);
-  reply.set_outcome(outcome);
-  reply.set_message(message);
-  return reply;
+// Applies what the acquisition thread posted; true when the state changed.
+bool TakeMail(Mailbox* mailbox, service::ReplayService* loop) {
+  std::deque<service::VolumeResult> results;
+  std::deque<ioct::v1::ServiceFault> faults;
+  std::optional<std::string> finished;
+  {
+    const std::lock_guard<std::mutex> lock(mailbox->mutex);
+    results.swap(mailbox->results);
+    faults.swap(mailbox->faults);
+    finished.swap(mailbox->finished);  // taken once
+  }
+  for (service::VolumeResult& result : results) loop->AddVolume(std::move(result));
+  for (ioct::v1::ServiceFault& fault : faults) loop->AddFault(std::move(fault));
+  if (finished) loop->SourceFinished(*finished);
+  return !results.empty() || !faults.empty() || finished.has_value();
 }
-
-// The service loop's state: the workflow, the latest volume, pose and images, and the target.
-class ReplayService {
- public:
-  ReplayService(const service::HostdConfig& config, Log* log)
-      : config_(config), log_(log), workflow_([log](const std::string& line) { (*log)(line); }) {
-    state_.set_mode("replay");
-    ioct::v1::ControllerSummary* controller = state_.mutable_controller();
-    controller->set_configured(config.controller.has_value());
-    controller->set_connected(false);
-    controller->set_message(config.controller ? "controller " + config.controller->endpoint +
-                                                    " configured, but this ioct-hostd has no navigation session "
-                                                    "to drive it: not connected"
-                                              : "no controller configured (replay)");
-    ioct::v1::ClockOffset* offset = state_.mutable_clock_offset();
-    offset->set_known(false);
-    offset->set_method("none: replayed files carry no acquisition time (NRRD, .npz and .vol hold none)");
-    (void)workflow_.Handle(ioct::host::WorkflowEvent::kStart, 0, "replay of " + config.replay->path);
-  }
-
-  // Applies what the acquisition thread posted; true when the state changed.
-  bool TakeMail(Mailbox* mailbox) {
-    std::deque<VolumeResult> results;
-    std::deque<ioct::v1::ServiceFault> faults;
-    std::optional<std::string> finished;
-    {
-      const std::lock_guard<std::mutex> lock(mailbox->mutex);
-      results.swap(mailbox->results);
-      faults.swap(mailbox->faults);
-      finished = mailbox->finished;
-    }
-    bool changed = !results.empty() || !faults.empty();
-    for (VolumeResult& result : results) {
-      using ioct::host::WorkflowEvent;
-      using ioct::host::WorkflowState;
-      if (workflow_.state() == WorkflowState::kAcquire) {
-        (void)workflow_.Handle(WorkflowEvent::kVolumeAcquired, 0, "volume " + std::to_string(result.volume.volume_id()));
-      }
-      if (workflow_.state() == WorkflowState::kEstimate) {
-        const bool ok = result.pose.code() == "ok";
-        (void)workflow_.Handle(ok ? WorkflowEvent::kPoseEstimated : WorkflowEvent::kPoseFailed, 0,
-                               "volume " + std::to_string(result.volume.volume_id()) + ": " + result.pose.code());
-      }
-      *state_.mutable_volume() = std::move(result.volume);
-      *state_.mutable_pose() = std::move(result.pose);
-      state_.set_volumes_received(state_.volumes_received() + 1);
-      images_ = std::move(result.images);
-      geometry_ = result.geometry;
-    }
-    for (ioct::v1::ServiceFault& fault : faults) *state_.add_faults() = std::move(fault);
-    constexpr int kMaxFaults = 16;
-    while (state_.faults_size() > kMaxFaults) state_.mutable_faults()->DeleteSubrange(0, 1);
-    if (finished && !state_.source_finished()) {
-      state_.set_source_finished(true);
-      (*log_)(*finished + "; the service goes on (operator API, last images)");
-      changed = true;
-    }
-    return changed;
-  }
-
-  // Answers one command; true when the state changed.
-  bool Handle(const service::ReceivedCommand& received, service::OperatorServer* server) {
-    const ioct::v1::OperatorCommand& command = received.command;
-    const std::uint64_t id = command.command_id();
-    using Body = ioct::v1::OperatorCommand::BodyCase;
-    ioct::v1::CommandReply reply;
-    bool changed = false;
-    if (id == 0) {
-      reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, "command_id 0: accepted ids are > 0");
-    } else {
-      switch (command.body_case()) {
-        case Body::kImage:
-          reply = Image(id, command.image());
-          break;
-        case Body::kSelectTarget:
-          reply = SelectTarget(id, command.select_target(), &changed);
-          break;
-        case Body::kAbort:
-          reply = Abort(id, command.abort().reason(), &changed);
-          break;
-        case Body::kApprovePlan:
-        case Body::kCalibrate:
-        case Body::kRetract:
-          reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_REFUSED, MotionRefusal());
-          break;
-        case Body::kRejectPlan:
-          reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_REFUSED,
-                          "no plan " + std::to_string(command.reject_plan().plan_id()) +
-                              " is waiting for approval (no plans without a controller)");
-          break;
-        default:
-          reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, "command without a body");
-      }
-    }
-    if (command.body_case() != Body::kImage || !reply.ok()) {
-      (*log_)("command " + std::to_string(id) + " from " + received.peer + " (" + BodyName(command) + "): " +
-              (reply.ok() ? "done" : "not done") + ": " + reply.message());
-    }
-    server->Reply(received.client_id, reply);
-    return changed;
-  }
-
-  ioct::v1::ServiceState& NextState() {
-    state_.set_sequence(state_.sequence() + 1);
-    state_.set_workflow_state(ioct::host::WorkflowStateName(workflow_.state()));
-    state_.set_host_ns(HostNs(Clock::now()));
-    return state_;
-  }
-
- private:
-  static std::string BodyName(const ioct::v1::OperatorCommand& command) {
-    using Body = ioct::v1::OperatorCommand::BodyCase;
-    switch (command.body_case()) {
-      case Body::kSelectTarget: return "select_target";
-      case Body::kApprovePlan: return "approve_plan " + std::to_string(command.approve_plan().plan_id());
-      case Body::kRejectPlan: return "reject_plan " + std::to_string(command.reject_plan().plan_id());
-      case Body::kAbort: return "abort";
-      case Body::kCalibrate: return "calibrate";
-      case Body::kRetract: return "retract";
-      case Body::kImage: return "image";
-      default: return "empty";
-    }
-  }
-
-  std::string MotionRefusal() const {
-    if (!config_.controller)
-      return "refused: no controller is configured (controller.endpoint), so nothing can move; ioct-hostd is "
-             "serving a replay";
-    return "refused: controller " + config_.controller->endpoint +
-           " is configured, but this ioct-hostd has no navigation session to drive it yet";
-  }
-
-  ioct::v1::CommandReply Image(std::uint64_t id, const ioct::v1::ImageRequest& request) const {
-    if (!images_) return Outcome(id, ioct::v1::COMMAND_OUTCOME_UNAVAILABLE, "no volume has been processed yet");
-    ioct::v1::CommandReply reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE, "");
-    std::string why;
-    if (!service::MakeOperatorImage(*images_, request, reply.mutable_image(), &why)) {
-      const bool invalid = request.max_width_px() > service::kMaxOperatorImageWidthPx ||
-                           (request.kind() != ioct::v1::IMAGE_KIND_AXIAL_PROJECTION &&
-                            request.kind() != ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN);
-      return Outcome(id, invalid ? ioct::v1::COMMAND_OUTCOME_INVALID : ioct::v1::COMMAND_OUTCOME_UNAVAILABLE, why);
-    }
-    reply.set_message("volume " + std::to_string(reply.image().volume_id()) + ", " +
-                      std::to_string(reply.image().width_px()) + " x " + std::to_string(reply.image().height_px()) +
-                      " px");
-    return reply;
-  }
-
-  ioct::v1::CommandReply SelectTarget(std::uint64_t id, const ioct::v1::SelectTarget& select, bool* changed) {
-    if (workflow_.state() != ioct::host::WorkflowState::kWaitForTarget)
-      return Outcome(id, ioct::v1::COMMAND_OUTCOME_REFUSED,
-                     std::string("no target can be picked in workflow state ") +
-                         ioct::host::WorkflowStateName(workflow_.state()) + " (a needle pose comes first)");
-    Eigen::Vector3d p_V_um;
-    if (select.has_target_v_um()) {
-      p_V_um = {select.target_v_um().x_um(), select.target_v_um().y_um(), select.target_v_um().z_um()};
-      const Eigen::Vector3d extent_um((geometry_.ascan_count - 1) * geometry_.spacing_x_um,
-                                      (geometry_.bscan_count - 1) * geometry_.spacing_y_um,
-                                      (geometry_.samples_per_ascan - 1) * geometry_.spacing_z_um);
-      if (!p_V_um.allFinite() || (p_V_um.array() < 0.0).any() || (p_V_um.array() > extent_um.array()).any()) {
-        std::ostringstream out;
-        out << "target (" << p_V_um.x() << ", " << p_V_um.y() << ", " << p_V_um.z()
-            << ") um is outside the volume; accepted: [0, " << extent_um.x() << "] x [0, " << extent_um.y()
-            << "] x [0, " << extent_um.z() << "] um in V";
-        return Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, out.str());
-      }
-    } else if (select.has_bscan_pixel()) {
-      std::string why;
-      if (!service::VolumePointFromBScanPixel(*images_, select.bscan_pixel(), &p_V_um, &why))
-        return Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, why);
-    } else {
-      return Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, "select_target without target_V_um or bscan_pixel");
-    }
-    state_.set_has_target(true);
-    SetPoint(p_V_um, state_.mutable_target_v_um());
-    *changed = true;
-    std::ostringstream out;
-    out << "target (" << p_V_um.x() << ", " << p_V_um.y() << ", " << p_V_um.z()
-        << ") um in V recorded; no plan: without a controller the volume is not registered to a robot";
-    ioct::v1::CommandReply reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE, out.str());
-    SetPoint(p_V_um, reply.mutable_target_v_um());
-    return reply;
-  }
-
-  ioct::v1::CommandReply Abort(std::uint64_t id, const std::string& reason, bool* changed) {
-    if (workflow_.state() == ioct::host::WorkflowState::kAborted)
-      return Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE, "already aborted");
-    (void)workflow_.Handle(ioct::host::WorkflowEvent::kAbort, 0, "operator: " + reason);
-    state_.set_has_target(false);
-    state_.clear_target_v_um();
-    *changed = true;
-    return Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE,
-                   "aborted (" + reason + "); no motion was in progress: no controller is driven");
-  }
-
-  const service::HostdConfig& config_;
-  Log* log_;
-  ioct::host::WorkflowStateMachine workflow_;
-  ioct::v1::ServiceState state_;
-  std::shared_ptr<const service::ImageSnapshot> images_;
-  ioct::host::VolumeGeometry geometry_;
-};
 
 // Checks the parts of the config that need files or devices, in the order a reader of the config expects.
 std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const service::ModelsConfig& models) {
@@ -454,9 +211,9 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const service::Mo
     ioct::host::NeedlePoseOptions options;
     options.threads = models.threads;
     options.fit_tip_in_volume = models.fit_tip_in_volume;
-    return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(models.ProjectionOptions()),
-                                                             ioct::host::MakeBScanClasses(models.BScanOptions()),
-                                                             options);
+    return std::make_unique<ioct::host::NeedlePoseEstimator>(
+        ioct::host::MakeSegmenter(models.ProjectionOptions()),
+        ioct::host::MakeBScanClasses(models.BScanOptions()), options);
   } catch (const std::exception& error) {
     throw std::invalid_argument(std::string("models: ") + error.what());
   }
@@ -476,8 +233,9 @@ int Run(const Arguments& arguments) {
   if (arguments.replay_rate_hz) config.replay->rate_hz = *arguments.replay_rate_hz;
   config.Validate();
   if (!config.replay)
-    throw std::invalid_argument("microscope.endpoint: this ioct-hostd serves replays only (the live microscope "
-                                "comes with the navigation session); accepted: replay.path or --replay PATH");
+    throw std::invalid_argument(
+        "microscope.endpoint: this ioct-hostd serves replays only (the live microscope "
+        "comes with the navigation session); accepted: replay.path or --replay PATH");
   if (!config.approval.key_file.empty()) {
     try {
       (void)ioct::proto::ApprovalKey::FromFile(config.approval.key_file);
@@ -507,7 +265,8 @@ int Run(const Arguments& arguments) {
   server_options.max_clients = config.operator_api.max_clients;
   std::unique_ptr<service::OperatorServer> server;
   try {
-    server = std::make_unique<service::OperatorServer>(server_options, [&log](const std::string& line) { log(line); });
+    server = std::make_unique<service::OperatorServer>(server_options,
+                                                       [&log](const std::string& line) { log(line); });
   } catch (const std::exception& error) {
     throw std::invalid_argument(std::string("operator.listen: ") + error.what());
   }
@@ -516,7 +275,8 @@ int Run(const Arguments& arguments) {
       std::to_string(config.replay->rate_hz) + " Hz" + (config.replay->once ? ", once" : ", in a loop") +
       "; clock offset: none (replayed files carry no acquisition time)");
   if (config.controller)
-    log("controller " + config.controller->endpoint + " configured but not driven: no navigation session in "
+    log("controller " + config.controller->endpoint +
+        " configured but not driven: no navigation session in "
         "this build; motion commands are refused");
 
   std::atomic<int> stop_signal{0};
@@ -526,10 +286,13 @@ int Run(const Arguments& arguments) {
     server->Wake();
   });
   Mailbox mailbox;
-  ReplayService loop(config, &log);
+  service::ReplayService loop(
+      config.replay->path,
+      config.controller ? std::optional<std::string>(config.controller->endpoint) : std::nullopt,
+      [&log](const std::string& line) { log(line); });
   std::thread acquisition(Acquisition, &replay, estimator.get(), &mailbox, server.get(), &log);
 
-  server->PublishState(loop.NextState());
+  server->PublishState(loop.NextState(HostNs(Clock::now())));
   auto last_publish = Clock::now();
   const auto period = config.operator_api.state_period;
   std::vector<service::ReceivedCommand> commands;
@@ -537,10 +300,11 @@ int Run(const Arguments& arguments) {
     commands.clear();
     (void)server->WaitForCommands(std::min<std::chrono::milliseconds>(period, std::chrono::milliseconds(100)),
                                   &commands);
-    bool changed = loop.TakeMail(&mailbox);
-    for (const service::ReceivedCommand& command : commands) changed = loop.Handle(command, server.get()) || changed;
+    bool changed = TakeMail(&mailbox, &loop);
+    for (const service::ReceivedCommand& command : commands)
+      server->Reply(command.client_id, loop.Handle(command.command, command.peer, &changed));
     if (changed || Clock::now() - last_publish >= period) {
-      server->PublishState(loop.NextState());
+      server->PublishState(loop.NextState(HostNs(Clock::now())));
       last_publish = Clock::now();
     }
   }

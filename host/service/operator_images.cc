@@ -3,10 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
-#include <vector>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 namespace ioct::host::service {
 namespace {
@@ -15,7 +14,8 @@ namespace {
 cv::Size ShownSize(cv::Size full, std::uint32_t max_width_px) {
   if (max_width_px == 0 || static_cast<int>(max_width_px) >= full.width) return full;
   const int width = static_cast<int>(max_width_px);
-  const int height = std::max(1, static_cast<int>(std::lround(static_cast<double>(full.height) * width / full.width)));
+  const int height =
+      std::max(1, static_cast<int>(std::lround(static_cast<double>(full.height) * width / full.width)));
   return {width, height};
 }
 
@@ -27,8 +27,9 @@ void SetPoint(double x, double y, double z, ioct::v1::Point3Um* point) {
 
 }  // namespace
 
-ImageSnapshot SnapshotFromEstimate(const ioct::host::NeedlePoseEstimator& estimator, const ioct::host::Volume& volume,
-                                   const ioct::host::NeedlePose& pose, std::uint64_t volume_id) {
+ImageSnapshot SnapshotFromEstimate(const ioct::host::NeedlePoseEstimator& estimator,
+                                   const ioct::host::Volume& volume, const ioct::host::NeedlePose& pose,
+                                   std::uint64_t volume_id) {
   ImageSnapshot snapshot;
   snapshot.volume_id = volume_id;
   snapshot.full_scale = volume.sample_type() == ioct::host::SampleType::kUint8 ? 255.0 : 65535.0;
@@ -46,8 +47,15 @@ ImageSnapshot SnapshotFromEstimate(const ioct::host::NeedlePoseEstimator& estima
   return snapshot;
 }
 
-bool MakeOperatorImage(const ImageSnapshot& snapshot, const ioct::v1::ImageRequest& request, ioct::v1::Image* image,
-                       std::string* why) {
+bool MakeOperatorImage(const ImageSnapshot& snapshot, const ioct::v1::ImageRequest& request,
+                       ioct::v1::Image* image, std::string* why) {
+  // The request first, so that a bad one is named as such whatever the snapshot holds.
+  if (request.kind() != ioct::v1::IMAGE_KIND_AXIAL_PROJECTION &&
+      request.kind() != ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN) {
+    *why = "unknown image kind " + std::to_string(static_cast<int>(request.kind())) +
+           "; accepted: IMAGE_KIND_AXIAL_PROJECTION, IMAGE_KIND_VIRTUAL_BSCAN";
+    return false;
+  }
   if (request.max_width_px() > kMaxOperatorImageWidthPx) {
     *why = "max_width_px " + std::to_string(request.max_width_px()) + " is above the limit of " +
            std::to_string(kMaxOperatorImageWidthPx) + " (0 = full size)";
@@ -57,33 +65,23 @@ bool MakeOperatorImage(const ImageSnapshot& snapshot, const ioct::v1::ImageReque
     *why = "no volume has been processed yet";
     return false;
   }
-  const cv::Mat* source = nullptr;
-  double spacing_x_um = 0.0;
-  double spacing_y_um = 0.0;
   image->Clear();
-  switch (request.kind()) {
-    case ioct::v1::IMAGE_KIND_AXIAL_PROJECTION:
-      source = &snapshot.projection;
-      spacing_x_um = snapshot.projection_spacing_x_um;
-      spacing_y_um = snapshot.projection_spacing_y_um;
-      break;
-    case ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN:
-      if (snapshot.bscan.empty()) {
-        *why = "volume " + std::to_string(snapshot.volume_id) +
-               " has no virtual B-scan: no needle line was found in its projection";
-        return false;
-      }
-      source = &snapshot.bscan;
-      spacing_x_um = snapshot.bscan_column_pitch_um;
-      spacing_y_um = snapshot.bscan_row_pitch_um;
-      SetPoint(snapshot.bscan_start_xy_um.x(), snapshot.bscan_start_xy_um.y(), 0.0, image->mutable_line_start_v_um());
-      SetPoint(snapshot.bscan_direction_xy.x(), snapshot.bscan_direction_xy.y(), 0.0,
-               image->mutable_line_direction_v());
-      break;
-    default:
-      *why = "unknown image kind " + std::to_string(static_cast<int>(request.kind())) +
-             "; accepted: IMAGE_KIND_AXIAL_PROJECTION, IMAGE_KIND_VIRTUAL_BSCAN";
+  const cv::Mat* source = &snapshot.projection;
+  double spacing_x_um = snapshot.projection_spacing_x_um;
+  double spacing_y_um = snapshot.projection_spacing_y_um;
+  if (request.kind() == ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN) {
+    if (snapshot.bscan.empty()) {
+      *why = "volume " + std::to_string(snapshot.volume_id) +
+             " has no virtual B-scan: no needle line was found in its projection";
       return false;
+    }
+    source = &snapshot.bscan;
+    spacing_x_um = snapshot.bscan_column_pitch_um;
+    spacing_y_um = snapshot.bscan_row_pitch_um;
+    SetPoint(snapshot.bscan_start_xy_um.x(), snapshot.bscan_start_xy_um.y(), 0.0,
+             image->mutable_line_start_v_um());
+    SetPoint(snapshot.bscan_direction_xy.x(), snapshot.bscan_direction_xy.y(), 0.0,
+             image->mutable_line_direction_v());
   }
   const cv::Size full = source->size();
   const cv::Size shown = ShownSize(full, request.max_width_px());
@@ -120,7 +118,8 @@ bool MakeOperatorImage(const ImageSnapshot& snapshot, const ioct::v1::ImageReque
     std::string* data = image->mutable_data();
     data->resize(static_cast<std::size_t>(shown.width) * static_cast<std::size_t>(shown.height));
     for (int r = 0; r < shown.height; ++r)
-      std::copy_n(bytes.ptr<std::uint8_t>(r), shown.width, data->data() + static_cast<std::size_t>(r) * shown.width);
+      std::copy_n(bytes.ptr<std::uint8_t>(r), shown.width,
+                  data->data() + static_cast<std::size_t>(r) * shown.width);
   }
   return true;
 }
@@ -140,9 +139,9 @@ bool VolumePointFromBScanPixel(const ImageSnapshot& snapshot, const ioct::v1::BS
   const cv::Size expected = ShownSize(full, pixel.image_width_px());
   if (pixel.image_width_px() == 0 || static_cast<int>(pixel.image_width_px()) != expected.width ||
       static_cast<int>(pixel.image_height_px()) != expected.height) {
-    *why = "image size " + std::to_string(pixel.image_width_px()) + " x " + std::to_string(pixel.image_height_px()) +
-           " px is not one this volume's B-scan (" + std::to_string(full.width) + " x " +
-           std::to_string(full.height) + " px) is shown at";
+    *why = "image size " + std::to_string(pixel.image_width_px()) + " x " +
+           std::to_string(pixel.image_height_px()) + " px is not one this volume's B-scan (" +
+           std::to_string(full.width) + " x " + std::to_string(full.height) + " px) is shown at";
     return false;
   }
   const double column = pixel.column_px();

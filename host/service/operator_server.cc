@@ -44,7 +44,8 @@ void OperatorServerOptions::Validate() const {
     if (!ok) throw std::invalid_argument("OperatorServerOptions: " + what);
   };
   check(!endpoint.empty(), "endpoint is empty; expected \"tcp:HOST:PORT\" or \"unix:PATH\"");
-  check(max_clients >= 1 && max_clients <= 64, "max_clients = " + std::to_string(max_clients) + "; expected [1, 64]");
+  check(max_clients >= 1 && max_clients <= 64,
+        "max_clients = " + std::to_string(max_clients) + "; expected [1, 64]");
   check(hello_timeout.count() >= 1 && hello_timeout.count() <= 60000,
         "hello_timeout = " + std::to_string(hello_timeout.count()) + " ms; expected [1, 60000]");
   check(send_timeout.count() >= 1 && send_timeout.count() <= 60000,
@@ -53,7 +54,8 @@ void OperatorServerOptions::Validate() const {
         "max_queued_replies = " + std::to_string(max_queued_replies) + "; expected [1, 4096]");
 }
 
-OperatorServer::OperatorServer(const OperatorServerOptions& options, std::function<void(const std::string&)> log)
+OperatorServer::OperatorServer(const OperatorServerOptions& options,
+                               std::function<void(const std::string&)> log)
     : options_(options), log_(std::move(log)) {
   options_.Validate();
   const auto endpoint = ioct::proto::Endpoint::Parse(options_.endpoint);
@@ -63,8 +65,8 @@ OperatorServer::OperatorServer(const OperatorServerOptions& options, std::functi
   // Accepted connections receive commands (64 KiB at most) and send states and images (16 MiB at most).
   auto listener = ioct::proto::Listener::Listen(endpoint.value(), ioct::proto::kMaxOperatorCommandBytes);
   if (!listener.ok())
-    throw std::runtime_error("operator endpoint " + options_.endpoint + ": cannot listen: " +
-                             listener.status().ToString());
+    throw std::runtime_error("operator endpoint " + options_.endpoint +
+                             ": cannot listen: " + listener.status().ToString());
   endpoint_ = listener.value().endpoint().ToString();
   int fds[2];
   if (::pipe2(fds, O_NONBLOCK | O_CLOEXEC) != 0)
@@ -108,7 +110,8 @@ void OperatorServer::Reply(std::uint64_t client_id, const ioct::v1::CommandReply
   (void)!::write(listening_->wake_write, &byte, 1);
 }
 
-bool OperatorServer::WaitForCommands(std::chrono::milliseconds timeout, std::vector<ReceivedCommand>* commands) {
+bool OperatorServer::WaitForCommands(std::chrono::milliseconds timeout,
+                                     std::vector<ReceivedCommand>* commands) {
   std::unique_lock<std::mutex> lock(mutex_);
   commands_ready_.wait_for(lock, timeout, [this] { return !commands_.empty() || woken_ || stopping_; });
   woken_ = false;
@@ -160,8 +163,8 @@ void OperatorServer::AcceptPending() {
       Log("operator: dropped " + peer + ": cannot send Hello: " + sent.ToString());
       continue;
     }
-    auto client = std::make_unique<Client>(Client{listening_->next_client_id++, std::move(connection), false,
-                                                  Clock::now(), 0, {}});
+    auto client = std::make_unique<Client>(
+        Client{listening_->next_client_id++, std::move(connection), false, Clock::now(), 0, {}});
     Log("operator: client " + std::to_string(client->id) + " connected from " + peer);
     listening_->clients.push_back(std::move(client));
     const std::lock_guard<std::mutex> lock(mutex_);
@@ -266,11 +269,11 @@ void OperatorServer::Run() {
     // Readable clients first (fds[2 + n] matches clients[n] as they were before any accept or drop).
     std::vector<std::uint64_t> readable;
     for (std::size_t n = 0; n < clients.size(); ++n) {
-      if (fds[2 + n].revents != 0 || clients[n]->connection.HasBufferedFrame()) readable.push_back(clients[n]->id);
+      if (fds[2 + n].revents != 0 || clients[n]->connection.HasBufferedFrame())
+        readable.push_back(clients[n]->id);
     }
     for (std::size_t n = 0; n < clients.size();) {
-      const bool is_readable =
-          std::find(readable.begin(), readable.end(), clients[n]->id) != readable.end();
+      const bool is_readable = std::find(readable.begin(), readable.end(), clients[n]->id) != readable.end();
       std::string why;
       bool orderly = false;
       if (is_readable && !ReadFrom(clients[n].get(), &why, &orderly)) {

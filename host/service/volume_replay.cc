@@ -20,7 +20,8 @@ bool IsVolumeFile(const std::filesystem::path& path) {
 }  // namespace
 
 void VolumeReplayOptions::Validate() const {
-  if (path.empty()) throw std::invalid_argument("VolumeReplayOptions: path is empty; expected a file or directory");
+  if (path.empty())
+    throw std::invalid_argument("VolumeReplayOptions: path is empty; expected a file or directory");
   if (!std::isfinite(rate_hz) || rate_hz <= 0.0 || rate_hz > 1000.0) {
     std::ostringstream out;
     out << "VolumeReplayOptions: rate_hz = " << rate_hz << "; expected (0, 1000]";
@@ -45,12 +46,12 @@ VolumeReplay::VolumeReplay(const VolumeReplayOptions& options, std::function<voi
     if (error) throw std::invalid_argument("replay " + options_.path + ": cannot list: " + error.message());
     std::sort(files_.begin(), files_.end());
     if (files_.empty())
-      throw std::invalid_argument("replay " + options_.path + ": directory holds no volume files; accepted: " +
-                                  kAcceptedExtensions);
+      throw std::invalid_argument("replay " + options_.path +
+                                  ": directory holds no volume files; accepted: " + kAcceptedExtensions);
   } else if (fs::is_regular_file(status)) {
     if (!IsVolumeFile(options_.path))
-      throw std::invalid_argument("replay " + options_.path + ": not a volume file; accepted: " +
-                                  kAcceptedExtensions);
+      throw std::invalid_argument("replay " + options_.path +
+                                  ": not a volume file; accepted: " + kAcceptedExtensions);
     files_.push_back(options_.path);
   } else {
     throw std::invalid_argument("replay " + options_.path + ": neither a regular file nor a directory");
@@ -73,7 +74,8 @@ bool VolumeReplay::WaitUntil(std::chrono::steady_clock::time_point due) {
 bool VolumeReplay::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* /*projection*/,
                            std::string* why) {
   using Clock = std::chrono::steady_clock;
-  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / options_.rate_hz));
+  const auto period =
+      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / options_.rate_hz));
   while (true) {
     if (finished_) {
       *why = finished_why_;

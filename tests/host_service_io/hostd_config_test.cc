@@ -63,35 +63,51 @@ TEST_CASE("ParseHostdConfig names the key, the value and the accepted range in e
   };
   const Case cases[] = {
       {{{"colour", 1}}, "colour: unknown key; accepted in the document: microscope"},
-      {{{"replay", {{"path", "x"}, {"speed", 2}}}}, "replay.speed: unknown key; accepted in replay: path, rate_hz, once"},
-      {{{"replay", {{"path", "x"}, {"rate_hz", -1}}}}, "replay.rate_hz: -1 is not accepted; accepted: a number in (0, 1000]"},
+      {{{"replay", {{"path", "x"}, {"speed", 2}}}},
+       "replay.speed: unknown key; accepted in replay: path, rate_hz, once"},
+      {{{"replay", {{"path", "x"}, {"rate_hz", -1}}}},
+       "replay.rate_hz: -1 is not accepted; accepted: a number in (0, 1000]"},
       {{{"replay", {{"path", "x"}, {"rate_hz", 0}}}}, "replay.rate_hz: 0 is not accepted"},
       {{{"replay", {{"path", "x"}, {"rate_hz", "fast"}}}}, "replay.rate_hz: \"fast\" is not accepted"},
       {{{"replay", {{"path", "x"}, {"once", 1}}}}, "replay.once: 1 is not accepted; accepted: true or false"},
-      {{{"replay", {{"rate_hz", 2}}}}, "replay.path: null is not accepted; accepted: a file or directory path"},
+      {{{"replay", {{"rate_hz", 2}}}},
+       "replay.path: null is not accepted; accepted: a file or directory path"},
       {{{"replay", {{"path", ""}}}}, "replay.path: \"\" is not accepted; accepted: a non-empty string"},
       {{{"replay", 3}}, "replay: 3 is not accepted; accepted: a JSON object"},
-      {{{"microscope", {{"endpoint", "http://x"}}}}, "microscope.endpoint: \"http://x\" is not accepted; accepted: \"tcp:HOST:PORT\""},
+      {{{"microscope", {{"endpoint", "http://x"}}}},
+       "microscope.endpoint: \"http://x\" is not accepted; accepted: \"tcp:HOST:PORT\""},
       {{{"microscope", {{"endpoint", "tcp:127.0.0.1:7310"}, {"volume_timeout_ms", 5}}}},
        "microscope.volume_timeout_ms: 5 is not accepted; accepted: an integer in [10, 600000]"},
       {{{"microscope", json::object()}}, "microscope.endpoint: null is not accepted"},
-      {{{"controller", {{"endpoint", "tcp:nowhere"}}}}, "controller.endpoint: \"tcp:nowhere\" is not accepted"},
-      {{{"controller", {{"endpoint", "tcp:127.0.0.1:7301"}, {"rate", 1}}}}, "controller.rate: unknown key; accepted in controller: endpoint"},
-      {{{"models", {{"engine", "tensorflow"}}}}, "models.engine: \"tensorflow\" is not accepted; accepted: \"opencv\" or \"libtorch\""},
-      {{{"models", {{"device", "tpu"}}}}, "models.device: \"tpu\" is not accepted; accepted: \"cpu\" or \"cuda\" or \"opencl\""},
+      {{{"controller", {{"endpoint", "tcp:nowhere"}}}},
+       "controller.endpoint: \"tcp:nowhere\" is not accepted"},
+      {{{"controller", {{"endpoint", "tcp:127.0.0.1:7301"}, {"rate", 1}}}},
+       "controller.rate: unknown key; accepted in controller: endpoint"},
+      {{{"models", {{"engine", "tensorflow"}}}},
+       "models.engine: \"tensorflow\" is not accepted; accepted: \"opencv\" or \"libtorch\""},
+      {{{"models", {{"device", "tpu"}}}},
+       "models.device: \"tpu\" is not accepted; accepted: \"cpu\" or \"cuda\" or \"opencl\""},
       {{{"models", {{"threads", 0}}}}, "models.threads: 0 is not accepted; accepted: an integer in [1, 64]"},
       {{{"models", {{"threads", 2.5}}}}, "models.threads: 2.5 is not accepted"},
-      {{{"models", {{"projection_model", 7}}}}, "models.projection_model: 7 is not accepted; accepted: a non-empty string"},
+      {{{"models", {{"projection_model", 7}}}},
+       "models.projection_model: 7 is not accepted; accepted: a non-empty string"},
       {{{"models", {{"bscan_model", ""}}}}, "models.bscan_model: \"\" is not accepted"},
-      {{{"models", {{"fit_tip_in_volume", "yes"}}}}, "models.fit_tip_in_volume: \"yes\" is not accepted; accepted: true or false"},
-      {{{"registration", {{"method", "icp"}}}}, "registration.method: \"icp\" is not accepted; accepted: \"online\""},
-      {{{"registration", {{"tip_offset_N_um", {1, 2}}}}}, "registration.tip_offset_N_um: [1,2] is not accepted; accepted: [x, y, z] in um, each in [-5000, 5000]"},
-      {{{"registration", {{"tip_offset_N_um", {1, 2, 6000}}}}}, "registration.tip_offset_N_um: [1,2,6000] is not accepted"},
+      {{{"models", {{"fit_tip_in_volume", "yes"}}}},
+       "models.fit_tip_in_volume: \"yes\" is not accepted; accepted: true or false"},
+      {{{"registration", {{"method", "icp"}}}},
+       "registration.method: \"icp\" is not accepted; accepted: \"online\""},
+      {{{"registration", {{"tip_offset_N_um", {1, 2}}}}},
+       "registration.tip_offset_N_um: [1,2] is not accepted; accepted: [x, y, z] in um, each in [-5000, "
+       "5000]"},
+      {{{"registration", {{"tip_offset_N_um", {1, 2, 6000}}}}},
+       "registration.tip_offset_N_um: [1,2,6000] is not accepted"},
       {{{"approval", {{"key_file", 1}}}}, "approval.key_file: 1 is not accepted; accepted: a string"},
       {{{"approval", {{"key", "ab"}}}}, "approval.key: unknown key; accepted in approval: key_file"},
       {{{"operator", {{"listen", "7320"}}}}, "operator.listen: \"7320\" is not accepted"},
-      {{{"operator", {{"max_clients", 65}}}}, "operator.max_clients: 65 is not accepted; accepted: an integer in [1, 64]"},
-      {{{"operator", {{"state_period_ms", 1}}}}, "operator.state_period_ms: 1 is not accepted; accepted: an integer in [10, 60000]"},
+      {{{"operator", {{"max_clients", 65}}}},
+       "operator.max_clients: 65 is not accepted; accepted: an integer in [1, 64]"},
+      {{{"operator", {{"state_period_ms", 1}}}},
+       "operator.state_period_ms: 1 is not accepted; accepted: an integer in [10, 60000]"},
       {{{"log", {{"file", false}}}}, "log.file: false is not accepted; accepted: a string"},
       {{{"log", {{"level", "debug"}}}}, "log.level: unknown key; accepted in log: file"},
       {json::array(), "the document: [] is not accepted; accepted: a JSON object"},
@@ -111,7 +127,8 @@ TEST_CASE("HostdConfig::Validate wants one volume source and a key file with a c
                        std::invalid_argument);
   HostdConfig keyless = ParseHostdConfig(
       {{"replay", {{"path", "v"}}}, {"controller", {{"endpoint", "tcp:127.0.0.1:7301"}}}}, "");
-  CHECK_THROWS_WITH_AS(keyless.Validate(), doctest::Contains("approval.key_file: missing"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(keyless.Validate(), doctest::Contains("approval.key_file: missing"),
+                       std::invalid_argument);
   keyless.approval.key_file = "/etc/ioct/approval.key";
   CHECK_NOTHROW(keyless.Validate());
 }
@@ -134,13 +151,9 @@ TEST_CASE("LoadHostdConfig names the file for a missing file, bad JSON and a bad
   CHECK_THROWS_WITH_AS(LoadHostdConfig("/nonexistent/hostd.json"),
                        doctest::Contains("/nonexistent/hostd.json: cannot open"), std::invalid_argument);
   const std::string path = (std::filesystem::temp_directory_path() / "ioct_hostd_config_test.json").string();
-  {
-    std::ofstream(path) << "{\"replay\": {\"path\": \"x\",}";
-  }
+  { std::ofstream(path) << "{\"replay\": {\"path\": \"x\",}"; }
   CHECK_THROWS_WITH_AS(LoadHostdConfig(path), doctest::Contains("not valid JSON"), std::invalid_argument);
-  {
-    std::ofstream(path) << "{\"replay\": {\"path\": \"x\", \"rate_hz\": 5000}}";
-  }
+  { std::ofstream(path) << "{\"replay\": {\"path\": \"x\", \"rate_hz\": 5000}}"; }
   const std::string expected = path + ": replay.rate_hz: 5000";
   CHECK_THROWS_WITH_AS(LoadHostdConfig(path), doctest::Contains(expected.c_str()), std::invalid_argument);
   std::filesystem::remove(path);

@@ -27,7 +27,8 @@ ImageSnapshot MakeSnapshot() {
   return snapshot;
 }
 
-ioct::v1::ImageRequest Request(ioct::v1::ImageKind kind, std::uint32_t max_width_px, ioct::v1::ImageEncoding encoding) {
+ioct::v1::ImageRequest Request(ioct::v1::ImageKind kind, std::uint32_t max_width_px,
+                               ioct::v1::ImageEncoding encoding) {
   ioct::v1::ImageRequest request;
   request.set_kind(kind);
   request.set_max_width_px(max_width_px);
@@ -38,8 +39,9 @@ ioct::v1::ImageRequest Request(ioct::v1::ImageKind kind, std::uint32_t max_width
 TEST_CASE("MakeOperatorImage serves the projection at full size as raw bytes") {
   ioct::v1::Image image;
   std::string why;
-  REQUIRE(MakeOperatorImage(MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 0, ioct::v1::IMAGE_ENCODING_UNSPECIFIED),
-                            &image, &why));
+  REQUIRE(MakeOperatorImage(
+      MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 0, ioct::v1::IMAGE_ENCODING_UNSPECIFIED),
+      &image, &why));
   CHECK(image.volume_id() == 7);
   CHECK(image.width_px() == 200);
   CHECK(image.height_px() == 20);
@@ -54,8 +56,9 @@ TEST_CASE("MakeOperatorImage serves the projection at full size as raw bytes") {
 TEST_CASE("MakeOperatorImage downsamples to the requested width and scales the pixel pitch") {
   ioct::v1::Image image;
   std::string why;
-  REQUIRE(MakeOperatorImage(MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 50, ioct::v1::IMAGE_ENCODING_U8_RAW),
-                            &image, &why));
+  REQUIRE(MakeOperatorImage(
+      MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 50, ioct::v1::IMAGE_ENCODING_U8_RAW),
+      &image, &why));
   CHECK(image.width_px() == 50);
   CHECK(image.height_px() == 5);  // the same factor of 4
   CHECK(image.spacing_x_um() == doctest::Approx(10.0));
@@ -66,8 +69,9 @@ TEST_CASE("MakeOperatorImage downsamples to the requested width and scales the p
   CHECK(averaged >= 5);
   CHECK(averaged <= 6);
   // A width above the image's own: full size.
-  REQUIRE(MakeOperatorImage(MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 1000, ioct::v1::IMAGE_ENCODING_U8_RAW),
-                            &image, &why));
+  REQUIRE(MakeOperatorImage(
+      MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 1000, ioct::v1::IMAGE_ENCODING_U8_RAW),
+      &image, &why));
   CHECK(image.width_px() == 200);
 }
 
@@ -76,8 +80,11 @@ TEST_CASE("MakeOperatorImage encodes PNG that decodes to the raw image, and clip
   ioct::v1::Image raw;
   std::string why;
   const ImageSnapshot snapshot = MakeSnapshot();
-  REQUIRE(MakeOperatorImage(snapshot, Request(ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN, 40, ioct::v1::IMAGE_ENCODING_PNG), &png, &why));
-  REQUIRE(MakeOperatorImage(snapshot, Request(ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN, 40, ioct::v1::IMAGE_ENCODING_U8_RAW), &raw, &why));
+  REQUIRE(MakeOperatorImage(
+      snapshot, Request(ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN, 40, ioct::v1::IMAGE_ENCODING_PNG), &png, &why));
+  REQUIRE(MakeOperatorImage(snapshot,
+                            Request(ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN, 40, ioct::v1::IMAGE_ENCODING_U8_RAW),
+                            &raw, &why));
   CHECK(png.encoding() == ioct::v1::IMAGE_ENCODING_PNG);
   const std::vector<std::uint8_t> bytes(png.data().begin(), png.data().end());
   const cv::Mat decoded = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
@@ -95,17 +102,22 @@ TEST_CASE("MakeOperatorImage encodes PNG that decodes to the raw image, and clip
 TEST_CASE("MakeOperatorImage says why it has no image") {
   ioct::v1::Image image;
   std::string why;
-  CHECK_FALSE(MakeOperatorImage(ImageSnapshot{}, Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 0, ioct::v1::IMAGE_ENCODING_PNG),
-                                &image, &why));
+  CHECK_FALSE(MakeOperatorImage(
+      ImageSnapshot{}, Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 0, ioct::v1::IMAGE_ENCODING_PNG),
+      &image, &why));
   CHECK(why == "no volume has been processed yet");
   ImageSnapshot no_line = MakeSnapshot();
   no_line.bscan.release();
-  CHECK_FALSE(MakeOperatorImage(no_line, Request(ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN, 0, ioct::v1::IMAGE_ENCODING_PNG), &image, &why));
+  CHECK_FALSE(MakeOperatorImage(
+      no_line, Request(ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN, 0, ioct::v1::IMAGE_ENCODING_PNG), &image, &why));
   CHECK(why.find("no needle line") != std::string::npos);
-  CHECK_FALSE(MakeOperatorImage(MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_UNSPECIFIED, 0, ioct::v1::IMAGE_ENCODING_PNG), &image, &why));
-  CHECK(why.find("unknown image kind 0") != std::string::npos);
-  CHECK_FALSE(MakeOperatorImage(MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 5000, ioct::v1::IMAGE_ENCODING_PNG),
+  CHECK_FALSE(MakeOperatorImage(MakeSnapshot(),
+                                Request(ioct::v1::IMAGE_KIND_UNSPECIFIED, 0, ioct::v1::IMAGE_ENCODING_PNG),
                                 &image, &why));
+  CHECK(why.find("unknown image kind 0") != std::string::npos);
+  CHECK_FALSE(MakeOperatorImage(
+      MakeSnapshot(), Request(ioct::v1::IMAGE_KIND_AXIAL_PROJECTION, 5000, ioct::v1::IMAGE_ENCODING_PNG),
+      &image, &why));
   CHECK(why.find("above the limit of 4096") != std::string::npos);
 }
 

@@ -89,13 +89,15 @@ TEST_CASE("VolumeReplay loops over the files with increasing volume ids and pass
   CHECK_FALSE(replay.finished());
 }
 
-TEST_CASE("VolumeReplay reports and skips an unreadable file in a directory, and ends when none can be read") {
+TEST_CASE(
+    "VolumeReplay reports and skips an unreadable file in a directory, and ends when none can be read") {
   TempDirectory dir("ioct_replay_bad");
   WriteMarkedVolume(dir.File("a.nrrd"), 1);
   std::ofstream(dir.File("b.nrrd")) << "garbage";
   WriteMarkedVolume(dir.File("c.nrrd"), 3);
   std::vector<std::string> logged;
-  VolumeReplay replay(Fast(dir.path.string(), true), [&](const std::string& line) { logged.push_back(line); });
+  VolumeReplay replay(Fast(dir.path.string(), true),
+                      [&](const std::string& line) { logged.push_back(line); });
   Volume volume;
   std::string why;
   REQUIRE(replay.Acquire(&volume, nullptr, &why));
@@ -124,11 +126,12 @@ TEST_CASE("VolumeReplay reports and skips an unreadable file in a directory, and
 
 TEST_CASE("VolumeReplay refuses a missing path, an empty directory and a file of another format") {
   TempDirectory dir("ioct_replay_refuse");
-  CHECK_THROWS_WITH_AS(VolumeReplay(Fast(dir.File("missing"), true)), doctest::Contains("missing: does not exist"),
-                       std::invalid_argument);
-  CHECK_THROWS_WITH_AS(VolumeReplay(Fast(dir.path.string(), true)),
-                       doctest::Contains("directory holds no volume files; accepted: .nrrd, .nhdr, .npz, .vol"),
-                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(VolumeReplay(Fast(dir.File("missing"), true)),
+                       doctest::Contains("missing: does not exist"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(
+      VolumeReplay(Fast(dir.path.string(), true)),
+      doctest::Contains("directory holds no volume files; accepted: .nrrd, .nhdr, .npz, .vol"),
+      std::invalid_argument);
   std::ofstream(dir.File("scan.tif")) << "x";
   CHECK_THROWS_WITH_AS(VolumeReplay(Fast(dir.File("scan.tif"), true)), doctest::Contains("not a volume file"),
                        std::invalid_argument);

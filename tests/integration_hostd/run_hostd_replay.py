@@ -203,11 +203,12 @@ def main():
                     return message.reply
             fail(failures + [f"no reply to command {command_id}"])
 
-        def projection(c):
-            c.image.kind = operator_pb2.IMAGE_KIND_AXIAL_PROJECTION
-            c.image.max_width_px = 250
-            c.image.encoding = operator_pb2.IMAGE_ENCODING_U8_RAW
-        reply = command(projection, 1)
+        def image_request(kind, max_width_px, encoding):
+            def fill(c):
+                c.image.kind, c.image.max_width_px, c.image.encoding = kind, max_width_px, encoding
+            return fill
+        reply = command(image_request(operator_pb2.IMAGE_KIND_AXIAL_PROJECTION, 250,
+                                      operator_pb2.IMAGE_ENCODING_U8_RAW), 1)
         image = reply.image
         print(f"projection: {reply.message}; {image.width_px} x {image.height_px} px, {len(image.data)} bytes")
         if not reply.ok or (image.width_px, image.height_px) != (250, 25) or len(image.data) != 250 * 25:
@@ -216,11 +217,8 @@ def main():
         if abs(image.spacing_x_um - 10.0) > 1e-9 or image.volume_id != len(SCENES):
             failures.append(f"projection spacing {image.spacing_x_um} um, volume {image.volume_id}")
 
-        def bscan(c):
-            c.image.kind = operator_pb2.IMAGE_KIND_VIRTUAL_BSCAN
-            c.image.max_width_px = 200
-            c.image.encoding = operator_pb2.IMAGE_ENCODING_PNG
-        reply = command(bscan, 2)
+        reply = command(image_request(operator_pb2.IMAGE_KIND_VIRTUAL_BSCAN, 200, operator_pb2.IMAGE_ENCODING_PNG),
+                        2)
         shown = reply.image
         if not reply.ok or not shown.data.startswith(b"\x89PNG") or shown.width_px > 200:
             failures.append(f"virtual B-scan: ok {reply.ok}, {shown.width_px} x {shown.height_px}: {reply.message}")

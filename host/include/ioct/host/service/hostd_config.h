@@ -9,13 +9,12 @@
 /// Relative paths in the file (models, key file, replay, log) are taken relative to the directory of the
 /// config file, so a config and its files can move together.
 
+#include <Eigen/Core>
 #include <chrono>
 #include <cstddef>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
-
-#include <Eigen/Core>
-#include <nlohmann/json_fwd.hpp>
 
 #include "ioct/host/segmenter.h"
 
@@ -39,8 +38,8 @@ struct ModelsConfig {
   std::string bscan_model;       ///< a model file or "classical" (intensity_bscan_classifier.h)
   SegmenterEngine engine = SegmenterEngine::kOpenCvDnn;
   SegmenterDevice device = SegmenterDevice::kCpu;
-  int threads = 2;               ///< CPU threads for inference and the projection, [1, 64]
-  bool fit_tip_in_volume = true; ///< the 3-D tip fit in the raw intensities (needle_tip_fit.h)
+  int threads = 2;                ///< CPU threads for inference and the projection, [1, 64]
+  bool fit_tip_in_volume = true;  ///< the 3-D tip fit in the raw intensities (needle_tip_fit.h)
   /// The options of the projection network (model_path = projection_model).
   SegmenterOptions ProjectionOptions() const;
   /// The options of the B-scan classes' source (model_path = bscan_model).
@@ -63,16 +62,16 @@ struct ApprovalConfig {
 
 /// The operator API's listening side (operator_server.h).
 struct OperatorConfig {
-  std::string listen = "tcp:127.0.0.1:7320";  ///< endpoint the operator clients connect to
-  int max_clients = 4;                         ///< connected clients at once, [1, 64]
-  std::chrono::milliseconds state_period{500}; ///< `state_period_ms`: state resent at least this often
+  std::string listen = "tcp:127.0.0.1:7320";    ///< endpoint the operator clients connect to
+  int max_clients = 4;                          ///< connected clients at once, [1, 64]
+  std::chrono::milliseconds state_period{500};  ///< `state_period_ms`: state resent at least this often
 };
 
 /// Recorded volumes served instead of a microscope (volume_replay.h).
 struct ReplayConfig {
-  std::string path;     ///< a volume file or a directory of them (.nrrd/.nhdr, .npz, .vol)
-  double rate_hz = 2.0; ///< volumes per second, (0, 1000]
-  bool once = false;    ///< play the files once, then stop serving volumes (the service goes on)
+  std::string path;      ///< a volume file or a directory of them (.nrrd/.nhdr, .npz, .vol)
+  double rate_hz = 2.0;  ///< volumes per second, (0, 1000]
+  bool once = false;     ///< play the files once, then stop serving volumes (the service goes on)
 };
 
 /// Where the log goes besides stderr.

@@ -10,9 +10,8 @@
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <string>
-
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "ioct/host/needle_pose.h"
 #include "ioct/v1/operator.pb.h"
@@ -36,8 +35,9 @@ struct ImageSnapshot {
 
 /// Copies the images of the estimator's last Estimate() on `volume` (its projection always; its virtual
 /// B-scan when `pose`, that estimate, fitted a line in the projection, so that it belongs to this volume).
-ImageSnapshot SnapshotFromEstimate(const ioct::host::NeedlePoseEstimator& estimator, const ioct::host::Volume& volume,
-                                   const ioct::host::NeedlePose& pose, std::uint64_t volume_id);
+ImageSnapshot SnapshotFromEstimate(const ioct::host::NeedlePoseEstimator& estimator,
+                                   const ioct::host::Volume& volume, const ioct::host::NeedlePose& pose,
+                                   std::uint64_t volume_id);
 
 /// Largest width an ImageRequest may ask for (and the widest image served), pixels.
 inline constexpr std::uint32_t kMaxOperatorImageWidthPx = 4096;

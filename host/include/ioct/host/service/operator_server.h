@@ -31,11 +31,11 @@ namespace ioct::host::service {
 /// Options of OperatorServer. Aggregate with defaults; Validate() throws std::invalid_argument.
 struct OperatorServerOptions {
   std::string endpoint = "tcp:127.0.0.1:7320";  ///< "tcp:HOST:PORT" (port 0: any free port) or "unix:PATH"
-  int max_clients = 4;                           ///< [1, 64]; a client beyond that is closed at once (logged)
-  std::chrono::milliseconds hello_timeout{1000}; ///< a client must send Hello within this; [1, 60000] ms
-  std::chrono::milliseconds send_timeout{1000};  ///< one message to one client; [1, 60000] ms
-  std::size_t max_queued_replies = 64;           ///< per client, [1, 4096]
-  std::string name = "ioct-hostd";               ///< our Hello's name
+  int max_clients = 4;                          ///< [1, 64]; a client beyond that is closed at once (logged)
+  std::chrono::milliseconds hello_timeout{1000};  ///< a client must send Hello within this; [1, 60000] ms
+  std::chrono::milliseconds send_timeout{1000};   ///< one message to one client; [1, 60000] ms
+  std::size_t max_queued_replies = 64;            ///< per client, [1, 4096]
+  std::string name = "ioct-hostd";                ///< our Hello's name
   void Validate() const;
 };
 

@@ -26,19 +26,19 @@ namespace ioct::host::service {
 
 /// Options of VolumeReplay. Aggregate with defaults; Validate() throws std::invalid_argument.
 struct VolumeReplayOptions {
-  std::string path;       ///< a volume file, or a directory whose volume files are played in name order
-  double rate_hz = 2.0;   ///< volumes per second, (0, 1000]
-  bool once = false;      ///< true: each file once, then Acquire() fails with "replay finished"
-  VolumeReadOptions read; ///< spacing for .npz files (which carry none)
+  std::string path;        ///< a volume file, or a directory whose volume files are played in name order
+  double rate_hz = 2.0;    ///< volumes per second, (0, 1000]
+  bool once = false;       ///< true: each file once, then Acquire() fails with "replay finished"
+  VolumeReadOptions read;  ///< spacing for .npz files (which carry none)
   void Validate() const;
 };
 
 /// What Acquire() served last.
 struct ReplayedVolume {
-  std::uint64_t volume_id = 0;  ///< 1 for the first volume served, +1 per volume
-  std::string file;             ///< the file it was read from
-  int pass = 0;                 ///< 0 for the first pass through the files, +1 per loop
-  bool has_acquisition_time = false;  ///< always false: the files carry no acquisition time
+  std::uint64_t volume_id = 0;                   ///< 1 for the first volume served, +1 per volume
+  std::string file;                              ///< the file it was read from
+  int pass = 0;                                  ///< 0 for the first pass through the files, +1 per loop
+  bool has_acquisition_time = false;             ///< always false: the files carry no acquisition time
   std::chrono::steady_clock::time_point served;  ///< when Acquire() handed it out
 };
 
@@ -63,7 +63,8 @@ class VolumeReplay : public MicroscopeSource {
   /// drift), reads it and returns true. Unreadable files are skipped (logged, recorded in skipped()).
   /// False with `why` when the replay is finished (once), every file of a pass failed, or RequestStop()
   /// was called. `projection` is left as it is (the pose estimator computes it). Never throws.
-  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection, std::string* why) override;
+  bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
+               std::string* why) override;
 
   /// Makes Acquire() return false ("stopped") now and from then on. Thread-safe.
   void RequestStop();
