@@ -80,6 +80,28 @@ TEST_CASE("Connection carries messages both ways over TCP loopback") {
   CHECK(reply.hello().protocol_version() == kProtocolVersion);
 }
 
+TEST_CASE("Connection's send limit can differ from its receive limit (the operator link)") {
+  Listener listener = MustListen("tcp:127.0.0.1:0", 1024);  // accepted connections receive 1 KiB at most
+  Connection client = MustConnect(listener.endpoint(), 1u << 20);
+  auto accepted = listener.Accept(milliseconds(2000));
+  REQUIRE(accepted.ok());
+  Connection& server = accepted.value();
+  CHECK(server.max_send_bytes() == 1024);  // by default the receive limit
+  ioct::v1::Abort big;
+  big.set_reason(std::string(4000, 'x'));
+  ioct::v1::HostToController message;
+  *message.mutable_abort() = big;
+  CHECK(server.Send(message).code() == LinkCode::kOversize);
+  server.set_max_send_bytes(1u << 20);
+  REQUIRE(server.Send(message).ok());
+  ioct::v1::HostToController received;
+  REQUIRE(client.Receive(&received, milliseconds(2000)).ok());
+  CHECK(received.abort().reason().size() == 4000);
+  // Its receive limit is unchanged: the same message the other way is refused on the size prefix.
+  REQUIRE(client.Send(message).ok());
+  CHECK(server.Receive(&received, milliseconds(2000)).code() == LinkCode::kOversize);
+}
+
 TEST_CASE("Connection carries a 4 MB B-scan over a Unix socket despite partial reads and writes") {
   const std::string path = "/tmp/ioct_connection_test_" + std::to_string(::getpid()) + ".sock";
   Listener listener = MustListen("unix:" + path, kMaxBScanMessageBytes);
