@@ -266,9 +266,24 @@ def main():
                      "dropped: ", "command 4 from"):
         if expected not in log:
             failures.append(f"log line '{expected}' missing")
+
+    # In a loop (no --replay-once) the volumes come round again until SIGINT, which also ends it with 0.
+    loop_log = os.path.join(work, "hostd_loop.log")
+    loop = subprocess.Popen([hostd, "--config", config_path, "--replay", replay_dir, "--replay-rate-hz", "20"],
+                            stdout=subprocess.DEVNULL, stderr=open(loop_log, "w"))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and loop.poll() is None and "volume 4 (" not in open(loop_log).read():
+        time.sleep(0.05)
+    loop.send_signal(signal.SIGINT)
+    loop.wait(timeout=30)
+    looped = open(loop_log).read()
+    if loop.returncode != 0 or "stopping: SIGINT received" not in looped or "volume 4 (" not in looped:
+        failures.append(f"looping replay: exit {loop.returncode}, log {looped[-2000:]!r}")
+    elif "replay/v0.nrrd" not in looped.split("volume 4 (")[1].split("\n")[0]:
+        failures.append("volume 4 of the loop is not the first file again")
     if failures:
         fail(failures)
-    print(f"ok: {len(poses)} volumes with poses, images served, approval refused, exit 0 on SIGTERM")
+    print(f"ok: {len(poses)} volumes with poses, images served, approval refused, exit 0 on SIGTERM and SIGINT")
 
 
 if __name__ == "__main__":
