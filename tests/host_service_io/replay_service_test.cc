@@ -2,6 +2,7 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -177,7 +178,19 @@ TEST_CASE("PoseMessage carries the tip, its covariance and the angles only for a
   pose.p_VN_um = {1.0, 2.0, 3.0};
   pose.tip_covariance_um2 << 1, 2, 3, 4, 5, 6, 7, 8, 9;
   pose.theta_z_rad = 0.5;
+  pose.layers.origin_V_um = {100.0, 200.0};
+  pose.layers.direction_V = {0.6, 0.8};
+  pose.layers.column_spacing_um = 2.5;
+  pose.layers.ilm_depth_um = {1000.0, std::nan(""), 1010.0};
+  pose.layers.rpe_depth_um = {1800.0, 1805.0, std::nan("")};
   const ioct::v1::PoseEstimate message = PoseMessage(pose, 9, 12.5);
+  REQUIRE(message.layers().ilm_depth_um_size() == 3);
+  CHECK(message.layers().ilm_depth_um(2) == doctest::Approx(1010.0));
+  CHECK(std::isnan(message.layers().ilm_depth_um(1)));
+  CHECK(std::isnan(message.layers().rpe_depth_um(2)));
+  CHECK(message.layers().direction_v().y_um() == doctest::Approx(0.8));
+  CHECK(message.layers().origin_v_um().x_um() == doctest::Approx(100.0));
+  CHECK(message.layers().column_spacing_um() == doctest::Approx(2.5));
   CHECK(message.code() == "ok");
   CHECK(message.volume_id() == 9);
   CHECK(message.tip_v_um().z_um() == doctest::Approx(3.0));

@@ -187,6 +187,10 @@ def main():
             error_um = math.dist(tip, truth)
             print(f"volume {volume_id}: tip ({tip[0]:.1f}, {tip[1]:.1f}, {tip[2]:.1f}) um, error {error_um:.1f} um, "
                   f"covariance trace {sum(pose.tip_covariance_V_um2[0::4]):.1f} um^2, {pose.estimate_ms:.0f} ms")
+            ilm_columns = sum(1 for z in pose.layers.ilm_depth_um if math.isfinite(z))
+            print(f"volume {volume_id}: ILM found in {ilm_columns} of {len(pose.layers.ilm_depth_um)} columns")
+            if SCENES[volume_id - 1][0] == "tissue" and ilm_columns == 0:
+                failures.append(f"volume {volume_id} (tissue): no ILM in the pose's layers")
             if error_um > MAX_TIP_ERROR_UM or len(pose.tip_covariance_V_um2) != 9:
                 failures.append(f"volume {volume_id}: tip error {error_um:.1f} um (guard {MAX_TIP_ERROR_UM}), "
                                 f"{len(pose.tip_covariance_V_um2)} covariance values")
