@@ -73,7 +73,7 @@ ioct::v1::PoseEstimate PoseMessage(const ioct::host::NeedlePose& pose, std::uint
   out.set_ilm_found_at_tip(pose.ilm_found_at_tip);
   out.set_ilm_depth_at_tip_um(pose.ilm_depth_at_tip_um);
   const ioct::host::LayerProfile& layers = pose.layers;
-  ioct::v1::LayerDepths* depths = out.mutable_layers();
+  ioct::v1::LayerProfile* depths = out.mutable_layers();
   SetPoint({layers.origin_V_um.x(), layers.origin_V_um.y(), 0.0}, depths->mutable_origin_v_um());
   SetPoint({layers.direction_V.x(), layers.direction_V.y(), 0.0}, depths->mutable_direction_v());
   depths->set_column_spacing_um(layers.column_spacing_um);
