@@ -220,6 +220,14 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const service::Mo
 }
 
 int Run(const Arguments& arguments) {
+  // SIGTERM and SIGINT go to one thread that waits for them (sigwait), so that every other thread, started
+  // after this, has them blocked and the stop is handled in ordinary code. Blocked from the start: a signal
+  // during start-up waits, and ends the service cleanly as soon as it runs.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
   service::HostdConfig config = service::LoadHostdConfig(arguments.config);
   if (arguments.replay) {
     service::ReplayConfig replay = config.replay.value_or(service::ReplayConfig{});
@@ -246,14 +254,6 @@ int Run(const Arguments& arguments) {
 
   Log log;
   if (!config.log.file.empty()) log.OpenFile(config.log.file);
-  // SIGTERM and SIGINT go to one thread that waits for them (sigwait), so that every other thread, started
-  // after this, has them blocked and the stop is handled in ordinary code.
-  sigset_t stop_signals;
-  sigemptyset(&stop_signals);
-  sigaddset(&stop_signals, SIGTERM);
-  sigaddset(&stop_signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
-
   service::VolumeReplayOptions replay_options;
   replay_options.path = config.replay->path;
   replay_options.rate_hz = config.replay->rate_hz;
