@@ -32,7 +32,7 @@ TEST_CASE("LoadHostdConfig reads the example config with its paths relative to t
   CHECK(config.replay->path == examples + "/volumes");
   CHECK(config.replay->rate_hz == doctest::Approx(2.0));
   CHECK_FALSE(config.replay->once);
-  CHECK(config.models.bscan_model == "classical");  // a name, not a path: left as it is
+  CHECK(config.models.bscan_model == std::string(IOCT_HOST_MODELS_DIR) + "/bscan.onnx");  // the network
   CHECK(config.models.engine == SegmenterEngine::kOpenCvDnn);
   CHECK(config.models.threads == 2);
   CHECK(config.operator_api.listen == "tcp:127.0.0.1:7320");
