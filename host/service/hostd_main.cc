@@ -1,0 +1,342 @@
+// ioct-hostd: the host service as its own long-running process (issue 13, docs/host_service.md).
+//   ioct-hostd --config FILE [--replay PATH] [--replay-once] [--replay-rate-hz R]
+// Serves the operator API (operator.proto) on operator.listen. With a replay it plays recorded volumes as
+// a microscope would stream them, estimates each volume's needle pose and publishes it with its images.
+// Motion commands are refused while no navigation session drives a controller (this build has none).
+// Exit status: 0 after SIGTERM or SIGINT (the log says which), 2 for bad usage, a bad config or a start-up
+// failure (the error on stderr), 1 for an unexpected error while running.
+
+#include <pthread.h>
+#include <signal.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <deque>
+#include <exception>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "ioct/host/allocator_tuning.h"
+#include "ioct/host/intensity_bscan_classifier.h"
+#include "ioct/host/needle_pose.h"
+#include "ioct/host/service/hostd_config.h"
+#include "ioct/host/service/operator_images.h"
+#include "ioct/host/service/operator_server.h"
+#include "ioct/host/service/replay_service.h"
+#include "ioct/host/service/volume_replay.h"
+#include "ioct/host/workflow.h"
+#include "ioct/proto/approval_token.h"
+
+namespace {
+
+namespace service = ioct::host::service;
+using Clock = std::chrono::steady_clock;
+
+constexpr const char* kUsage =
+    "usage: ioct-hostd --config FILE [--replay PATH] [--replay-once] [--replay-rate-hz R]\n"
+    "  --config FILE       the service's JSON config (docs/host_service.md, \"ioct-hostd\")\n"
+    "  --replay PATH       serve the recorded volumes of PATH (a .nrrd/.nhdr/.npz/.vol file or a directory\n"
+    "                      of them, in name order) instead of the config's microscope\n"
+    "  --replay-once       play the files once (default: in a loop)\n"
+    "  --replay-rate-hz R  volumes per second, (0, 1000] (default: the config's replay.rate_hz, or 2)\n"
+    "  --help              this text\n"
+    "Ends cleanly on SIGTERM or SIGINT (exit 0); a bad config exits 2 with the error.\n";
+
+struct UsageError : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
+struct Arguments {
+  std::string config;
+  std::optional<std::string> replay;
+  bool replay_once = false;
+  std::optional<double> replay_rate_hz;
+  bool help = false;
+};
+
+Arguments Parse(int argc, char** argv) {
+  Arguments arguments;
+  for (int n = 1; n < argc; ++n) {
+    const std::string flag = argv[n];
+    auto value = [&]() -> std::string {
+      if (n + 1 >= argc) throw UsageError(flag + " needs a value");
+      return argv[++n];
+    };
+    if (flag == "--help" || flag == "-h") {
+      arguments.help = true;
+    } else if (flag == "--config") {
+      arguments.config = value();
+    } else if (flag == "--replay") {
+      arguments.replay = value();
+    } else if (flag == "--replay-once") {
+      arguments.replay_once = true;
+    } else if (flag == "--replay-rate-hz") {
+      const std::string text = value();
+      std::size_t used = 0;
+      double rate = 0.0;
+      try {
+        rate = std::stod(text, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != text.size() || !std::isfinite(rate) || rate <= 0.0 || rate > 1000.0)
+        throw UsageError("--replay-rate-hz " + text + ": expected a number in (0, 1000]");
+      arguments.replay_rate_hz = rate;
+    } else {
+      throw UsageError("unknown argument '" + flag + "'");
+    }
+  }
+  if (!arguments.help && arguments.config.empty()) throw UsageError("--config FILE is required");
+  return arguments;
+}
+
+// One line per event on stderr and, when configured, appended to the log file. Thread-safe.
+class Log {
+ public:
+  void OpenFile(const std::string& path) {
+    file_.open(path, std::ios::app);
+    if (!file_) throw std::invalid_argument("log.file: " + path + ": cannot open for appending");
+  }
+  void operator()(const std::string& line) {
+    const auto now = std::chrono::system_clock::now();
+    const std::time_t seconds = std::chrono::system_clock::to_time_t(now);
+    const long long ms =
+        std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+    std::tm utc{};
+    gmtime_r(&seconds, &utc);
+    char stamp[96];
+    std::snprintf(stamp, sizeof(stamp), "%04d-%02d-%02dT%02d:%02d:%02d.%03lldZ", utc.tm_year + 1900,
+                  utc.tm_mon + 1, utc.tm_mday, utc.tm_hour, utc.tm_min, utc.tm_sec, ms);
+    const std::lock_guard<std::mutex> lock(mutex_);
+    std::cerr << stamp << " ioct-hostd: " << line << std::endl;
+    if (file_) file_ << stamp << " ioct-hostd: " << line << std::endl;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::ofstream file_;
+};
+
+std::int64_t HostNs(Clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
+
+// The acquisition thread's output, read by the service loop.
+struct Mailbox {
+  std::mutex mutex;
+  std::deque<service::VolumeResult> results;
+  std::deque<ioct::v1::ServiceFault> faults;
+  std::optional<std::string> finished;  // why the source stopped serving volumes
+};
+
+// Acquires, estimates and posts every volume until the source stops (finished or RequestStop()).
+void Acquisition(service::VolumeReplay* replay, ioct::host::NeedlePoseEstimator* estimator, Mailbox* mailbox,
+                 service::OperatorServer* server, Log* log) {
+  ioct::host::Volume volume;
+  ioct::host::NeedlePose pose;
+  std::size_t skipped_seen = 0;
+  for (;;) {
+    std::string why;
+    const bool got = replay->Acquire(&volume, nullptr, &why);
+    {
+      const std::lock_guard<std::mutex> lock(mailbox->mutex);
+      for (; skipped_seen < replay->skipped().size(); ++skipped_seen) {
+        ioct::v1::ServiceFault fault;
+        fault.set_code("REPLAY_FILE_UNREADABLE");
+        fault.set_message(replay->skipped()[skipped_seen].Describe());  // logged by the replay
+        fault.set_host_ns(HostNs(Clock::now()));
+        mailbox->faults.push_back(std::move(fault));
+      }
+      if (!got) mailbox->finished = why;
+    }
+    if (!got) {
+      server->Wake();
+      return;
+    }
+    const service::ReplayedVolume& served = replay->last();
+    const auto start = Clock::now();
+    estimator->Estimate(volume, nullptr, &pose);
+    const double estimate_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+    service::VolumeResult result = service::MakeReplayResult(served, volume, *estimator, pose, estimate_ms);
+    std::ostringstream line;
+    line << "volume " << served.volume_id << " (" << served.file << "): pose "
+         << ioct::host::PoseCodeName(pose.code);
+    if (pose.ok()) {
+      line << ", tip (" << pose.p_VN_um.x() << ", " << pose.p_VN_um.y() << ", " << pose.p_VN_um.z()
+           << ") um in V";
+    } else {
+      line << " (" << pose.message << ")";
+    }
+    line << ", " << estimate_ms << " ms";
+    (*log)(line.str());
+    {
+      const std::lock_guard<std::mutex> lock(mailbox->mutex);
+      mailbox->results.push_back(std::move(result));
+    }
+    server->Wake();
+  }
+}
+
+// Applies what the acquisition thread posted; true when the state changed.
+bool TakeMail(Mailbox* mailbox, service::ReplayService* loop) {
+  std::deque<service::VolumeResult> results;
+  std::deque<ioct::v1::ServiceFault> faults;
+  std::optional<std::string> finished;
+  {
+    const std::lock_guard<std::mutex> lock(mailbox->mutex);
+    results.swap(mailbox->results);
+    faults.swap(mailbox->faults);
+    finished.swap(mailbox->finished);  // taken once
+  }
+  for (service::VolumeResult& result : results) loop->AddVolume(std::move(result));
+  for (ioct::v1::ServiceFault& fault : faults) loop->AddFault(std::move(fault));
+  if (finished) loop->SourceFinished(*finished);
+  return !results.empty() || !faults.empty() || finished.has_value();
+}
+
+// Checks the parts of the config that need files or devices, in the order a reader of the config expects.
+std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const service::ModelsConfig& models) {
+  try {
+    ioct::host::NeedlePoseOptions options;
+    options.threads = models.threads;
+    options.fit_tip_in_volume = models.fit_tip_in_volume;
+    return std::make_unique<ioct::host::NeedlePoseEstimator>(
+        ioct::host::MakeSegmenter(models.ProjectionOptions()),
+        ioct::host::MakeBScanClasses(models.BScanOptions()), options);
+  } catch (const std::exception& error) {
+    throw std::invalid_argument(std::string("models: ") + error.what());
+  }
+}
+
+int Run(const Arguments& arguments) {
+  // SIGTERM and SIGINT go to one thread that waits for them (sigwait), so that every other thread, started
+  // after this, has them blocked and the stop is handled in ordinary code. Blocked from the start: a signal
+  // during start-up waits, and ends the service cleanly as soon as it runs.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  service::HostdConfig config = service::LoadHostdConfig(arguments.config);
+  if (arguments.replay) {
+    service::ReplayConfig replay = config.replay.value_or(service::ReplayConfig{});
+    replay.path = *arguments.replay;
+    config.replay = replay;
+    config.microscope.reset();  // the command line's replay replaces a configured microscope
+  }
+  if ((arguments.replay_once || arguments.replay_rate_hz) && !config.replay)
+    throw UsageError("--replay-once and --replay-rate-hz need a replay (--replay PATH or replay.path)");
+  if (arguments.replay_once) config.replay->once = true;
+  if (arguments.replay_rate_hz) config.replay->rate_hz = *arguments.replay_rate_hz;
+  config.Validate();
+  if (!config.replay)
+    throw std::invalid_argument(
+        "microscope.endpoint: this ioct-hostd serves replays only (the live microscope "
+        "comes with the navigation session); accepted: replay.path or --replay PATH");
+  if (!config.approval.key_file.empty()) {
+    try {
+      (void)ioct::proto::ApprovalKey::FromFile(config.approval.key_file);
+    } catch (const std::exception& error) {
+      throw std::invalid_argument(std::string("approval.key_file: ") + error.what());
+    }
+  }
+
+  Log log;
+  if (!config.log.file.empty()) log.OpenFile(config.log.file);
+  service::VolumeReplayOptions replay_options;
+  replay_options.path = config.replay->path;
+  replay_options.rate_hz = config.replay->rate_hz;
+  replay_options.once = config.replay->once;
+  service::VolumeReplay replay(replay_options, [&log](const std::string& line) { log(line); });
+  auto estimator = MakeEstimator(config.models);
+  service::OperatorServerOptions server_options;
+  server_options.endpoint = config.operator_api.listen;
+  server_options.max_clients = config.operator_api.max_clients;
+  std::unique_ptr<service::OperatorServer> server;
+  try {
+    server = std::make_unique<service::OperatorServer>(server_options,
+                                                       [&log](const std::string& line) { log(line); });
+  } catch (const std::exception& error) {
+    throw std::invalid_argument(std::string("operator.listen: ") + error.what());
+  }
+  log("started: operator API listening on " + server->endpoint() + "; replay of " +
+      std::to_string(replay.files().size()) + " file(s) from " + config.replay->path + " at " +
+      std::to_string(config.replay->rate_hz) + " Hz" + (config.replay->once ? ", once" : ", in a loop") +
+      "; clock offset: none (replayed files carry no acquisition time)");
+  if (config.controller)
+    log("controller " + config.controller->endpoint +
+        " configured but not driven: no navigation session in "
+        "this build; motion commands are refused");
+
+  std::atomic<int> stop_signal{0};
+  std::thread signals([&] {
+    int signal_number = 0;
+    if (sigwait(&stop_signals, &signal_number) == 0) stop_signal = signal_number;
+    server->Wake();
+  });
+  Mailbox mailbox;
+  service::ReplayService loop(
+      config.replay->path,
+      config.controller ? std::optional<std::string>(config.controller->endpoint) : std::nullopt,
+      [&log](const std::string& line) { log(line); });
+  std::thread acquisition(Acquisition, &replay, estimator.get(), &mailbox, server.get(), &log);
+
+  server->PublishState(loop.NextState(HostNs(Clock::now())));
+  auto last_publish = Clock::now();
+  const auto period = config.operator_api.state_period;
+  std::vector<service::ReceivedCommand> commands;
+  while (stop_signal == 0) {
+    commands.clear();
+    (void)server->WaitForCommands(std::min<std::chrono::milliseconds>(period, std::chrono::milliseconds(100)),
+                                  &commands);
+    bool changed = TakeMail(&mailbox, &loop);
+    for (const service::ReceivedCommand& command : commands)
+      server->Reply(command.client_id, loop.Handle(command.command, command.peer, &changed));
+    if (changed || Clock::now() - last_publish >= period) {
+      server->PublishState(loop.NextState(HostNs(Clock::now())));
+      last_publish = Clock::now();
+    }
+  }
+  log(std::string("stopping: ") + (stop_signal == SIGTERM ? "SIGTERM" : "SIGINT") + " received");
+  replay.RequestStop();
+  acquisition.join();
+  signals.join();
+  server.reset();
+  log("stopped");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (const auto tuning = ioct::host::TuneAllocatorForLargeBuffers(); !tuning.applied)
+    std::cerr << "ioct-hostd: warning: " << tuning.message << "\n";
+  try {
+    const Arguments arguments = Parse(argc, argv);
+    if (arguments.help) {
+      std::cout << kUsage;
+      return 0;
+    }
+    return Run(arguments);
+  } catch (const UsageError& error) {
+    std::cerr << "ioct-hostd: " << error.what() << "\n" << kUsage;
+    return 2;
+  } catch (const std::invalid_argument& error) {
+    std::cerr << "ioct-hostd: " << error.what() << "\n";
+    return 2;
+  } catch (const std::exception& error) {
+    std::cerr << "ioct-hostd: error: " << error.what() << "\n";
+    return 1;
+  }
+}
