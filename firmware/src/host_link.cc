@@ -225,8 +225,8 @@ void HostLink::HandleFaultReset(ioct::proto::Connection& connection, const ioct:
 bool HostLink::Forward(ioct::proto::Connection* connection) {
   ControllerEvent event;
   while (channels_.events.TryPop(&event)) {
-    const bool fault =
-        event.kind == ControllerEvent::Kind::kFaultRaised || event.kind == ControllerEvent::Kind::kFaultUpdated;
+    const bool fault = event.kind == ControllerEvent::Kind::kFaultRaised ||
+                       event.kind == ControllerEvent::Kind::kFaultUpdated;
     Log(fault ? "warning" : "info", DescribeEvent(event));
     if (connection == nullptr) continue;
     if (event.kind == ControllerEvent::Kind::kPlanRejected) {

@@ -59,8 +59,9 @@ std::string FaultMessage(const FaultRecord& fault) {
              " ms: controlled stop, holding position";
     case FaultCode::kFollowingError:
       if (fault.limit <= 0.0) {  // the drive's own detection (statusword bit 13): no figures of ours
-        return WithEmcy(node + ": following error beyond the drive's own window (0x6065): all joints "
-                               "quick-stopped",
+        return WithEmcy(node +
+                            ": following error beyond the drive's own window (0x6065): all joints "
+                            "quick-stopped",
                         fault.emcy_error_code);
       }
       return WithEmcy(node + ": following error " + Num(fault.value) + " um exceeds the limit of " +
@@ -189,8 +190,8 @@ std::string DescribeEvent(const ControllerEvent& event) {
     case ControllerEvent::Kind::kFaultRaised:
       return std::string("fault ") + FaultCodeName(event.fault.code) + ": " + FaultMessage(event.fault);
     case ControllerEvent::Kind::kFaultUpdated:
-      return std::string("fault ") + FaultCodeName(event.fault.code) + " (its EMCY arrived after it): " +
-             FaultMessage(event.fault);
+      return std::string("fault ") + FaultCodeName(event.fault.code) +
+             " (its EMCY arrived after it): " + FaultMessage(event.fault);
     case ControllerEvent::Kind::kFaultResetDone:
       return FaultResetAnswer(event).ack().message();
     case ControllerEvent::Kind::kFaultResetRefused:

@@ -42,13 +42,9 @@ double PitchAlong(const VolumeGeometry& g, const Eigen::Vector2d& u) {
   return 1.0 / std::max(std::sqrt(a * a + b * b), 1e-12);
 }
 
-// The first reflection from above in samples [k_lo, k_hi] of the A-scan at `offset`: the first local
-// maximum of the suppressed samples after they reach `half` (half the A-scan's peak), refined by a parabola
-// through it and its neighbours (the axial profile is centred on the interface); a plateau (saturated, or
-// a solid that reflects throughout) gives its upper edge. Optical depth, um; NaN when nothing reaches
-// `half`.
 // A sample above the per-depth background.
-inline double Suppressed(const Volume& volume, const std::vector<double>& background, std::size_t offset, int k) {
+inline double Suppressed(const Volume& volume, const std::vector<double>& background, std::size_t offset,
+                         int k) {
   return static_cast<double>(Sample(volume, offset + static_cast<std::size_t>(k))) -
          background[static_cast<std::size_t>(k)];
 }
@@ -70,6 +66,11 @@ float PeakLevel(const Volume& volume, const std::vector<double>& background, std
   return peak;
 }
 
+// The first reflection from above in samples [k_lo, k_hi] of the A-scan at `offset`: the first local
+// maximum of the suppressed samples after they reach `half` (half the A-scan's peak), refined by a parabola
+// through it and its neighbours (the axial profile is centred on the interface); a plateau (saturated, or
+// a solid that reflects throughout) gives its upper edge. Optical depth, um; NaN when nothing reaches
+// `half`.
 double TopSurfaceUm(const Volume& volume, const std::vector<double>& background, std::size_t offset, int k_lo,
                     int k_hi, float half, double dz) {
   auto value = [&](int k) { return Suppressed(volume, background, offset, k); };
@@ -99,12 +100,14 @@ double TopSurfaceUm(const Volume& volume, const std::vector<double>& background,
 // `offset` is dark below its surface at `top_um`: raw samples against the raw level at the surface (the
 // background suppression would also remove a flat retina's own contrast); the window starts where the
 // surface's bright run (>= half its level) ends, and the run itself is at most max_reflection_um deep.
-bool Shadowed(const Volume& volume, std::size_t offset, double top_um, double dz, const NeedleTipFitOptions& options) {
+bool Shadowed(const Volume& volume, std::size_t offset, double top_um, double dz,
+              const NeedleTipFitOptions& options) {
   const int K = volume.geometry().samples_per_ascan;
   const int k_top = std::clamp(static_cast<int>(std::ceil(top_um / dz)), 0, K - 1);
   const double surface = Sample(volume, offset + static_cast<std::size_t>(k_top));
   int k_end = k_top;
-  while (k_end + 1 < K && Sample(volume, offset + static_cast<std::size_t>(k_end) + 1) >= 0.5 * surface) ++k_end;
+  while (k_end + 1 < K && Sample(volume, offset + static_cast<std::size_t>(k_end) + 1) >= 0.5 * surface)
+    ++k_end;
   const int s0 = std::min(K - 1, k_end + 2);
   const int s1 = std::min(K - 1, k_end + 2 + static_cast<int>(std::floor(options.shadow_depth_um / dz)));
   double sum = 0.0;
@@ -422,7 +425,8 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
       double surface_um = top[c];
       for (int attempt = 0; below_tissue && attempt < 4; ++attempt) {
         int k = std::clamp(static_cast<int>(std::ceil(surface_um / dz)), k_lo, k_hi);
-        while (k < k_hi && Suppressed(volume, background, offset, k + 1) > Suppressed(volume, background, offset, k))
+        while (k < k_hi &&
+               Suppressed(volume, background, offset, k + 1) > Suppressed(volume, background, offset, k))
           ++k;
         const double level = Suppressed(volume, background, offset, k);
         while (k < k_hi && Suppressed(volume, background, offset, k + 1) >= 0.5 * level) ++k;

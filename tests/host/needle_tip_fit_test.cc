@@ -114,8 +114,8 @@ void Render(const BevelledNeedle& n, const VolumeGeometry& g, Volume* volume) {
           const double z = k * g.spacing_z_um;
           if (z >= enter) break;  // the needle's shadow
           const double e_ilm = (z - ilm) / psf, e_rpe = (z - rpe) / psf;
-          a[static_cast<std::size_t>(k)] += 0.8 * n.level * (std::exp(-0.5 * e_ilm * e_ilm) +
-                                                             std::exp(-0.5 * e_rpe * e_rpe));
+          a[static_cast<std::size_t>(k)] +=
+              0.8 * n.level * (std::exp(-0.5 * e_ilm * e_ilm) + std::exp(-0.5 * e_rpe * e_rpe));
           if (z > ilm && z < rpe) a[static_cast<std::size_t>(k)] += speckle(rng) * n.level;
         }
       }
@@ -251,8 +251,8 @@ TEST_CASE("FitNeedleTip measures the needle's elevation from the shaft behind th
       Render(c.needle, c.geometry, &volume);
       const Eigen::Vector3d prior_axis = Axis(c.needle.theta_z_rad, theta_y + 2.0 * std::numbers::pi / 180.0);
       NeedleTipFitScratch scratch;
-      const NeedleTipFit fit =
-          FitNeedleTip(volume, c.needle.tip_um - 100.0 * prior_axis, prior_axis, NeedleTipFitOptions{}, &scratch);
+      const NeedleTipFit fit = FitNeedleTip(volume, c.needle.tip_um - 100.0 * prior_axis, prior_axis,
+                                            NeedleTipFitOptions{}, &scratch);
       REQUIRE_MESSAGE(fit.ok(), fit.message);
       REQUIRE(fit.elevation_ok);
       const double error_deg = (std::atan(fit.elevation_slope) - theta_y) * 180.0 / std::numbers::pi;
@@ -269,7 +269,9 @@ TEST_CASE("FitNeedleTip measures the needle's elevation from the shaft behind th
 TEST_CASE("FitNeedleTip measures the elevation at 47 um lateral pitch with the needle's bevel length") {
   const VolumeGeometry g = CoarseGeometry();
   for (const double theta_y : {0.05, 0.2}) {
-    Case c{.needle = {.tip_um = {1500.0, 1900.0, 1200.0}, .theta_z_rad = 0.3, .theta_y_rad = theta_y,
+    Case c{.needle = {.tip_um = {1500.0, 1900.0, 1200.0},
+                      .theta_z_rad = 0.3,
+                      .theta_y_rad = theta_y,
                       .radius_um = 150.0},
            .geometry = g};
     // This needle's bevel is 2 r / tan(b) = 822 um long: the needle model tells the fit.

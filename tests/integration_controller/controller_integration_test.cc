@@ -126,8 +126,9 @@ struct System {
       // 2-core VM: "drive on node 3 reported a fault or left operation (no EMCY)"). The controller latched
       // it, as it must; the operator acknowledges it once, as at a real bench, and the case goes on. The
       // logs say what happened; a second fault fails the case below.
-      MESSAGE("start-up fault, reset once by the operator:\n" << controller->Log() << "\ndrive simulator:\n"
-                                                              << drives->Log());
+      MESSAGE("start-up fault, reset once by the operator:\n"
+              << controller->Log() << "\ndrive simulator:\n"
+              << drives->Log());
       CHECK(ResetFaults(ioct::proto::ApprovalKey::FromHex(kKeyHex)) == ioct::v1::REJECT_CODE_UNSPECIFIED);
     }
     REQUIRE_MESSAGE(WaitFor(enabled, milliseconds(10000)),
