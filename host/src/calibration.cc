@@ -10,6 +10,19 @@ namespace ioct::host {
 
 namespace {
 
+// The depth drift's piecewise-linear interpolation: the knot k below time t (clamped to the knots' range)
+// and the weight of knot k + 1, so that drift(t) = (1 - w) d[k] + w d[k + 1].
+struct DriftWeight {
+  int knot = 0;
+  double weight = 0.0;
+};
+DriftWeight Interpolate(double time_s, double start_s, double knot_s, int knots) {
+  if (knots < 2) return {};
+  const double u = std::clamp((time_s - start_s) / knot_s, 0.0, static_cast<double>(knots - 1));
+  const int k = std::min(static_cast<int>(u), knots - 2);
+  return {k, u - k};
+}
+
 Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
   Eigen::Matrix3d m;
   m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
@@ -21,9 +34,19 @@ struct Model {
   Eigen::Vector3d scale = Eigen::Vector3d::Ones();
   Eigen::Vector3d p_VR = Eigen::Vector3d::Zero();
   Eigen::Vector3d p_EN = Eigen::Vector3d::Zero();
+  std::vector<double> drift_um;  // per knot; empty: no drift term
+  double drift_start_s = 0.0, drift_knot_s = 1.0;
   Eigen::Vector3d Tip(const CalibrationSample& s) const { return s.p_RN + s.R_RE * p_EN; }
+  double Drift(double time_s) const {
+    if (drift_um.size() < 2) return 0.0;
+    const DriftWeight w = Interpolate(time_s, drift_start_s, drift_knot_s, static_cast<int>(drift_um.size()));
+    const auto k = static_cast<std::size_t>(w.knot);
+    return (1.0 - w.weight) * drift_um[k] + w.weight * drift_um[k + 1];
+  }
   Eigen::Vector3d Map(const CalibrationSample& s) const {
-    return scale.asDiagonal() * (R_VR * Tip(s)) + p_VR;
+    Eigen::Vector3d p = scale.asDiagonal() * (R_VR * Tip(s)) + p_VR;
+    p.z() += Drift(s.time_s);
+    return p;
   }
 };
 
@@ -60,6 +83,10 @@ Model Initialise(std::span<const CalibrationSample> samples, bool fit_scale, con
 }  // namespace
 
 void CalibrationOptions::Validate() const {
+  if (!std::isfinite(depth_drift_knot_s) || depth_drift_knot_s < 0.0) {
+    throw std::invalid_argument("CalibrationOptions::Validate: depth_drift_knot_s = " +
+                                std::to_string(depth_drift_knot_s) + "; expected 0 (no drift) or finite > 0");
+  }
   if (max_iterations < 1 || max_iterations > 1000) {
     throw std::invalid_argument("CalibrationOptions::Validate: max_iterations = " +
                                 std::to_string(max_iterations) + "; expected [1, 1000]");
@@ -95,11 +122,36 @@ Eigen::Affine3d CalibrationResult::T_VR() const {
 
 Eigen::Affine3d CalibrationResult::T_RV() const { return T_VR().inverse(); }
 
+namespace {
+Model ModelOf(const CalibrationResult& result) {
+  Model model;
+  model.R_VR = result.R_VR;
+  model.scale = result.scale;
+  model.p_VR = result.p_VR;
+  model.p_EN = result.p_EN;
+  model.drift_um = result.depth_drift_um;
+  model.drift_start_s = result.depth_drift_start_s;
+  model.drift_knot_s = result.depth_drift_knot_s > 0.0 ? result.depth_drift_knot_s : 1.0;
+  return model;
+}
+}  // namespace
+
+Eigen::Vector3d CalibrationResult::Map(const CalibrationSample& sample) const {
+  return ModelOf(*this).Map(sample);
+}
+
+double CalibrationResult::DepthDriftUm(double time_s) const { return ModelOf(*this).Drift(time_s); }
+
 std::string CalibrationResult::Summary() const {
   std::ostringstream out;
   out << "RobotToVolume calibration: " << CalibrationStopName(stop) << " after " << iterations
       << " iterations, " << residuals_um.size() << " samples, RMS residual " << rms_residual_um << " um, max "
       << max_residual_um << " um, scale (" << scale.x() << ", " << scale.y() << ", " << scale.z() << ")";
+  if (depth_drift_um.size() >= 2) {
+    const auto [low, high] = std::minmax_element(depth_drift_um.begin(), depth_drift_um.end());
+    out << ", depth drift " << *low << " to " << *high << " um over " << depth_drift_um.size() << " knots "
+        << depth_drift_knot_s << " s apart";
+  }
   if (!message.empty()) out << ": " << message;
   return out.str();
 }
@@ -108,7 +160,26 @@ CalibrationResult FitRobotToVolume(std::span<const CalibrationSample> samples,
                                    const CalibrationOptions& options) {
   options.Validate();
   CalibrationResult result;
-  const std::size_t needed = (options.fit_scale ? 4 : 3) + (options.fit_tip_offset ? 2 : 0);
+  // The drift's knots: every depth_drift_knot_s from the earliest sample to past the latest.
+  const bool drift = options.depth_drift_knot_s > 0.0;
+  double start_s = 0.0;
+  int knots = 0;
+  if (drift && !samples.empty()) {
+    for (const auto& s : samples) {
+      if (!std::isfinite(s.time_s)) {
+        result.stop = CalibrationStop::kNonFinite;
+        result.message = "a sample holds a non-finite time_s; the depth drift needs every sample's time";
+        return result;
+      }
+    }
+    const auto [earliest, latest] = std::minmax_element(
+        samples.begin(), samples.end(), [](const auto& a, const auto& b) { return a.time_s < b.time_s; });
+    start_s = earliest->time_s;
+    knots =
+        1 + std::max(1, static_cast<int>(std::ceil((latest->time_s - start_s) / options.depth_drift_knot_s)));
+  }
+  const std::size_t needed = (options.fit_scale ? 4 : 3) + (options.fit_tip_offset ? 2 : 0) +
+                             static_cast<std::size_t>(drift ? knots - 1 : 0);
   if (samples.size() < needed) {
     result.stop = CalibrationStop::kTooFewSamples;
     result.message = std::to_string(samples.size()) + " samples; the " +
@@ -147,11 +218,39 @@ CalibrationResult FitRobotToVolume(std::span<const CalibrationSample> samples,
     return result;
   }
 
+  if (drift) {
+    // Every knot after the first needs samples between its neighbours, or its value is not determined.
+    std::vector<double> support(static_cast<std::size_t>(knots), 0.0);
+    for (const auto& s : samples) {
+      const DriftWeight w = Interpolate(s.time_s, start_s, options.depth_drift_knot_s, knots);
+      support[static_cast<std::size_t>(w.knot)] += 1.0 - w.weight;
+      support[static_cast<std::size_t>(w.knot) + 1] += w.weight;
+    }
+    for (int k = 1; k < knots; ++k) {
+      if (support[static_cast<std::size_t>(k)] < 1e-6) {
+        result.stop = CalibrationStop::kDegenerate;
+        std::ostringstream out;
+        out << "no sample within " << options.depth_drift_knot_s << " s of the depth drift's knot at "
+            << (k * options.depth_drift_knot_s)
+            << " s after the first sample; use a longer depth_drift_knot_s";
+        result.message = out.str();
+        return result;
+      }
+    }
+  }
+
   Model model = Initialise(samples, options.fit_scale, c_R, c_V);
-  // Parameter layout: rotation increment (3), translation (3), [scale (3)], [tip offset (3)].
+  if (drift) {
+    model.drift_um.assign(static_cast<std::size_t>(knots), 0.0);
+    model.drift_start_s = start_s;
+    model.drift_knot_s = options.depth_drift_knot_s;
+  }
+  // Parameter layout: rotation increment (3), translation (3), [scale (3)], [tip offset (3)], [drift at
+  // knots 1.. (knots - 1)].
   const int scale_column = 6;
   const int offset_column = options.fit_scale ? 9 : 6;
-  const int parameter_count = offset_column + (options.fit_tip_offset ? 3 : 0);
+  const int drift_column = offset_column + (options.fit_tip_offset ? 3 : 0);
+  const int parameter_count = drift_column + (drift ? knots - 1 : 0);
   double cost = Cost(model, samples);
   double lambda = 1e-3;
   result.stop = CalibrationStop::kMaxIterations;
@@ -169,6 +268,12 @@ CalibrationResult FitRobotToVolume(std::span<const CalibrationSample> samples,
       if (options.fit_scale) J.middleCols<3>(scale_column) = rotated.asDiagonal();
       if (options.fit_tip_offset)
         J.middleCols<3>(offset_column) = model.scale.asDiagonal() * model.R_VR * s.R_RE;
+      if (drift) {
+        J.rightCols(knots - 1).setZero();
+        const DriftWeight w = Interpolate(s.time_s, start_s, options.depth_drift_knot_s, knots);
+        if (w.knot >= 1) J(2, drift_column + w.knot - 1) = 1.0 - w.weight;
+        J(2, drift_column + w.knot) = w.weight;
+      }
       const Eigen::Vector3d r = model.Map(s) - s.p_VN;
       JtJ += J.transpose() * J;
       Jtr += J.transpose() * r;
@@ -186,6 +291,8 @@ CalibrationResult FitRobotToVolume(std::span<const CalibrationSample> samples,
       trial.p_VR += step.segment<3>(3);
       if (options.fit_scale) trial.scale += step.segment<3>(scale_column);
       if (options.fit_tip_offset) trial.p_EN += step.segment<3>(offset_column);
+      for (int k = 1; drift && k < knots; ++k)
+        trial.drift_um[static_cast<std::size_t>(k)] += step[drift_column + k - 1];
       const double trial_cost = Cost(trial, samples);
       if (std::isfinite(trial_cost) && trial_cost <= cost) {
         model = trial;
@@ -200,7 +307,8 @@ CalibrationResult FitRobotToVolume(std::span<const CalibrationSample> samples,
     const double relative_step =
         step.head<3>().norm() + step.segment<3>(3).norm() / (1.0 + model.p_VR.norm()) +
         (options.fit_scale ? step.segment<3>(scale_column).norm() : 0.0) +
-        (options.fit_tip_offset ? step.segment<3>(offset_column).norm() / (1.0 + model.p_EN.norm()) : 0.0);
+        (options.fit_tip_offset ? step.segment<3>(offset_column).norm() / (1.0 + model.p_EN.norm()) : 0.0) +
+        (drift ? step.tail(knots - 1).norm() / (1.0 + model.p_VR.norm()) : 0.0);
     if (!improved || relative_step < options.step_tolerance) {
       result.stop = CalibrationStop::kConverged;
       break;
@@ -215,6 +323,9 @@ CalibrationResult FitRobotToVolume(std::span<const CalibrationSample> samples,
   result.scale = model.scale;
   result.p_VR = model.p_VR;
   result.p_EN = model.p_EN;
+  result.depth_drift_um = model.drift_um;
+  result.depth_drift_start_s = model.drift_start_s;
+  result.depth_drift_knot_s = drift ? options.depth_drift_knot_s : 0.0;
   double sum_squares = 0.0;
   for (const auto& s : samples) {
     const double residual = (model.Map(s) - s.p_VN).norm();

@@ -5,8 +5,9 @@ follow the robot far worse than measured (docs/vision.md, issue 11). Usage:
 check_real_consistency.py IOCT_EVAL_POSE DATA_DIR WORK_DIR
 
 The figure is the leave-one-out RMS residual of the robot-to-volume fit (host/calibration: rotation,
-per-axis scale, translation and tool offset). Bounds: 2x the measured figures of 2026-12-18 (see
-MEASURED_*), and a found rate of at least 85 % (tips at the border count as not found). Exits 77 (CTest
+per-axis scale, translation and tool offset), and the same with the OCT's depth drift over the
+acquisition time (piecewise linear, 1 h knots: robot_consistency_depth_drift). Bounds: 2x the measured
+figures (MEASURED_*: 2026-12-18 without the drift, 2026-12-22 with it), and a found rate of at least 85 % (tips at the border count as not found). Exits 77 (CTest
 skip, with the reason printed) when the data directory is missing."""
 import json
 import os
@@ -14,6 +15,7 @@ import subprocess
 import sys
 
 MEASURED_LOO_RMS_UM = 34.7
+MEASURED_DRIFT_LOO_RMS_UM = 27.7
 MIN_FOUND_RATE = 0.85
 
 
@@ -36,14 +38,19 @@ def main():
         real = json.load(f)["real"]
     consistency = real["robot_consistency"]
     loo = consistency.get("leave_one_out_rms_um", float("inf"))
+    drift_loo = real["robot_consistency_depth_drift"].get("leave_one_out_rms_um", float("inf"))
     found = real["found_rate"]
     print(f"validation (first 60): found {real['tips_found']} of {real['volumes']} ({found:.2f}), "
-          f"leave-one-out RMS {loo:.1f} um, statuses {real['statuses']}")
+          f"leave-one-out RMS {loo:.1f} um, with the depth drift {drift_loo:.1f} um, "
+          f"statuses {real['statuses']}")
     failures = []
     if not found >= MIN_FOUND_RATE:
         failures.append(f"found rate {found:.2f} < {MIN_FOUND_RATE}")
     if not loo <= 2.0 * MEASURED_LOO_RMS_UM:
         failures.append(f"leave-one-out RMS {loo:.1f} um > {2.0 * MEASURED_LOO_RMS_UM} um")
+    if not drift_loo <= 2.0 * MEASURED_DRIFT_LOO_RMS_UM:
+        failures.append(f"leave-one-out RMS with the depth drift {drift_loo:.1f} um > "
+                        f"{2.0 * MEASURED_DRIFT_LOO_RMS_UM} um")
     for failure in failures:
         print("FAIL:", failure)
     return 1 if failures else 0

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <filesystem>
+#include <limits>
 #include <numbers>
 #include <queue>
 #include <random>
@@ -43,6 +44,72 @@ std::vector<CalibrationSample> Samples(const Truth& truth, int count, double noi
     samples.push_back({p_R, truth.Map(p_R) + n});
   }
   return samples;
+}
+
+// An OCT depth drift over an 8-hour recording: a slow ramp down, then a step up (as after a restart).
+double DriftUm(double time_s) {
+  const double hours = time_s / 3600.0;
+  return hours < 5.0 ? -12.0 * hours : -60.0 + 80.0 + 4.0 * (hours - 5.0);
+}
+
+std::vector<CalibrationSample> DriftingSamples(const Truth& truth, int count, double noise_um,
+                                               std::mt19937* rng) {
+  std::vector<CalibrationSample> samples = Samples(truth, count, noise_um, rng);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    samples[i].time_s = 8.0 * 3600.0 * static_cast<double>(i) / static_cast<double>(samples.size() - 1);
+    samples[i].p_VN.z() += DriftUm(samples[i].time_s);
+  }
+  return samples;
+}
+
+TEST_CASE("FitRobotToVolume follows a depth drift in time that the rigid fit leaves in its residual") {
+  std::mt19937 rng(23);
+  const Truth truth = RandomTruth(&rng);
+  const auto samples = DriftingSamples(truth, 400, 3.0, &rng);
+  const CalibrationResult plain = FitRobotToVolume(samples);
+  REQUIRE_MESSAGE(plain.ok(), plain.Summary());
+  CHECK(plain.rms_residual_um > 15.0);
+  CHECK(plain.depth_drift_um.empty());
+  CalibrationOptions options;
+  options.depth_drift_knot_s = 1800.0;
+  const CalibrationResult drift = FitRobotToVolume(samples, options);
+  REQUIRE_MESSAGE(drift.ok(), drift.Summary());
+  CHECK(drift.depth_drift_um.size() == 17);  // 8 h at 0.5 h, both ends
+  CHECK(drift.depth_drift_um.front() == 0.0);
+  // Noise of 3 um per axis: ~5.2 um in 3-D, plus the step smeared over one knot interval.
+  CHECK(drift.rms_residual_um < 10.0);
+  CHECK(drift.rms_residual_um < 0.5 * plain.rms_residual_um);
+  CHECK((drift.scale - truth.scale).norm() < 1e-2);
+  // The drift relative to its start, away from the step's knot interval (4.5-5 h) and its neighbours.
+  for (const double hours : {1.0, 2.5, 3.5, 6.0, 7.5}) {
+    CAPTURE(hours);
+    const double expected = DriftUm(hours * 3600.0) - DriftUm(0.0);
+    CHECK(std::abs(drift.DepthDriftUm(hours * 3600.0) - expected) < 3.0);
+  }
+  // Outside the fitted time range the drift holds its end value.
+  CHECK(drift.DepthDriftUm(-3600.0) == doctest::Approx(drift.DepthDriftUm(0.0)));
+  CHECK(drift.DepthDriftUm(20.0 * 3600.0) == doctest::Approx(drift.DepthDriftUm(8.0 * 3600.0)));
+  CHECK(drift.Summary().find("depth drift") != std::string::npos);
+}
+
+TEST_CASE("FitRobotToVolume's depth drift refuses knots without samples and non-finite times") {
+  std::mt19937 rng(29);
+  const Truth truth = RandomTruth(&rng);
+  auto samples = DriftingSamples(truth, 400, 1.0, &rng);
+  // A pause in the recording from 2 h to 4 h: the knot at 3 h has no sample within half an hour.
+  std::erase_if(
+      samples, [](const CalibrationSample& s) { return s.time_s > 2.0 * 3600.0 && s.time_s < 4.0 * 3600.0; });
+  CalibrationOptions options;
+  options.depth_drift_knot_s = 1800.0;
+  const CalibrationResult sparse = FitRobotToVolume(samples, options);
+  CHECK(sparse.stop == CalibrationStop::kDegenerate);
+  CHECK(sparse.message.find("depth_drift_knot_s") != std::string::npos);
+  options.depth_drift_knot_s = 7200.0;  // knots at 0, 2, 4, 6 and 8 h: all have samples near them
+  CHECK(FitRobotToVolume(samples, options).ok());
+  samples[3].time_s = std::numeric_limits<double>::quiet_NaN();
+  CHECK(FitRobotToVolume(samples, options).stop == CalibrationStop::kNonFinite);
+  options.depth_drift_knot_s = -1.0;
+  CHECK_THROWS_AS((void)FitRobotToVolume(samples, options), std::invalid_argument);
 }
 
 TEST_CASE("FitRobotToVolume recovers rotation, per-axis scale and translation from exact samples") {

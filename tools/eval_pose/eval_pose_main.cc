@@ -16,6 +16,7 @@
 // images (debug_images.h) of every real volume and of the first --debug-count (default 4) simulated ones.
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -295,10 +296,13 @@ Eigen::Matrix3d HexapodRotation(const std::array<double, 6>& pose) {
 
 // Robot-consistency of the tips on the real needle volumes: T_VR (rotation, per-axis scale, translation) and
 // the tool offset p_EN fitted to (robot pose, tip) pairs by host/calibration, with the residual of every
-// sample and the leave-one-out residual (each sample predicted by the fit of all the others).
-json RobotConsistency(const std::vector<ioct::host::CalibrationSample>& samples) {
+// sample (also per V axis) and the leave-one-out residual (each sample predicted by the fit of all the
+// others). With a knot spacing the fit also has the OCT's depth drift, piecewise linear in the
+// acquisition time (host/calibration.h).
+json RobotConsistency(const std::vector<ioct::host::CalibrationSample>& samples, double depth_drift_knot_s) {
   json out = {{"samples", samples.size()}};
-  const ioct::host::CalibrationOptions options{.fit_scale = true, .fit_tip_offset = true};
+  const ioct::host::CalibrationOptions options{
+      .fit_scale = true, .fit_tip_offset = true, .depth_drift_knot_s = depth_drift_knot_s};
   if (samples.size() < 8) {
     out["message"] = "fewer than 8 tips with robot poses: no fit";
     return out;
@@ -310,6 +314,14 @@ json RobotConsistency(const std::vector<ioct::host::CalibrationSample>& samples)
   out["residual_um"] = Stats(all.residuals_um);
   out["scale"] = {all.scale.x(), all.scale.y(), all.scale.z()};
   out["tip_offset_um"] = {all.p_EN.x(), all.p_EN.y(), all.p_EN.z()};
+  if (!all.depth_drift_um.empty()) {
+    out["depth_drift_knot_s"] = all.depth_drift_knot_s;
+    out["depth_drift_um"] = all.depth_drift_um;
+  }
+  Eigen::Vector3d sum2_axes = Eigen::Vector3d::Zero();
+  for (const auto& sample : samples) sum2_axes += (all.Map(sample) - sample.p_VN).cwiseAbs2();
+  const Eigen::Vector3d rms_axes = (sum2_axes / static_cast<double>(samples.size())).cwiseSqrt();
+  out["rms_per_axis_um"] = {rms_axes.x(), rms_axes.y(), rms_axes.z()};
   std::vector<double> loo;
   std::vector<ioct::host::CalibrationSample> others(samples.size() - 1);
   for (std::size_t n = 0; n < samples.size(); ++n) {
@@ -318,14 +330,27 @@ json RobotConsistency(const std::vector<ioct::host::CalibrationSample>& samples)
               others.begin() + static_cast<std::ptrdiff_t>(n));
     const ioct::host::CalibrationResult fit = ioct::host::FitRobotToVolume(others, options);
     if (!fit.ok()) continue;
-    const Eigen::Vector3d predicted = fit.T_VR() * (samples[n].p_RN + samples[n].R_RE * fit.p_EN);
-    loo.push_back((predicted - samples[n].p_VN).norm());
+    loo.push_back((fit.Map(samples[n]) - samples[n].p_VN).norm());
   }
   double sum2 = 0.0;
   for (const double r : loo) sum2 += r * r;
   out["leave_one_out_rms_um"] = loo.empty() ? 0.0 : std::sqrt(sum2 / static_cast<double>(loo.size()));
   out["leave_one_out_um"] = Stats(loo);
   return out;
+}
+
+// The knot spacing of the OCT depth drift in the real data's second robot fit, s: about ten validation
+// files per knot (docs/vision.md).
+constexpr double kDepthDriftKnotS = 3600.0;
+
+// The upstream Laves files are named after their acquisition time (Unix seconds, e.g.
+// "1565077585.577977.npz"); nullopt for a name that is not one number.
+std::optional<double> AcquisitionTimeFromName(const std::string& stem) {
+  double value = 0.0;
+  const char* end = stem.data() + stem.size();
+  const auto [rest, error] = std::from_chars(stem.data(), end, value);
+  if (error != std::errc{} || rest != end || !std::isfinite(value)) return std::nullopt;
+  return value;
 }
 
 json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estimator) {
@@ -345,6 +370,7 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
     chosen.resize(static_cast<std::size_t>(options.real_limit));
   json per_file = json::array();
   std::vector<ioct::host::CalibrationSample> samples;
+  bool all_timed = true;  // every sample's file name gave its acquisition time
   std::map<std::string, int> statuses, tip_fit_codes;
   std::vector<double> total_ms;
   ioct::host::Volume volume;
@@ -377,9 +403,12 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
       row["tip_fit_moved_um"] = pose.summary.tip_fit_moved_um;
       if (info.robot_pose.present) {
         const auto& v = info.robot_pose.values;
+        const std::optional<double> time_s = AcquisitionTimeFromName(file.stem().string());
+        all_timed = all_timed && time_s.has_value();
         samples.push_back({.p_RN = Eigen::Vector3d(1000.0 * v[0], 1000.0 * v[1], 1000.0 * v[2]),  // mm -> um
                            .p_VN = pose.p_VN_um,
-                           .R_RE = HexapodRotation(v)});
+                           .R_RE = HexapodRotation(v),
+                           .time_s = time_s.value_or(0.0)});
       }
     } else {
       row["message"] = pose.message;
@@ -393,13 +422,21 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
               {"tips_found", statuses["ok"]},
               {"found_rate", chosen.empty() ? 0.0 : static_cast<double>(statuses["ok"]) / chosen.size()},
               {"total_ms", Stats(total_ms)},
-              {"robot_consistency", RobotConsistency(samples)},
+              {"robot_consistency", RobotConsistency(samples, 0.0)},
               {"files", per_file}};
+  // The same fit with the OCT's depth drift (docs/vision.md): where the file names give the times.
+  out["robot_consistency_depth_drift"] =
+      all_timed ? RobotConsistency(samples, kDepthDriftKnotS)
+                : json{{"message", "a file name is not an acquisition time (Unix seconds): no drift fit"}};
+  const auto figure = [](const json& rc, const char* key) {
+    return rc.contains(key) ? rc[key].dump() : std::string("-");
+  };
   const json& rc = out["robot_consistency"];
+  const json& drift = out["robot_consistency_depth_drift"];
   std::cerr << "real (" << options.real_split << "): " << statuses["ok"] << " of " << chosen.size()
-            << " tips found; robot-consistency RMS "
-            << (rc.contains("rms_um") ? rc["rms_um"].dump() : std::string("-")) << " um, leave-one-out RMS "
-            << (rc.contains("leave_one_out_rms_um") ? rc["leave_one_out_rms_um"].dump() : std::string("-"))
+            << " tips found; robot-consistency RMS " << figure(rc, "rms_um") << " um, leave-one-out RMS "
+            << figure(rc, "leave_one_out_rms_um") << " um; with the depth drift "
+            << figure(drift, "rms_um") << " um, leave-one-out " << figure(drift, "leave_one_out_rms_um")
             << " um\n";
   return out;
 }
