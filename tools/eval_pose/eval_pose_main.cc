@@ -228,12 +228,12 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
       const auto& e = records.back().error;
       std::fprintf(stderr,
                    "volume %3d %-6s %-8s %-5s along %8.1f lateral %7.1f normal %7.1f  tip_fit %-12s moved "
-                   "%7.1f um tissue %d d2 %.2f theta_y %.2f err %+.2f deg\n",
+                   "%7.1f um tissue %d d2 %.2f theta_y %.2f err %+.2f deg roll %+.2f rad theta_z %+.2f rad\n",
                    n, ioct::sim::SceneKindName(kind), truth.contact_state.c_str(),
                    ioct::sim::NeedleKindName(scene.needle.kind), e.along_um, e.lateral_um, e.normal_um,
                    pose.summary.tip_fit.c_str(), pose.summary.tip_fit_moved_um,
                    pose.summary.tissue_in_slice ? 1 : 0, d2, truth.theta_y_optical_rad * 180.0 / std::numbers::pi,
-                   records.back().theta_y_error_deg);
+                   records.back().theta_y_error_deg, scene.needle.bevel_roll_rad, truth.theta_z_rad);
     }
     if (!options.json && n % 20 == 0) {
       std::cerr << "volume " << n << ": tip error " << tip_um.back() << " um, " << pose.timing.total_ms
