@@ -142,7 +142,14 @@ class NavigationSession::Navigation {
 
   // wait for target: the operator picks it in what the service shows.
   void PickTarget() {
-    const TargetDecision decision = devices_.operator_link.PickTarget(TargetView{pose_, session_.volume_});
+    const auto layers_through = [this](const Eigen::Vector2d& xy_V_um) {
+      PlanningContext context;
+      Log("target view: " + AddLayersThroughTarget(*session_.probe_, session_.volume_, pose_, {xy_V_um.x(), xy_V_um.y(), 0.0},
+                                 session_.estimator_->options().needle_layer_exclusion_um, &context));
+      return context.layers;
+    };
+    const TargetDecision decision =
+        devices_.operator_link.PickTarget(TargetView{pose_, session_.volume_, layers_through});
     if (decision.kind == TargetDecision::Kind::kAbort) {
       OperatorAbort(decision.reason);
       return;

@@ -64,7 +64,10 @@ TargetDecision ScriptedOperatorLink::PickTarget(const TargetView& view) {
     return decision;
   }
   ioct::host::LayerMap layers;
-  if (view.pose.layers.column_count() > 0) layers.Add(view.pose.layers);
+  if (action.above_rpe_um && view.layers_through)
+    layers = view.layers_through(action.target_xy_V_um);
+  else if (view.pose.layers.column_count() > 0)
+    layers.Add(view.pose.layers);
   const std::optional<Eigen::Vector3d> p_VT = ioct::host::ResolveTarget(action, layers, refraction_);
   if (!p_VT) {
     decision.reason = "operator script: the target above the RPE cannot be placed: no RPE found under it";

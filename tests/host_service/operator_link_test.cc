@@ -64,6 +64,41 @@ TEST_CASE("ScriptedOperatorLink cannot place a target above the RPE where no RPE
   CHECK(target.reason.find("no RPE found under it") != std::string::npos);
 }
 
+TEST_CASE("ScriptedOperatorLink places a target above the RPE the service finds through the point") {
+  ScriptedOperatorLink link =
+      Link({{{"target", {{"x_um", 1000.0}, {"y_um", 2000.0}, {"above_rpe_um", 20.0}}}},
+            {{"target", {{"x_um", 1000.0}, {"y_um", 2000.0}, {"above_rpe_um", 20.0}}}}});
+  const ioct::host::NeedlePose pose;  // its own slice has no layers
+  const ioct::host::Volume volume;
+  int probes = 0;
+  Eigen::Vector2d probed_at = Eigen::Vector2d::Zero();
+  const auto layers_through = [&](const Eigen::Vector2d& xy_V_um) {
+    ++probes;
+    probed_at = xy_V_um;
+    ioct::host::LayerProfile profile;  // a slice along x through the point: ILM 600, RPE 900 um optical
+    profile.origin_V_um = {xy_V_um.x() - 50.0, xy_V_um.y()};
+    profile.column_spacing_um = 10.0;
+    profile.ilm_depth_um.assign(11, 600.0);
+    profile.rpe_depth_um.assign(11, 900.0);
+    ioct::host::LayerMap layers;
+    layers.Add(profile);
+    return layers;
+  };
+  const TargetDecision target = link.PickTarget({pose, volume, layers_through});
+  REQUIRE_MESSAGE(target.kind == TargetDecision::Kind::kTarget, target.reason);
+  CHECK(probes == 1);
+  CHECK(probed_at == Eigen::Vector2d(1000.0, 2000.0));
+  // 20 um geometric above the RPE's inner edge, optical in tissue of index 1.38.
+  CHECK(target.p_VT_um.x() == 1000.0);
+  CHECK(target.p_VT_um.y() == 2000.0);
+  CHECK(target.p_VT_um.z() == doctest::Approx(900.0 - 20.0 * 1.38));
+  // A service whose probe finds no RPE there: no target, the reason said.
+  const auto nothing = [](const Eigen::Vector2d&) { return ioct::host::LayerMap{}; };
+  const TargetDecision refused = link.PickTarget({pose, volume, nothing});
+  CHECK(refused.kind == TargetDecision::Kind::kAbort);
+  CHECK(refused.reason.find("no RPE found under it") != std::string::npos);
+}
+
 TEST_CASE("PlanStageName gives each stage its stable name") {
   CHECK(std::string(PlanStageName(PlanStage::kPlan)) == "plan");
   CHECK(std::string(PlanStageName(PlanStage::kTransfer)) == "t_A");

@@ -127,14 +127,19 @@ TipOffsetCalibration ClosedLoop::CalibrateTipOffset(int volumes, std::uint64_t s
 }
 
 TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench* bench,
-                                 const Eigen::Vector3d& target_true_V_um) {
-  // The scripted operator clicks the target where the volume shows it and approves up to four plans
-  // (the plan, or its t_A, the t_B planned again at J and the insertion planned before contact; and the
-  // corrective step).
-  const double z_optical = OpticalDepthOf(scene, target_true_V_um);
+                                 const Eigen::Vector3d& target_true_V_um,
+                                 std::optional<double> target_above_rpe_um) {
+  // The scripted operator clicks the target where the volume shows it (or its (x, y) and a height above
+  // the RPE the service finds there) and approves up to four plans (the plan, or its t_A, the t_B planned
+  // again at J and the insertion planned before contact; and the corrective step).
+  nlohmann::json target = {{"x_um", target_true_V_um.x()}, {"y_um", target_true_V_um.y()}};
+  if (target_above_rpe_um)
+    target["above_rpe_um"] = *target_above_rpe_um;
+  else
+    target["z_um"] = OpticalDepthOf(scene, target_true_V_um);
   const nlohmann::json script = {
       {"actions",
-       {{{"target", {{"x_um", target_true_V_um.x()}, {"y_um", target_true_V_um.y()}, {"z_um", z_optical}}}},
+       {{{"target", target}},
         {{"approve", true}},
         {{"approve", true}},
         {{"approve", true}},

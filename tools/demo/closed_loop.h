@@ -18,6 +18,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -90,9 +91,13 @@ class ClosedLoop {
   /// Navigates to the true target `target_true_V_um` (geometric) of `scene` (the scene the bench shows):
   /// the scripted operator (ScriptedOperatorLink) clicks it in the optical volume and approves every
   /// accepted plan; the session navigates; the record adds the scoring's truth (the bench's true tip after
-  /// the plan's motion and after the corrective step) to what the session knows.
+  /// the plan's motion and after the corrective step) to what the session knows. With
+  /// `target_above_rpe_um` the operator clicks the target's (x, y) only and asks for that geometric height
+  /// above the RPE the service finds there (TargetView::layers_through): the target's depth then comes
+  /// from the service's layers, not from the simulator, and its error against the true target is scored.
   TrialRecord Navigate(const ioct::sim::SceneParameters& scene, Bench* bench,
-                       const Eigen::Vector3d& target_true_V_um);
+                       const Eigen::Vector3d& target_true_V_um,
+                       std::optional<double> target_above_rpe_um = std::nullopt);
 
   /// Moves `bench` through `waypoints_R_um` from where it is with a straight plan (StraightPlan, 1 mm/s,
   /// 5 mm/s^2) of `phase` that the scripted operator approves as `stage` (a jog, the retraction) through

@@ -11,6 +11,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <string>
 #include <string_view>
@@ -51,7 +52,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
                     every plan is refused (uncertain-tip): for comparing poses, not for navigating
   --bscan-model M   B-scan classes from FILE.onnx (the trained network) or 'classical' (the intensity
                     classifier, host/intensity_bscan_classifier.h; default)
-  --tip-calibration N  volumes of the one-time needle-tip offset calibration (default 8; 0 = none)
+  --tip-calibration N  a needle-tip offset calibration on N simulated scenes with known tips before the
+                    trials (default 0 = none). It reads the simulator's truth, like a phantom of known
+                    geometry: for research only; the loop itself reads no truth
   --run-dir DIR     configurations, truth file and the processes' logs (default ioct-demo-run)
   --render-threads T  threads of the simulated microscope (default 1; the host and controller share the
                     machine)
@@ -72,7 +75,7 @@ struct Arguments {
   int volumes_at_rest = 3;
   int fault_retries = 1;
   std::string bscan_model = "classical";
-  int tip_calibration = 8;
+  int tip_calibration = 0;
   std::string run_dir = "ioct-demo-run";
   int render_threads = 1;
   bool verbose = false;
@@ -415,11 +418,13 @@ int main(int argc, char** argv) {
         }
         const Eigen::Vector3d start_V(x0, y0, highest_ilm_um - uniform(150.0, 250.0));
         Eigen::Vector3d target;
+        std::optional<double> above_rpe_um;  // tissue: the depth from the RPE the service finds
         if (tissue) {
           ioct::sim::AScanAnatomy anatomy;
           model.Evaluate(x, y, 0.0, &anatomy);
           const double rpe_top_um = anatomy.boundary_um[static_cast<std::size_t>(anatomy.layer_count - 1)];
-          target = {x, y, rpe_top_um - 20.0};  // just above the RPE, in the subretinal target space
+          above_rpe_um = 20.0;
+          target = {x, y, rpe_top_um - *above_rpe_um};  // just above the RPE, in the subretinal target space
         } else {
           target = {x, y, std::min(start_V.z() + uniform(80.0, 200.0), model.UndeformedIlmUm(x, y) - 80.0)};
         }
@@ -427,7 +432,7 @@ int main(int argc, char** argv) {
         for (int attempt = 0;; ++attempt) {
           (void)acknowledge();
           bench.ShowScene(scene, mount_at(theta_z, start_V));
-          TrialRecord record = loop.Navigate(scene, &bench, target);
+          TrialRecord record = loop.Navigate(scene, &bench, target, above_rpe_um);
           record.experiment = tissue ? "insertion_tissue" : "navigation_air";
           record.trial = n;
           record.attempt = attempt;

@@ -11,10 +11,12 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "ioct/host/layer_profile.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/operator_script.h"
 #include "ioct/host/plan_safety.h"
@@ -44,6 +46,11 @@ const char* PlanStageName(PlanStage stage);
 struct TargetView {
   const ioct::host::NeedlePose& pose;  ///< the estimated needle, with the layers found along it
   const ioct::host::Volume& volume;    ///< the volume it was estimated in
+  /// The layers the service finds through a lateral point (x, y of V, um): its layer probe's slice
+  /// through the point along the needle's direction, as the planner will see them (the needle's own
+  /// reflection dropped), and the pose's own slice. What a surgeon sees in the B-scan through the point
+  /// they click. Empty where the service offers none (then only the pose's layers count).
+  std::function<ioct::host::LayerMap(const Eigen::Vector2d& xy_V_um)> layers_through = {};
 };
 
 /// The surgeon's answer to TargetView.
@@ -84,7 +91,8 @@ class OperatorLink {
 };
 
 /// Plays operator-script actions (operator_script.h) in order: a target action answers PickTarget
-/// (resolved against the layers the pose found, for targets given above the RPE), an approve action
+/// (for targets given above the RPE: resolved against the layers the service finds through the point,
+/// TargetView::layers_through, or the pose's own slice where the view offers none), an approve action
 /// approves the plan shown, approve false rejects it, an abort action aborts whichever call meets it
 /// first (AbortRequested takes it when it is next). A call that meets the wrong kind of action, or an
 /// exhausted script, is answered with a reject (Decide) or an abort (PickTarget), saying why.
