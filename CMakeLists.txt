@@ -16,6 +16,9 @@ option(IOCT_BUILD_TESTS "Build doctest unit and integration tests" ON)
 option(IOCT_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
 option(IOCT_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
 option(IOCT_FUZZ_ONLY "Build only what the fuzz targets need (proto/, hal/, host/'s readers)" OFF)
+# The real OCT recordings (README.md, "Data"): tests and benchmarks that read them skip with the reason
+# when a file is absent. Point it at an empty folder to see those skips.
+set(IOCT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Folder of the real OCT recordings")
 set(IOCT_SANITIZE "" CACHE STRING "Sanitizers for the whole build: '', 'address,undefined' or 'thread'")
 
 if(IOCT_SANITIZE)

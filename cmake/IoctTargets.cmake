@@ -28,7 +28,9 @@ function(ioct_executable name)
 endfunction()
 
 # ioct_doctest(NAME SOURCES ... [DEPS ...] [LABELS ...])
-# One doctest executable; each TEST_CASE becomes its own CTest test with the given labels.
+# One doctest executable; each TEST_CASE becomes its own CTest test with the given labels. A test case
+# that lacks its data or device calls ioct::test::Skip (tests/test_skip.h) and the program exits 77,
+# which CTest reports as Skipped; the reason is the "SKIPPED: ..." line of its output.
 function(ioct_doctest name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
   if(NOT IOCT_BUILD_TESTS)
@@ -36,14 +38,16 @@ function(ioct_doctest name)
   endif()
   add_executable(${name} ${ARG_SOURCES} ${PROJECT_SOURCE_DIR}/tests/doctest_main.cc)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} doctest::doctest)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE IOCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-                                             IOCT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+                                             IOCT_BINARY_DIR="${PROJECT_BINARY_DIR}"
+                                             IOCT_DATA_DIR="${IOCT_DATA_DIR}")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   ioct_warnings(${name})
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
   endif()
-  doctest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300)
+  doctest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300 SKIP_RETURN_CODE 77)
 endfunction()
 
 # ioct_benchmark(NAME SOURCES ... [DEPS ...])
@@ -55,7 +59,8 @@ function(ioct_benchmark name)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark)
-  target_compile_definitions(${name} PRIVATE IOCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(${name} PRIVATE IOCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             IOCT_DATA_DIR="${IOCT_DATA_DIR}")
   ioct_warnings(${name})
   if(IOCT_BUILD_TESTS)
     add_test(NAME ${name}.smoke COMMAND ${name} --benchmark_min_time=0.001 --benchmark_repetitions=1)

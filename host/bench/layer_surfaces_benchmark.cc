@@ -51,7 +51,7 @@ BENCHMARK(BM_LayerSurfacesSpectralisSize)->Unit(benchmark::kMillisecond);
 
 void BM_LayerSurfacesRealHeidelberg(benchmark::State& state) {
   const std::filesystem::path file =
-      std::filesystem::path(IOCT_SOURCE_DIR) / "../shared/data/heidelberg_vol/Willis_B_716_2.vol";
+      std::filesystem::path(IOCT_DATA_DIR) / "heidelberg_vol/Willis_B_716_2.vol";
   ioct::host::HeidelbergVol vol;
   if (!std::filesystem::exists(file) || !ioct::host::ReadHeidelbergVol(file.string(), &vol).ok()) {
     state.SkipWithError(("real B-scan not available: " + file.string()).c_str());

@@ -33,8 +33,8 @@ void BM_FitNeedleTipSynthetic(benchmark::State& state) {
 BENCHMARK(BM_FitNeedleTipSynthetic)->Unit(benchmark::kMillisecond);
 
 void BM_FitNeedleTipRealLaves(benchmark::State& state) {
-  const std::filesystem::path file = std::filesystem::path(IOCT_SOURCE_DIR) /
-                                     "../shared/data/laves_needle_oct/volumes/1565083725.747241.npz";
+  const std::filesystem::path file = std::filesystem::path(IOCT_DATA_DIR) /
+                                     "laves_needle_oct/volumes/1565083725.747241.npz";
   ioct::host::Volume volume;
   ioct::host::VolumeFileInfo info;
   if (!std::filesystem::exists(file) || !ioct::host::ReadVolumeFile(file.string(), {}, &volume, &info).ok()) {

@@ -8,10 +8,10 @@ if(IOCT_BUILD_TESTS AND TARGET ioct-eval-pose)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_eval_pose.py
                    $<TARGET_FILE:ioct-eval-pose> ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(accuracy.eval_pose_smoke PROPERTIES LABELS "accuracy" TIMEOUT 300)
-  # The real needle volumes' robot consistency (issue 11); skipped with a reason when ../shared/data is absent.
+  # The real needle volumes' robot consistency (issue 11); skipped with a reason when IOCT_DATA_DIR (../shared/data) is absent.
   add_test(NAME accuracy.real_robot_consistency
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_real_consistency.py
-                   $<TARGET_FILE:ioct-eval-pose> ${PROJECT_SOURCE_DIR}/../shared/data ${CMAKE_CURRENT_BINARY_DIR})
+                   $<TARGET_FILE:ioct-eval-pose> ${IOCT_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(accuracy.real_robot_consistency PROPERTIES LABELS "accuracy" TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
 # The layer surfaces on the shared Heidelberg B-scans and simulated B-scans (issue 12); ~15 s here.
@@ -19,6 +19,6 @@ if(IOCT_BUILD_TESTS AND TARGET ioct-eval-layers)
   find_package(Python3 REQUIRED COMPONENTS Interpreter)
   add_test(NAME accuracy.eval_layers
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_eval_layers.py
-                   $<TARGET_FILE:ioct-eval-layers> ${PROJECT_SOURCE_DIR}/../shared/data ${CMAKE_CURRENT_BINARY_DIR})
+                   $<TARGET_FILE:ioct-eval-layers> ${IOCT_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(accuracy.eval_layers PROPERTIES LABELS "accuracy" TIMEOUT 300)
 endif()

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "ioct/host/npz_reader.h"
+#include "test_skip.h"
 
 namespace ioct::host {
 namespace {
@@ -257,12 +258,8 @@ Eigen::Vector3d BrightestBlobTip(const Volume& volume) {
 }
 
 TEST_CASE("FitRobotToVolume explains the tip motion of the real hexapod needle volumes") {
-  const std::filesystem::path folder =
-      std::filesystem::path(IOCT_SOURCE_DIR) / "../shared/data/laves_needle_oct/volumes";
-  if (!std::filesystem::exists(folder)) {
-    MESSAGE("skipped: " << folder << " not found");
-    return;
-  }
+  const std::filesystem::path folder = test::DataDir() / "laves_needle_oct" / "volumes";
+  if (!test::PresentOrSkip({folder}, "the real hexapod needle volumes")) return;
   std::vector<std::filesystem::path> files;
   for (const auto& entry : std::filesystem::directory_iterator(folder)) files.push_back(entry.path());
   std::sort(files.begin(), files.end());

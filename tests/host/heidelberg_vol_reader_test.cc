@@ -9,12 +9,13 @@
 #include <sstream>
 
 #include "allocation_cap.h"
+#include "test_skip.h"
 
 namespace ioct::host {
 namespace {
 
 std::filesystem::path DataFolder() {
-  return std::filesystem::path(IOCT_SOURCE_DIR) / ".." / "shared" / "data" / "heidelberg_vol";
+  return test::DataDir() / "heidelberg_vol";
 }
 
 template <typename T>
@@ -127,10 +128,7 @@ TEST_CASE("ReadHeidelbergVol boundary lines match the dataset's segmentation CSV
   for (const char* stem : {"Willis_B_716_0", "Willis_B_716_2"}) {
     const std::filesystem::path vol_path = DataFolder() / (std::string(stem) + ".vol");
     const std::filesystem::path csv_path = DataFolder() / (std::string(stem) + "_segmentation.csv");
-    if (!std::filesystem::exists(vol_path)) {
-      MESSAGE("skipped: " << vol_path.string() << " not present");
-      return;
-    }
+    if (!test::PresentOrSkip({vol_path, csv_path}, "a real Heidelberg B-scan and its segmentation")) return;
     HeidelbergVol vol;
     REQUIRE(ReadHeidelbergVol(vol_path.string(), &vol).ok());
     REQUIRE(vol.bscans.size() == 1);

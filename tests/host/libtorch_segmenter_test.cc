@@ -7,6 +7,7 @@
 
 #include "ioct/host/segmenter.h"
 #include "segmenter_test_data.h"
+#include "test_skip.h"
 
 namespace ioct::host {
 namespace {
@@ -68,7 +69,7 @@ TEST_CASE("LibTorchSegmenter names the devices it has when CUDA is missing") {
 #else
 
 TEST_CASE("libtorch segmenter tests are skipped: CMake did not find Torch") {
-  MESSAGE("skipped: this build has no libtorch (install libtorch-dev, tools/debian-packages-training.txt)");
+  ioct::test::Skip("this build has no libtorch (install libtorch-dev, tools/debian-packages-training.txt)");
 }
 
 #endif

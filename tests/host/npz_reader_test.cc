@@ -11,6 +11,7 @@
 #include <numeric>
 
 #include "allocation_cap.h"
+#include "test_skip.h"
 
 namespace ioct::host {
 namespace {
@@ -311,13 +312,9 @@ TEST_CASE("ParseNpy refuses a shape whose element count overflows 64 bits") {
 }
 
 TEST_CASE("ReadNeedleVolumeNpz reads the real needle volumes with the dataset's mean and pose") {
-  const std::filesystem::path folder =
-      std::filesystem::path(IOCT_SOURCE_DIR) / ".." / "shared" / "data" / "laves_needle_oct" / "volumes";
-  const std::string path = (folder / "1565083725.747241.npz").string();
-  if (!std::filesystem::exists(path)) {
-    MESSAGE("skipped: " << path << " not present");
-    return;
-  }
+  const std::filesystem::path file = test::DataDir() / "laves_needle_oct" / "volumes" / "1565083725.747241.npz";
+  if (!test::PresentOrSkip({file}, "a real Laves needle volume")) return;
+  const std::string path = file.string();
   Volume volume;
   NeedleRobotPose pose;
   REQUIRE(ReadNeedleVolumeNpz(path, {}, &volume, &pose).ok());

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "ioct/host/segmenter_model.h"
+#include "test_skip.h"
 
 namespace ioct::host {
 namespace {
@@ -79,7 +80,7 @@ TEST_CASE("SegmenterOptions::Validate rejects an empty or missing model path") {
 
 TEST_CASE("MakeSegmenter says which devices this OpenCV build has when CUDA is missing") {
   if (!cv::dnn::getAvailableTargets(cv::dnn::DNN_BACKEND_CUDA).empty()) {
-    MESSAGE("skipped: this OpenCV build has a CUDA backend");
+    test::Skip("this OpenCV build has a CUDA backend");
     return;
   }
   SegmenterOptions options;
@@ -97,7 +98,7 @@ TEST_CASE("MakeSegmenter says which devices this OpenCV build has when CUDA is m
 
 TEST_CASE("MakeSegmenter without libtorch in the build names the engines it has") {
 #ifdef IOCT_HAVE_LIBTORCH
-  MESSAGE("skipped: this build has the libtorch engine (tests/host/libtorch_segmenter_test.cc)");
+  test::Skip("this build has the libtorch engine (tests/host/libtorch_segmenter_test.cc)");
 #else
   SegmenterOptions options;
   options.engine = SegmenterEngine::kLibTorch;

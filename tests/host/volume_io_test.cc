@@ -10,6 +10,7 @@
 
 #include "allocation_cap.h"
 #include "ioct/host/nrrd_io.h"
+#include "test_skip.h"
 
 namespace ioct::host {
 namespace {
@@ -87,13 +88,9 @@ TEST_CASE("ReadVolumeFile answers every prefix of the fuzz seeds with a status n
 }
 
 TEST_CASE("ReadVolumeFile reads the real .vol and .npz files of the shared data") {
-  const std::filesystem::path data = std::filesystem::path(IOCT_SOURCE_DIR) / ".." / "shared" / "data";
-  const std::filesystem::path vol = data / "heidelberg_vol" / "Willis_B_716_0.vol";
-  const std::filesystem::path npz = data / "laves_needle_oct" / "volumes" / "1565077565.9816186.npz";
-  if (!std::filesystem::exists(vol) || !std::filesystem::exists(npz)) {
-    MESSAGE("skipped: shared data not present");
-    return;
-  }
+  const std::filesystem::path vol = test::DataDir() / "heidelberg_vol" / "Willis_B_716_0.vol";
+  const std::filesystem::path npz = test::DataDir() / "laves_needle_oct" / "volumes" / "1565077565.9816186.npz";
+  if (!test::PresentOrSkip({vol, npz}, "a real Heidelberg .vol and a real Laves .npz")) return;
   Volume volume;
   VolumeFileInfo info;
   REQUIRE(ReadVolumeFile(vol.string(), {}, &volume, &info).ok());
