@@ -35,7 +35,7 @@ if(Torch_FOUND)
 endif()
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/ioct_host_main.cc)
-  ioct_executable(ioct-host SOURCES src/ioct_host_main.cc DEPS ioct_host)
+  ioct_executable(ioct-host SOURCES src/ioct_host_main.cc DEPS ioct_host ioct_command_line)
 endif()
 
 # The host service (issue 13, docs/host_service.md): the navigation session and its device interfaces

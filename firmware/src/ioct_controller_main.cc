@@ -29,6 +29,7 @@
 #include "ioct/firmware/safety_io_poller.h"
 #include "ioct/hal/can_endpoint.h"
 #include "ioct/hal/clock.h"
+#include "ioct/hal/command_line.h"
 #include "ioct/hal/libmodbus_port.h"
 #include "ioct/hal/realtime.h"
 #include "ioct/proto/approval_token.h"
@@ -51,7 +52,7 @@ constexpr const char* kUsage =
   --stats-json FILE    write tick compute time / wake-up latency / period jitter percentiles at exit
   --rt-priority N      SCHED_FIFO priority of the cyclic thread, 1..99 (default 80); the safety I/O
                        thread runs one below it
-  --run-seconds S      exit after S seconds (default: run until SIGINT/SIGTERM)
+  --run-seconds S      exit after S seconds, 0.001..1e7 (default: run until SIGINT/SIGTERM)
 )";
 
 std::atomic<bool> g_stop{false};
@@ -100,21 +101,9 @@ Options ParseOptions(int argc, char** argv) {
     } else if (flag == "--stats-json") {
       options.stats_json = value;
     } else if (flag == "--rt-priority") {
-      try {
-        options.rt_priority = std::stoi(value);
-      } catch (const std::exception&) {
-        Usage("--rt-priority '" + value + "': expected an integer 1..99");
-      }
-      if (options.rt_priority < 1 || options.rt_priority > 99)
-        Usage("--rt-priority '" + value + "': expected 1..99");
+      options.rt_priority = ioct::hal::ParseInt(flag, value, 1, 99);
     } else if (flag == "--run-seconds") {
-      try {
-        options.run_seconds = std::stod(value);
-      } catch (const std::exception&) {
-        Usage("--run-seconds '" + value + "': expected a number of seconds > 0");
-      }
-      if (!(options.run_seconds > 0.0))
-        Usage("--run-seconds '" + value + "': expected a number of seconds > 0");
+      options.run_seconds = ioct::hal::ParseNumber(flag, value, 1e-3, 1e7);
     } else {
       Usage("unknown option " + flag);
     }
@@ -288,10 +277,19 @@ int Run(const Options& options) {
   return 0;
 }
 
+// ParseOptions, a refused flag value (ioct/hal/command_line.h) ending in Usage.
+Options ParseOptionsOrUsage(int argc, char** argv) {
+  try {
+    return ParseOptions(argc, argv);
+  } catch (const ioct::hal::CommandLineError& error) {
+    Usage(error.what());
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const Options options = ParseOptions(argc, argv);
+  const Options options = ParseOptionsOrUsage(argc, argv);
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   try {

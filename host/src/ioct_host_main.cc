@@ -18,9 +18,10 @@
 #include <string>
 #include <vector>
 
-#include "ioct/host/intensity_bscan_classifier.h"
+#include "ioct/hal/command_line.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/heidelberg_vol_reader.h"
+#include "ioct/host/intensity_bscan_classifier.h"
 #include "ioct/host/layer_boundaries.h"
 #include "ioct/host/layer_surfaces.h"
 #include "ioct/host/needle_pose.h"
@@ -48,6 +49,16 @@ struct UsageError : std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
+// `parse`'s value; a refused flag value (ioct/hal/command_line.h) becomes a UsageError (exit 2, usage).
+template <typename Parse>
+auto UsageOnRefusal(Parse parse) {
+  try {
+    return parse();
+  } catch (const ioct::hal::CommandLineError& error) {
+    throw UsageError(error.what());
+  }
+}
+
 struct Arguments {
   std::string command;
   std::map<std::string, std::string> values;
@@ -58,21 +69,17 @@ struct Arguments {
     if (found == values.end()) return std::nullopt;
     return found->second;
   }
+  /// --key's value as a number in [low, high] (ioct/hal/command_line.h), or `fallback` without one.
   double Number(const std::string& key, double fallback, double low, double high) const {
     const auto text = Get(key);
-    if (!text) return fallback;
-    std::size_t used = 0;
-    double value = 0.0;
-    try {
-      value = std::stod(*text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != text->size() || !std::isfinite(value) || value < low || value > high) {
-      throw UsageError("--" + key + " " + *text + ": expected a number in [" + std::to_string(low) + ", " +
-                       std::to_string(high) + "]");
-    }
-    return value;
+    return text ? UsageOnRefusal([&] { return ioct::hal::ParseNumber("--" + key, *text, low, high); })
+                : fallback;
+  }
+  /// --key's value as an integer in [low, high], or `fallback` without one.
+  int Integer(const std::string& key, int fallback, int low, int high) const {
+    const auto text = Get(key);
+    return text ? UsageOnRefusal([&] { return ioct::hal::ParseInt("--" + key, *text, low, high); })
+                : fallback;
   }
 };
 
@@ -122,7 +129,7 @@ ioct::host::SegmenterOptions NetworkOptions(const Arguments& arguments, const st
   } else {
     throw UsageError("--device " + device + ": expected cpu, cuda or opencl");
   }
-  options.threads = static_cast<int>(arguments.Number("threads", 2, 1, 64));
+  options.threads = arguments.Integer("threads", 2, 1, 64);
   const std::string extension = options.engine == ioct::host::SegmenterEngine::kOpenCvDnn ? ".onnx" : ".pt";
   options.model_path =
       arguments.Get(which + "-model").value_or(std::string(IOCT_HOST_MODELS_DIR) + "/" + which + extension);
@@ -263,7 +270,7 @@ int Estimate(const Arguments& arguments) {
   }
   NeedlePose pose;
   // Warm-up runs let the engines allocate and initialise; the timing reported is of the last run.
-  const int warmup = static_cast<int>(arguments.Number("warmup", 1, 0, 100));
+  const int warmup = arguments.Integer("warmup", 1, 0, 100);
   for (int n = 0; n < warmup; ++n) estimator->Estimate(volume, nullptr, &pose);
   estimator->Estimate(volume, nullptr, &pose);
   json result = PoseJson(pose);
@@ -303,7 +310,7 @@ int Layers(const Arguments& arguments) {
     return rc;
   }
   const ioct::host::VolumeGeometry& g = volume.geometry();
-  const int j = static_cast<int>(arguments.Number("bscan", g.bscan_count / 2, 0, g.bscan_count - 1));
+  const int j = arguments.Integer("bscan", g.bscan_count / 2, 0, g.bscan_count - 1);
   if (!volume.bscan_present(j)) {
     out["status"] = "bscan_lost";
     out["message"] = "B-scan " + std::to_string(j) + " is marked lost in " + *arguments.Get("volume");

@@ -1,7 +1,7 @@
 # hal/ unit tests. The SocketCAN test is its own program: it exits 77 (CTest: skipped) with the reason
 # printed when this kernel has no PF_CAN or no vcan0, and never passes silently.
 ioct_doctest(ioct_hal_tests
-  SOURCES status_test.cc can_frame_test.cc can_endpoint_test.cc udp_can_codec_test.cc
+  SOURCES status_test.cc can_frame_test.cc can_endpoint_test.cc command_line_test.cc udp_can_codec_test.cc
           udp_multicast_can_bus_test.cc python_can_interop_test.cc clock_test.cc libmodbus_port_test.cc
           mock_can_bus_test.cc mock_modbus_port_test.cc
   DEPS ioct_hal

@@ -43,10 +43,10 @@ int main(int argc, char** argv) {
   if (cli.Has("--nodes")) {
     std::stringstream list(cli.Get("--nodes"));
     for (std::string part; std::getline(list, part, ',');)
-      nodes.insert(static_cast<int>(cli.ParseNumber("--nodes", part, 1, 127)));
+      nodes.insert(static_cast<int>(cli.ParseInteger("--nodes", part, 1, 127)));
   }
   const double duration_s = cli.Number("--duration-s", 0, 0, 1e7);
-  const double count = cli.Number("--count", 0, 0, 1e12);
+  const double count = static_cast<double>(cli.Integer("--count", 0, 0, 1'000'000'000'000));
   const double bitrate = cli.Number("--bitrate-bit-per-s", 1e6, 1e4, 1e6);
   std::unique_ptr<ioct::hal::CanBus> bus;
   try {

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "ioct/hal/command_line.h"
+
 namespace ioct::tools {
 
 class CommandLine {
@@ -53,25 +55,33 @@ class CommandLine {
     if (!values_.count(flag)) return fallback;
     return ParseNumber(flag, values_.at(flag), low, high);
   }
+  /// `text` as a number in [low, high] (ioct/hal/command_line.h: the whole text); Fail names `what`,
+  /// the text and the range otherwise.
   double ParseNumber(const std::string& what, const std::string& text, double low, double high) const {
-    char* end = nullptr;
-    const bool hex = text.rfind("0x", 0) == 0 || text.rfind("0X", 0) == 0;
-    const double value =
-        hex ? static_cast<double>(std::strtoull(text.c_str(), &end, 16)) : std::strtod(text.c_str(), &end);
-    if (text.empty() || end == nullptr || *end != '\0' || !(value >= low && value <= high)) {
-      Fail(what + " '" + text + "': expected a number in " + Format(low) + ".." + Format(high));
+    try {
+      return hal::ParseNumber(what, text, low, high);
+    } catch (const hal::CommandLineError& error) {
+      Fail(error.what());
     }
-    return value;
+  }
+  /// The flag's integer value in [low, high] (decimal, or hexadecimal after "0x"), or `fallback`.
+  std::int64_t Integer(const std::string& flag, std::int64_t fallback, std::int64_t low,
+                       std::int64_t high) const {
+    if (!values_.count(flag)) return fallback;
+    return ParseInteger(flag, values_.at(flag), low, high);
+  }
+  /// `text` as an integer in [low, high] (decimal, or hexadecimal after "0x"); Fail otherwise.
+  std::int64_t ParseInteger(const std::string& what, const std::string& text, std::int64_t low,
+                            std::int64_t high) const {
+    try {
+      return hal::ParseInteger(what, text, low, high);
+    } catch (const hal::CommandLineError& error) {
+      Fail(error.what());
+    }
   }
   const std::vector<std::string>& positional() const { return positional_; }
 
  private:
-  static std::string Format(double value) {
-    std::string text = std::to_string(value);
-    text.erase(text.find_last_not_of('0') + 1);
-    if (!text.empty() && text.back() == '.') text.pop_back();
-    return text;
-  }
   std::string usage_;
   std::map<std::string, std::string> values_;
   std::set<std::string> switches_;

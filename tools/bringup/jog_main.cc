@@ -46,7 +46,7 @@ Exit status: 0 moved, 1 stopped (dead-man released, E-stop, fault, timeout; reas
 
 int main(int argc, char** argv) {
   tools::CommandLine cli(argc, argv, kUsage, {"--no-deadman", "--start", "--reset-fault", "--disable-after"});
-  const int node = static_cast<int>(cli.ParseNumber("--node", cli.Require("--node"), 1, 127));
+  const int node = static_cast<int>(cli.ParseInteger("--node", cli.Require("--node"), 1, 127));
   const double min_um = cli.ParseNumber("--min-um", cli.Require("--min-um"), -1e6, 1e6);
   const double max_um = cli.ParseNumber("--max-um", cli.Require("--max-um"), -1e6, 1e6);
   if (!(min_um < max_um)) cli.Fail("--min-um must be below --max-um");

@@ -47,9 +47,8 @@ void Print(const drivers::IoModuleState& state) {
 int main(int argc, char** argv) {
   tools::CommandLine cli(argc, argv, kUsage, {});
   hal::LibmodbusPortOptions options;
-  options.unit_id = static_cast<int>(cli.Number("--unit-id", 1, 1, 247));
-  options.response_timeout =
-      std::chrono::milliseconds(static_cast<int>(cli.Number("--timeout-ms", 200, 1, 10000)));
+  options.unit_id = static_cast<int>(cli.Integer("--unit-id", 1, 1, 247));
+  options.response_timeout = std::chrono::milliseconds(cli.Integer("--timeout-ms", 200, 1, 10000));
   std::unique_ptr<hal::LibmodbusPort> port;
   try {
     port = std::make_unique<hal::LibmodbusPort>(hal::ParseModbusEndpoint(cli.Require("--endpoint")), options);
@@ -64,8 +63,8 @@ int main(int argc, char** argv) {
   const std::string command = words.empty() ? "show" : words[0];
   if (command == "read") {
     if (words.size() != 4) cli.Fail("read needs TABLE ADDRESS COUNT");
-    const auto address = static_cast<std::uint16_t>(cli.ParseNumber("ADDRESS", words[2], 0, 65535));
-    const auto count = static_cast<std::size_t>(cli.ParseNumber("COUNT", words[3], 1, 125));
+    const auto address = static_cast<std::uint16_t>(cli.ParseInteger("ADDRESS", words[2], 0, 65535));
+    const auto count = static_cast<std::size_t>(cli.ParseInteger("COUNT", words[3], 1, 125));
     std::vector<std::uint8_t> bits(count);
     std::vector<std::uint16_t> registers(count);
     hal::HalStatus status;
@@ -102,8 +101,8 @@ int main(int argc, char** argv) {
               registers[io_map::kRegisterFirmwareVersion] & 0xFF);
   if (command == "set-coil") {
     if (words.size() != 3) cli.Fail("set-coil needs N 0|1");
-    const auto coil = static_cast<std::uint16_t>(cli.ParseNumber("N", words[1], 0, io_map::kCoilCount - 1));
-    const bool on = cli.ParseNumber("VALUE", words[2], 0, 1) != 0;
+    const auto coil = static_cast<std::uint16_t>(cli.ParseInteger("N", words[1], 0, io_map::kCoilCount - 1));
+    const bool on = cli.ParseInteger("VALUE", words[2], 0, 1) != 0;
     if (const drivers::DriverStatus status = module.SetOutput(coil, on); !status.ok()) {
       std::cerr << "ioct-modbus-probe: " << status.ToString() << std::endl;
       return 1;
@@ -123,7 +122,7 @@ int main(int argc, char** argv) {
   }
   if (command == "watch") {
     std::signal(SIGINT, OnSignal);
-    const auto period = std::chrono::milliseconds(static_cast<int>(cli.Number("--period-ms", 50, 10, 10000)));
+    const auto period = std::chrono::milliseconds(cli.Integer("--period-ms", 50, 10, 10000));
     drivers::IoModuleState last;
     bool first = true;
     while (!g_stop) {

@@ -35,8 +35,8 @@ ObjectAddress ParseAddress(const ioct::tools::CommandLine& cli, const std::strin
   const std::string index = text.substr(0, colon);
   const std::string sub = colon == std::string::npos ? "0" : text.substr(colon + 1);
   return {static_cast<std::uint16_t>(
-              cli.ParseNumber("INDEX", index.rfind("0x", 0) == 0 ? index : "0x" + index, 0, 0xFFFF)),
-          static_cast<std::uint8_t>(cli.ParseNumber("SUB", sub, 0, 255))};
+              cli.ParseInteger("INDEX", index.rfind("0x", 0) == 0 ? index : "0x" + index, 0, 0xFFFF)),
+          static_cast<std::uint8_t>(cli.ParseInteger("SUB", sub, 0, 255))};
 }
 
 int Report(const DriverStatus& status) {
@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
   ioct::tools::CommandLine cli(argc, argv, kUsage, {});
   const auto& words = cli.positional();
   if (words.empty()) cli.Fail("no command");
-  const int node = static_cast<int>(cli.ParseNumber("--node", cli.Require("--node"), 0, 127));
+  const int node = static_cast<int>(cli.ParseInteger("--node", cli.Require("--node"), 0, 127));
   std::unique_ptr<hal::CanBus> bus;
   try {
     bus = hal::OpenCanBus(hal::ParseCanEndpoint(cli.Require("--can")));
@@ -104,8 +104,7 @@ int main(int argc, char** argv) {
   if (node == 0) cli.Fail("--node must be 1..127 for SDO commands");
   hal::PosixClock clock;
   SdoClientOptions options;
-  options.response_timeout =
-      std::chrono::milliseconds(static_cast<int>(cli.Number("--timeout-ms", 500, 1, 60000)));
+  options.response_timeout = std::chrono::milliseconds(cli.Integer("--timeout-ms", 500, 1, 60000));
   SdoClient sdo(*bus, clock, static_cast<std::uint8_t>(node), options);
   if (command == "read") {
     if (words.size() != 2) cli.Fail("read needs INDEX:SUB");
@@ -118,7 +117,7 @@ int main(int argc, char** argv) {
     if (words.size() != 3) cli.Fail("write needs INDEX:SUB VALUE");
     const std::string type = cli.Require("--type");
     const ObjectAddress address = ParseAddress(cli, words[1]);
-    const double value = cli.ParseNumber("VALUE", words[2], -2147483648.0, 4294967295.0);
+    const std::int64_t value = cli.ParseInteger("VALUE", words[2], -2147483648LL, 4294967295LL);
     if (type == "u8") return Report(sdo.WriteU8(address, static_cast<std::uint8_t>(value)));
     if (type == "u16") return Report(sdo.WriteU16(address, static_cast<std::uint16_t>(value)));
     if (type == "u32") return Report(sdo.WriteU32(address, static_cast<std::uint32_t>(value)));

@@ -3,5 +3,5 @@
 if(EXISTS ${PROJECT_SOURCE_DIR}/tools/sim/CMakeLists.txt)  # ioct_demo_loop comes from tools/demo
   ioct_executable(ioct-console
     SOURCES console_main.cc console_view.cc
-    DEPS ioct_demo_loop PkgConfig::MODBUS)
+    DEPS ioct_demo_loop ioct_hal PkgConfig::MODBUS)
 endif()

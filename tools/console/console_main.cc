@@ -13,6 +13,7 @@
 #include <iostream>
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <random>
 #include <string>
 
@@ -20,6 +21,8 @@
 #include "../demo/demo_setup.h"
 #include "../demo/in_process_bench.h"
 #include "console_view.h"
+#include "ioct/hal/command_line.h"
+#include "ioct/hal/libmodbus_port.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/correction_decision.h"
 #include "ioct/host/operator_script.h"
@@ -35,11 +38,11 @@ constexpr const char* kUsage = R"(usage: ioct-console [options]
   --seed S                  scene and robot seed (default 3)
   --script FILE             operator JSON (targets, approvals) instead of mouse and keys
   --screenshot-prefix P     write P_plan.png and P_executed.png (the canvas shown)
-  --pedal HOST:PORT         Modbus TCP foot pedal (e.g. ioct-modbus-sim); approves on a rising edge
-  --pedal-input N           discrete input address of the pedal (default 0)
+  --pedal tcp:HOST:PORT     Modbus TCP foot pedal (e.g. ioct-modbus-sim); approves on a rising edge
+  --pedal-input N           discrete input address of the pedal, 0..65535 (default 0)
   --no-window               draw without a window (for scripts without a display)
   --bscan-model M           FILE.onnx or 'classical' (default), as ioct-demo
-  --tip-calibration N       volumes of the needle-tip offset calibration, as ioct-demo (default 6)
+  --tip-calibration N       volumes of the needle-tip offset calibration, 0..200, as ioct-demo (default 6)
   --threshold-um X          after a motion, an estimated tip-to-target error above X um asks for a
                             corrective step (default 5, as ioct-demo; host/correction_decision.h)
 )";
@@ -49,7 +52,7 @@ struct Arguments {
   std::uint64_t seed = 3;
   std::string script;
   std::string screenshot_prefix;
-  std::string pedal;
+  std::optional<ioct::hal::ModbusEndpoint> pedal;  ///< tcp: only
   int pedal_input = 0;
   bool window = true;
   std::string bscan_model = "classical";
@@ -72,15 +75,12 @@ void OnMouse(int event, int x, int y, int, void* data) {
 // A Modbus TCP foot pedal polled for rising edges. Failures are reported once and the pedal ignored.
 class Pedal {
  public:
-  Pedal(const std::string& endpoint, int input) : input_(input) {
-    if (endpoint.empty()) return;
-    const auto colon = endpoint.rfind(':');
-    if (colon == std::string::npos)
-      throw std::invalid_argument("--pedal: expected HOST:PORT, got " + endpoint);
-    context_ = modbus_new_tcp(endpoint.substr(0, colon).c_str(), std::stoi(endpoint.substr(colon + 1)));
+  Pedal(const std::optional<ioct::hal::ModbusEndpoint>& endpoint, int input) : input_(input) {
+    if (!endpoint) return;
+    context_ = modbus_new_tcp(endpoint->host.c_str(), endpoint->port);
     if (context_ == nullptr || modbus_connect(context_) != 0) {
-      std::fprintf(stderr, "ioct-console: foot pedal at %s not reachable (%s); keys only\n", endpoint.c_str(),
-                   modbus_strerror(errno));
+      std::fprintf(stderr, "ioct-console: foot pedal at %s not reachable (%s); keys only\n",
+                   endpoint->ToString().c_str(), modbus_strerror(errno));
       Close();
     }
   }
@@ -127,25 +127,31 @@ int main(int argc, char** argv) {
       if (flag == "--scene")
         arguments.scene = value();
       else if (flag == "--seed")
-        arguments.seed = std::stoull(value());
+        arguments.seed = ioct::hal::ParseUnsigned(flag, value());
       else if (flag == "--script")
         arguments.script = value();
       else if (flag == "--screenshot-prefix")
         arguments.screenshot_prefix = value();
-      else if (flag == "--pedal")
-        arguments.pedal = value();
-      else if (flag == "--pedal-input")
-        arguments.pedal_input = std::stoi(value());
+      else if (flag == "--pedal") {
+        const std::string text = value();
+        try {
+          arguments.pedal = ioct::hal::ParseModbusEndpoint(text);
+        } catch (const std::invalid_argument& error) {
+          throw std::invalid_argument("--pedal: " + std::string(error.what()));
+        }
+        if (arguments.pedal->kind != ioct::hal::ModbusEndpoint::Kind::kTcp)
+          throw std::invalid_argument("--pedal: \"" + text + "\" is not accepted; accepted: tcp:HOST:PORT");
+      } else if (flag == "--pedal-input")
+        arguments.pedal_input = ioct::hal::ParseInt(flag, value(), 0, 65535);
       else if (flag == "--no-window")
         arguments.window = false;
       else if (flag == "--bscan-model")
         arguments.bscan_model = value();
       else if (flag == "--tip-calibration")
-        arguments.tip_calibration = std::stoi(value());
-      else if (flag == "--threshold-um") {
-        arguments.threshold_um = std::stod(value());
-        if (!(arguments.threshold_um >= 0.0)) throw std::invalid_argument("--threshold-um: expected >= 0");
-      } else {
+        arguments.tip_calibration = ioct::hal::ParseInt(flag, value(), 0, 200);
+      else if (flag == "--threshold-um")
+        arguments.threshold_um = ioct::hal::ParseNumber(flag, value(), 0.0, 1e6);
+      else {
         std::cout << kUsage;
         return flag == "--help" ? 0 : 2;
       }

@@ -9,7 +9,7 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/tools/sim/CMakeLists.txt)
   target_link_libraries(ioct_demo_loop PUBLIC ioct_host_service ioct_host ioct_sim ioct_proto ioct_child_process
                                             nlohmann_json::nlohmann_json)
   ioct_warnings(ioct_demo_loop)
-  ioct_executable(ioct-demo SOURCES demo_main.cc error_plot.cc DEPS ioct_demo_loop)
+  ioct_executable(ioct-demo SOURCES demo_main.cc error_plot.cc DEPS ioct_demo_loop ioct_command_line)
   # The processes ioct-demo starts.
   foreach(program ioct-sim ioct-drive-sim ioct-modbus-sim ioct-controller)
     if(TARGET ${program})

@@ -8,7 +8,6 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-#include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <optional>
@@ -20,6 +19,7 @@
 #include "closed_loop.h"
 #include "demo_setup.h"
 #include "error_plot.h"
+#include "ioct/hal/command_line.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/registration.h"
 #include "ioct/sim/tissue_model.h"
@@ -89,29 +89,14 @@ Arguments Parse(int argc, char** argv) {
       if (i + 1 >= argc) throw std::invalid_argument(flag + " needs a value");
       return argv[++i];
     };
-    // The flag's value as a whole number in [low, high] (a non-number names the flag, not "stoi").
-    auto integer = [&](long long low, long long high) {
-      const std::string text = value();
-      std::size_t used = 0;
-      long long number = 0;
-      try {
-        number = std::stoll(text, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used == 0 || used != text.size() || number < low || number > high) {
-        throw std::invalid_argument(flag + " '" + text + "': expected a whole number in " +
-                                    std::to_string(low) + ".." + std::to_string(high));
-      }
-      return number;
-    };
+    auto integer = [&](int low, int high) { return ioct::hal::ParseInt(flag, value(), low, high); };
     if (flag == "--help" || flag == "-h") {
       std::cout << kUsage;
       std::exit(0);
     } else if (flag == "--trials") {
-      arguments.trials = static_cast<int>(integer(1, 1000));
+      arguments.trials = integer(1, 1000);
     } else if (flag == "--seed") {
-      arguments.seed = static_cast<std::uint64_t>(integer(0, std::numeric_limits<long long>::max()));
+      arguments.seed = ioct::hal::ParseUnsigned(flag, value());
     } else if (flag == "--json") {
       arguments.json = value();
     } else if (flag == "--plot") {
@@ -119,29 +104,19 @@ Arguments Parse(int argc, char** argv) {
     } else if (flag == "--experiments") {
       arguments.experiments = value();
     } else if (flag == "--threshold-um") {
-      const std::string text = value();
-      std::size_t used = 0;
-      try {
-        arguments.threshold_um = std::stod(text, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used == 0 || used != text.size() || !(arguments.threshold_um >= 0.0) ||
-          !std::isfinite(arguments.threshold_um)) {
-        throw std::invalid_argument("--threshold-um '" + text + "': expected a number >= 0 (um)");
-      }
+      arguments.threshold_um = ioct::hal::ParseNumber(flag, value(), 0.0, 1e6);
     } else if (flag == "--bscan-model") {
       arguments.bscan_model = value();
     } else if (flag == "--tip-calibration") {
-      arguments.tip_calibration = static_cast<int>(integer(0, 200));
+      arguments.tip_calibration = integer(0, 200);
     } else if (flag == "--run-dir") {
       arguments.run_dir = value();
     } else if (flag == "--render-threads") {
-      arguments.render_threads = static_cast<int>(integer(1, 64));
+      arguments.render_threads = integer(1, 64);
     } else if (flag == "--volumes-at-rest") {
-      arguments.volumes_at_rest = static_cast<int>(integer(1, 9));
+      arguments.volumes_at_rest = integer(1, 9);
     } else if (flag == "--fault-retries") {
-      arguments.fault_retries = static_cast<int>(integer(0, 3));
+      arguments.fault_retries = integer(0, 3);
     } else if (flag == "--no-odometry") {
       arguments.fuse_odometry = false;
     } else if (flag == "--no-tip-fit") {

@@ -6,10 +6,10 @@
 #include <unistd.h>
 
 #include <array>
+#include <condition_variable>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <condition_variable>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -24,6 +24,7 @@
 #include "fault_injector.h"
 #include "ioct/drivers/cia402.h"
 #include "ioct/hal/can_endpoint.h"
+#include "ioct/hal/command_line.h"
 #include "ioct/hal/realtime.h"
 #include "simulated_drive.h"
 
@@ -248,16 +249,21 @@ class Simulator {
         return "ok";
       }
       if (command == "busoff") {
-        faults_.BusOff(std::chrono::milliseconds(a.empty() ? 1000 : std::stoi(a)), now_);
+        faults_.BusOff(
+            std::chrono::milliseconds(a.empty() ? 1000 : ioct::hal::ParseInt("busoff MS", a, 1, 600000)),
+            now_);
         return "ok";
       }
-      const int node = std::stoi(a);
+      const int node = ioct::hal::ParseInt("NODE", a, 0, 127);
       if (node != 0 && Find(node) == nullptr) return "error: no node " + a;
       const auto id = static_cast<std::uint8_t>(node);
       if (command == "fault") {
         for (auto& drive : drives_) {
           if (node == 0 || drive->node_id() == node) {
-            drive->InjectFault(static_cast<std::uint16_t>(b.empty() ? 0x1000 : std::stoul(b, nullptr, 16)));
+            drive->InjectFault(static_cast<std::uint16_t>(
+                b.empty()
+                    ? 0x1000
+                    : ioct::hal::ParseInt("fault CODE", b.starts_with("0x") ? b : "0x" + b, 0, 0xFFFF)));
           }
         }
         return "ok";
@@ -276,13 +282,15 @@ class Simulator {
         return "ok";
       }
       if (command == "drop") {
-        faults_.SetDropPercent(id, std::stod(b));
+        faults_.SetDropPercent(id, ioct::hal::ParseNumber("drop PERCENT", b, 0, 100));
         return "ok";
       }
       if (command == "delay") {
-        faults_.SetDelay(id, std::chrono::milliseconds(std::stoi(b)));
+        faults_.SetDelay(id, std::chrono::milliseconds(ioct::hal::ParseInt("delay MS", b, 0, 60000)));
         return "ok";
       }
+    } catch (const ioct::hal::CommandLineError& error) {
+      return "error: bad arguments for '" + command + "': " + error.what();
     } catch (const std::exception&) {
       return "error: bad arguments for '" + command + "'";
     }

@@ -5,6 +5,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "ioct/hal/command_line.h"
+
 namespace ioct::tools {
 namespace {
 
@@ -51,91 +53,79 @@ std::vector<std::string> Split(const std::string& text, char separator) {
   return parts;
 }
 
-double ParseDouble(const std::string& flag, const std::string& text, double low, double high) {
-  try {
-    std::size_t used = 0;
-    const double value = std::stod(text, &used);
-    if (used != text.size() || !(value >= low && value <= high)) throw std::out_of_range("range");
-    return value;
-  } catch (const std::exception&) {
-    Usage(flag + " '" + text + "': expected a number in " + std::to_string(low) + ".." +
-          std::to_string(high));
-  }
-}
-
-int ParseNode(const std::string& flag, const std::string& text, bool allow_all) {
-  const double value = ParseDouble(flag, text, allow_all ? 0 : 1, 127);
-  if (value != static_cast<int>(value)) Usage(flag + " '" + text + "': node id must be an integer");
-  return static_cast<int>(value);
-}
-
 }  // namespace
 
 DriveSimOptions ParseDriveSimOptions(int argc, char** argv) {
   DriveSimOptions o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (flag == "--help" || flag == "-h") {
-      std::cout << kUsage;
-      std::exit(0);
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string flag = argv[i];
+      if (flag == "--help" || flag == "-h") {
+        std::cout << kUsage;
+        std::exit(0);
+      }
+      if (flag == "--no-stdin") {
+        o.read_stdin = false;
+        continue;
+      }
+      if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
+      const std::string value = argv[++i];
+      if (flag == "--can") {
+        o.can = value;
+      } else if (flag == "--nodes") {
+        for (const std::string& part : Split(value, ','))
+          o.nodes.push_back(hal::ParseInt(flag, part, 1, 127));
+      } else if (flag == "--seed") {
+        o.drive.seed = hal::ParseUnsigned(flag, value);
+      } else if (flag == "--counts-per-um") {
+        o.drive.counts_per_um = hal::ParseNumber(flag, value, 1e-3, 1e4);
+      } else if (flag == "--max-speed-um-per-s") {
+        o.drive.max_speed_um_per_s = hal::ParseNumber(flag, value, 1, 1e7);
+      } else if (flag == "--lag-ms") {
+        o.drive.lag_ms = hal::ParseNumber(flag, value, 0.01, 1000);
+      } else if (flag == "--error-mean-um") {
+        o.drive.position_error_mean_um = hal::ParseNumber(flag, value, 0, 1000);
+      } else if (flag == "--error-sd-um") {
+        o.drive.position_error_sd_um = hal::ParseNumber(flag, value, 0, 1000);
+      } else if (flag == "--heartbeat-ms") {
+        o.drive.heartbeat_ms = static_cast<std::uint16_t>(hal::ParseInt(flag, value, 0, 65535));
+      } else if (flag == "--initial-position-um") {
+        for (const std::string& part : Split(value, ','))
+          o.initial_um.push_back(hal::ParseNumber(flag, part, -1e7, 1e7));
+      } else if (flag == "--step-us") {
+        o.step_us = hal::ParseInt(flag, value, 100, 100000);
+      } else if (flag == "--rt-priority") {
+        o.rt_priority = hal::ParseInt(flag, value, 0, 99);
+      } else if (flag == "--truth-file") {
+        o.truth_file = value;
+      } else if (flag == "--truth-hz") {
+        o.truth_hz = hal::ParseNumber(flag, value, 0.1, 1000);
+      } else if (flag == "--control-port") {
+        o.control_port = hal::ParseInt(flag, value, 1, 65535);
+      } else if (flag == "--drop-percent") {
+        o.drop_percent = hal::ParseNumber(flag, value, 0, 100);
+      } else if (flag == "--delay-ms") {
+        o.delay_ms = hal::ParseInt(flag, value, 0, 60000);
+      } else if (flag == "--fault-at" || flag == "--silent-at") {
+        const auto parts = Split(value, ':');
+        if (parts.size() < 2 || parts.size() > (flag == "--fault-at" ? 3u : 2u))
+          Usage(flag + " '" + value + "': expected NODE:SECONDS");
+        TimedEvent event{flag == "--fault-at" ? TimedEvent::Kind::kFault : TimedEvent::Kind::kSilent,
+                         hal::ParseInt(flag, parts[0], 1, 127), hal::ParseNumber(flag, parts[1], 0, 1e6),
+                         0x1000};
+        if (parts.size() == 3) event.value = hal::ParseInt(flag, "0x" + parts[2], 0, 0xFFFF);
+        o.events.push_back(event);
+      } else if (flag == "--busoff-at") {
+        const auto parts = Split(value, ':');
+        TimedEvent event{TimedEvent::Kind::kBusOff, 0, hal::ParseNumber(flag, parts[0], 0, 1e6), 1000};
+        if (parts.size() == 2) event.value = hal::ParseInt(flag, parts[1], 1, 600000);
+        o.events.push_back(event);
+      } else {
+        Usage("unknown option " + flag);
+      }
     }
-    if (flag == "--no-stdin") {
-      o.read_stdin = false;
-      continue;
-    }
-    if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
-    const std::string value = argv[++i];
-    if (flag == "--can") {
-      o.can = value;
-    } else if (flag == "--nodes") {
-      for (const std::string& part : Split(value, ',')) o.nodes.push_back(ParseNode(flag, part, false));
-    } else if (flag == "--seed") {
-      o.drive.seed = static_cast<std::uint64_t>(ParseDouble(flag, value, 0, 1e15));
-    } else if (flag == "--counts-per-um") {
-      o.drive.counts_per_um = ParseDouble(flag, value, 1e-3, 1e4);
-    } else if (flag == "--max-speed-um-per-s") {
-      o.drive.max_speed_um_per_s = ParseDouble(flag, value, 1, 1e7);
-    } else if (flag == "--lag-ms") {
-      o.drive.lag_ms = ParseDouble(flag, value, 0.01, 1000);
-    } else if (flag == "--error-mean-um") {
-      o.drive.position_error_mean_um = ParseDouble(flag, value, 0, 1000);
-    } else if (flag == "--error-sd-um") {
-      o.drive.position_error_sd_um = ParseDouble(flag, value, 0, 1000);
-    } else if (flag == "--heartbeat-ms") {
-      o.drive.heartbeat_ms = static_cast<std::uint16_t>(ParseDouble(flag, value, 0, 65535));
-    } else if (flag == "--initial-position-um") {
-      for (const std::string& part : Split(value, ','))
-        o.initial_um.push_back(ParseDouble(flag, part, -1e7, 1e7));
-    } else if (flag == "--step-us") {
-      o.step_us = static_cast<int>(ParseDouble(flag, value, 100, 100000));
-    } else if (flag == "--rt-priority") {
-      o.rt_priority = static_cast<int>(ParseDouble(flag, value, 0, 99));
-    } else if (flag == "--truth-file") {
-      o.truth_file = value;
-    } else if (flag == "--truth-hz") {
-      o.truth_hz = ParseDouble(flag, value, 0.1, 1000);
-    } else if (flag == "--control-port") {
-      o.control_port = static_cast<int>(ParseDouble(flag, value, 1, 65535));
-    } else if (flag == "--drop-percent") {
-      o.drop_percent = ParseDouble(flag, value, 0, 100);
-    } else if (flag == "--delay-ms") {
-      o.delay_ms = static_cast<int>(ParseDouble(flag, value, 0, 60000));
-    } else if (flag == "--fault-at" || flag == "--silent-at") {
-      const auto parts = Split(value, ':');
-      if (parts.size() < 2 || parts.size() > (flag == "--fault-at" ? 3u : 2u))
-        Usage(flag + " '" + value + "': expected NODE:SECONDS");
-      TimedEvent event{flag == "--fault-at" ? TimedEvent::Kind::kFault : TimedEvent::Kind::kSilent,
-                       ParseNode(flag, parts[0], false), ParseDouble(flag, parts[1], 0, 1e6), 0x1000};
-      if (parts.size() == 3) event.value = static_cast<int>(ParseDouble(flag, "0x" + parts[2], 0, 0xFFFF));
-      o.events.push_back(event);
-    } else if (flag == "--busoff-at") {
-      const auto parts = Split(value, ':');
-      TimedEvent event{TimedEvent::Kind::kBusOff, 0, ParseDouble(flag, parts[0], 0, 1e6), 1000};
-      if (parts.size() == 2) event.value = static_cast<int>(ParseDouble(flag, parts[1], 1, 600000));
-      o.events.push_back(event);
-    } else {
-      Usage("unknown option " + flag);
-    }
+  } catch (const hal::CommandLineError& error) {
+    Usage(error.what());
   }
   if (o.can.empty()) Usage("--can is required");
   if (o.nodes.empty()) Usage("--nodes is required");

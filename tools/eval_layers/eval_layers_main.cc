@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "ioct/hal/command_line.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/heidelberg_vol_reader.h"
 #include "ioct/host/layer_surfaces.h"
@@ -252,13 +253,13 @@ int main(int argc, char** argv) {
       if (flag == "--vol") {
         options.vol_files.push_back(value());
       } else if (flag == "--sim-count") {
-        options.sim_count = std::stoi(value());
+        options.sim_count = ioct::hal::ParseInt(flag, value(), 0, 100000);
       } else if (flag == "--seed") {
-        options.seed = std::stoull(value());
+        options.seed = ioct::hal::ParseUnsigned(flag, value());
       } else if (flag == "--bscan-model") {
         options.bscan_model = value();
       } else if (flag == "--network-weight") {
-        options.network_weight = std::stod(value());
+        options.network_weight = ioct::hal::ParseNumber(flag, value(), 0.0, 10.0);
       } else if (flag == "--linear") {
         options.linear = true;
       } else if (flag == "--out-dir") {

@@ -8,5 +8,5 @@ if(NOT EXISTS ${PROJECT_SOURCE_DIR}/tools/sim/CMakeLists.txt)
   return()
 endif()
 ioct_executable(ioct-eval-pose SOURCES eval_pose_main.cc debug_images.cc tip_error_breakdown.cc
-                DEPS ioct_sim ioct_host)
+                DEPS ioct_sim ioct_host ioct_command_line)
 target_include_directories(ioct-eval-pose PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -33,9 +33,10 @@
 #include <vector>
 
 #include "debug_images.h"
-#include "ioct/host/intensity_bscan_classifier.h"
+#include "ioct/hal/command_line.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/calibration.h"
+#include "ioct/host/intensity_bscan_classifier.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/segmenter.h"
 #include "ioct/host/volume_io.h"
@@ -462,13 +463,13 @@ Options Parse(int argc, char** argv) {
              "See docs/vision.md (\"Evaluation tool\") for what each prints.\n";
       std::exit(0);
     } else if (flag == "--count") {
-      options.count = std::stoi(value());
+      options.count = ioct::hal::ParseInt(flag, value(), 0, 100000);
     } else if (flag == "--seed") {
-      options.seed = std::stoull(value());
+      options.seed = ioct::hal::ParseUnsigned(flag, value());
     } else if (flag == "--lost-fraction") {
-      options.lost_fraction = std::stod(value());
+      options.lost_fraction = ioct::hal::ParseNumber(flag, value(), 0.0, 0.9);
     } else if (flag == "--width-scale") {
-      options.width_scale = std::stod(value());
+      options.width_scale = ioct::hal::ParseNumber(flag, value(), 0.01, 1.0);
     } else if (flag == "--projection-model") {
       options.projection_model = value();
     } else if (flag == "--bscan-model") {
@@ -480,7 +481,7 @@ Options Parse(int argc, char** argv) {
       options.engine = engine == "opencv" ? ioct::host::SegmenterEngine::kOpenCvDnn
                                           : ioct::host::SegmenterEngine::kLibTorch;
     } else if (flag == "--threads") {
-      options.threads = std::stoi(value());
+      options.threads = ioct::hal::ParseInt(flag, value(), 1, 64);
     } else if (flag == "--real-npz-dir") {
       options.real_npz_dir = value();
     } else if (flag == "--real-split") {
@@ -490,23 +491,20 @@ Options Parse(int argc, char** argv) {
         throw std::invalid_argument("--real-split: all, training or validation (got '" + options.real_split +
                                     "')");
     } else if (flag == "--real-limit") {
-      options.real_limit = std::stoi(value());
+      options.real_limit = ioct::hal::ParseInt(flag, value(), 0, 1000000);
     } else if (flag == "--gate-probability") {
-      options.gate_probability = std::stod(value());
+      options.gate_probability = ioct::hal::ParseNumber(flag, value(), 0.0, 1.0);
     } else if (flag == "--tip-fit") {
       const std::string setting = value();
       const std::size_t equals = setting.find('=');
-      std::size_t used = 0;
-      double number = std::numeric_limits<double>::quiet_NaN();
-      try {
-        number = std::stod(setting.substr(equals + 1), &used);
-      } catch (const std::exception&) {
-      }
-      if (equals == std::string::npos || used == 0 || used != setting.size() - equals - 1 ||
-          !std::isfinite(number))
+      if (equals == std::string::npos || equals == 0)
         throw std::invalid_argument(
             "--tip-fit: expected NAME=NUMBER (a field of host/needle_tip_fit.h), got '" + setting + "'");
-      options.tip_fit_settings.emplace_back(setting.substr(0, equals), number);
+      const std::string name = setting.substr(0, equals);
+      options.tip_fit_settings.emplace_back(
+          name,
+          ioct::hal::ParseNumber(flag + " " + name, setting.substr(equals + 1),
+                                 std::numeric_limits<double>::lowest(), std::numeric_limits<double>::max()));
     } else if (flag == "--per-volume") {
       options.per_volume = true;
     } else if (flag == "--no-tip-fit") {
@@ -518,17 +516,11 @@ Options Parse(int argc, char** argv) {
     } else if (flag == "--debug-png-dir") {
       options.debug_png_dir = value();
     } else if (flag == "--debug-count") {
-      options.debug_count = std::stoi(value());
+      options.debug_count = ioct::hal::ParseInt(flag, value(), 0, 100000);
     } else {
       throw std::invalid_argument("unknown argument " + flag + " (--help lists the options)");
     }
   }
-  if (options.count < 0 || options.count > 100000) throw std::invalid_argument("--count: expected 0..100000");
-  if (!(options.lost_fraction >= 0.0 && options.lost_fraction <= 0.9)) {
-    throw std::invalid_argument("--lost-fraction: expected 0..0.9");
-  }
-  if (!(options.width_scale > 0.0 && options.width_scale <= 1.0))
-    throw std::invalid_argument("--width-scale: (0, 1]");
   return options;
 }
 

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "ioct/drivers/io_module.h"
+#include "ioct/hal/command_line.h"
 #include "ioct/hal/libmodbus_port.h"
 #include "ioct/hal/realtime.h"
 
@@ -56,11 +57,6 @@ Control: write holding registers 100 approval, 101 dead-man, 102 E-stop pressed,
   std::exit(2);
 }
 
-int ParseBit(const std::string& flag, const std::string& value) {
-  if (value != "0" && value != "1") Usage(flag + " '" + value + "': expected 0 or 1");
-  return value == "1";
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -69,38 +65,37 @@ int main(int argc, char** argv) {
   int approval = 0, deadman = 0, estop = 0;
   bool read_stdin = true;
   int rt_priority = 0;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (flag == "--help" || flag == "-h") {
-      std::cout << kUsage;
-      return 0;
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string flag = argv[i];
+      if (flag == "--help" || flag == "-h") {
+        std::cout << kUsage;
+        return 0;
+      }
+      if (flag == "--no-stdin") {
+        read_stdin = false;
+        continue;
+      }
+      if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
+      const std::string value = argv[++i];
+      if (flag == "--endpoint") {
+        endpoint_text = value;
+      } else if (flag == "--unit-id") {
+        unit_id = ioct::hal::ParseInt(flag, value, 1, 247);
+      } else if (flag == "--approval") {
+        approval = ioct::hal::ParseInt(flag, value, 0, 1);
+      } else if (flag == "--deadman") {
+        deadman = ioct::hal::ParseInt(flag, value, 0, 1);
+      } else if (flag == "--estop-pressed") {
+        estop = ioct::hal::ParseInt(flag, value, 0, 1);
+      } else if (flag == "--rt-priority") {
+        rt_priority = ioct::hal::ParseInt(flag, value, 0, 99);
+      } else {
+        Usage("unknown option " + flag);
+      }
     }
-    if (flag == "--no-stdin") {
-      read_stdin = false;
-      continue;
-    }
-    if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
-    const std::string value = argv[++i];
-    if (flag == "--endpoint") {
-      endpoint_text = value;
-    } else if (flag == "--unit-id") {
-      unit_id = std::atoi(value.c_str());
-      if (unit_id < 1 || unit_id > 247) Usage("--unit-id '" + value + "': expected 1..247");
-    } else if (flag == "--approval") {
-      approval = ParseBit(flag, value);
-    } else if (flag == "--deadman") {
-      deadman = ParseBit(flag, value);
-    } else if (flag == "--estop-pressed") {
-      estop = ParseBit(flag, value);
-    } else if (flag == "--rt-priority") {
-      char* end = nullptr;
-      const long priority = std::strtol(value.c_str(), &end, 10);
-      if (value.empty() || *end != '\0' || priority < 0 || priority > 99)
-        Usage("--rt-priority '" + value + "': expected 0..99 (0: normal scheduling)");
-      rt_priority = static_cast<int>(priority);
-    } else {
-      Usage("unknown option " + flag);
-    }
+  } catch (const ioct::hal::CommandLineError& error) {
+    Usage(error.what());
   }
   if (endpoint_text.empty()) Usage("--endpoint is required");
   ioct::hal::ModbusEndpoint endpoint;

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "ioct/hal/command_line.h"
 #include "motion_client.h"
 
 namespace {
@@ -21,8 +22,8 @@ constexpr const char* kUsage =
   --plan FILE                   JSON plan (docs/controller.md, "Motion client"); the first segment
                                 starts at the controller's current setpoint unless start_R_um is given
   --key FILE                    hex approval key shared with the controller (signs the plan)
-  --heartbeat-ms N              heartbeat period (default 20)
-  --timeout-s S                 give up after S seconds (default 60)
+  --heartbeat-ms N              heartbeat period, 1..10000 (default 20)
+  --timeout-s S                 give up after S seconds, 0..1e6 (default 60)
   --stop-heartbeats-after-s S   stop sending heartbeats S seconds after the plan was sent (tests)
   --abort-after-s S             send Abort S seconds after the plan was sent
   --reset-faults TEXT           first send the operator's fault reset, signed with --key (TEXT goes to
@@ -34,14 +35,6 @@ constexpr const char* kUsage =
 [[noreturn]] void Usage(const std::string& error) {
   std::cerr << "ioct-motion-client: " << error << "\n\n" << kUsage;
   std::exit(2);
-}
-
-double Number(const std::string& flag, const std::string& text) {
-  try {
-    return std::stod(text);
-  } catch (const std::exception&) {
-    Usage(flag + " '" + text + "': expected a number");
-  }
 }
 
 std::string StateLine(const ioct::v1::ControllerState& s) {
@@ -68,38 +61,41 @@ std::string StateLine(const ioct::v1::ControllerState& s) {
 int main(int argc, char** argv) {
   std::string connect, plan_path, key_path, reset_reason;
   double heartbeat_ms = 20, timeout_s = 60, stop_heartbeats_s = -1, abort_s = -1, print_every = 5;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (flag == "--help" || flag == "-h") {
-      std::cout << kUsage;
-      return 0;
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string flag = argv[i];
+      if (flag == "--help" || flag == "-h") {
+        std::cout << kUsage;
+        return 0;
+      }
+      if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
+      const std::string value = argv[++i];
+      if (flag == "--connect")
+        connect = value;
+      else if (flag == "--plan")
+        plan_path = value;
+      else if (flag == "--key")
+        key_path = value;
+      else if (flag == "--heartbeat-ms")
+        heartbeat_ms = ioct::hal::ParseNumber(flag, value, 1, 10000);
+      else if (flag == "--timeout-s")
+        timeout_s = ioct::hal::ParseNumber(flag, value, 0, 1e6);
+      else if (flag == "--stop-heartbeats-after-s")
+        stop_heartbeats_s = ioct::hal::ParseNumber(flag, value, 0, 1e6);
+      else if (flag == "--abort-after-s")
+        abort_s = ioct::hal::ParseNumber(flag, value, 0, 1e6);
+      else if (flag == "--reset-faults")
+        reset_reason = value;
+      else if (flag == "--print-every")
+        print_every = static_cast<double>(ioct::hal::ParseInteger(flag, value, 0, 1000000));
+      else
+        Usage("unknown option " + flag);
     }
-    if (i + 1 >= argc) Usage(flag + " needs a value (or is unknown)");
-    const std::string value = argv[++i];
-    if (flag == "--connect")
-      connect = value;
-    else if (flag == "--plan")
-      plan_path = value;
-    else if (flag == "--key")
-      key_path = value;
-    else if (flag == "--heartbeat-ms")
-      heartbeat_ms = Number(flag, value);
-    else if (flag == "--timeout-s")
-      timeout_s = Number(flag, value);
-    else if (flag == "--stop-heartbeats-after-s")
-      stop_heartbeats_s = Number(flag, value);
-    else if (flag == "--abort-after-s")
-      abort_s = Number(flag, value);
-    else if (flag == "--reset-faults")
-      reset_reason = value;
-    else if (flag == "--print-every")
-      print_every = Number(flag, value);
-    else
-      Usage("unknown option " + flag);
+  } catch (const ioct::hal::CommandLineError& error) {
+    Usage(error.what());
   }
   if (connect.empty() || plan_path.empty() || key_path.empty())
     Usage("--connect, --plan and --key are required");
-  if (!(heartbeat_ms >= 1 && heartbeat_ms <= 10000)) Usage("--heartbeat-ms: expected 1..10000");
   try {
     const ioct::proto::ApprovalKey key = ioct::proto::ApprovalKey::FromFile(key_path);
     std::ifstream plan_file(plan_path);

@@ -7,6 +7,6 @@ ioct_library(ioct_sim
   SOURCES ${IOCT_SIM_SOURCES}
   PUBLIC_DEPS ioct_host ioct_proto Threads::Threads nlohmann_json::nlohmann_json)
 
-ioct_executable(ioct-sim SOURCES src/ioct_sim_main.cc DEPS ioct_sim)
+ioct_executable(ioct-sim SOURCES src/ioct_sim_main.cc DEPS ioct_sim ioct_command_line)
 
 ioct_benchmark(ioct-sim-render-benchmark SOURCES bench/render_benchmark.cc DEPS ioct_sim)

@@ -35,6 +35,7 @@
 #include <thread>
 #include <vector>
 
+#include "ioct/hal/command_line.h"
 #include "ioct/tools/child_process.h"
 #include "motion_client.h"
 
@@ -67,25 +68,27 @@ struct Options {
 
 Options ParseOptions(int argc, char** argv) {
   Options options;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (i + 1 >= argc) Usage(flag + " needs a value");
-    const std::string value = argv[++i];
-    if (flag == "--duration-s") {
-      options.duration_s = std::stod(value);
-      if (!(options.duration_s >= 10.0 && options.duration_s <= 86'400.0))
-        Usage("--duration-s outside 10..86400");
-    } else if (flag == "--seed") {
-      options.seed = std::stoull(value);
-    } else if (flag == "--bin") {
-      options.bin_dir = value;
-    } else if (flag == "--work") {
-      options.work_dir = value;
-    } else if (flag == "--json") {
-      options.json_path = value;
-    } else {
-      Usage("unknown flag " + flag);
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string flag = argv[i];
+      if (i + 1 >= argc) Usage(flag + " needs a value");
+      const std::string value = argv[++i];
+      if (flag == "--duration-s") {
+        options.duration_s = ioct::hal::ParseNumber(flag, value, 10.0, 86'400.0);
+      } else if (flag == "--seed") {
+        options.seed = ioct::hal::ParseUnsigned(flag, value);
+      } else if (flag == "--bin") {
+        options.bin_dir = value;
+      } else if (flag == "--work") {
+        options.work_dir = value;
+      } else if (flag == "--json") {
+        options.json_path = value;
+      } else {
+        Usage("unknown flag " + flag);
+      }
     }
+  } catch (const ioct::hal::CommandLineError& error) {
+    Usage(error.what());
   }
   if (options.bin_dir.empty() || options.work_dir.empty()) Usage("--bin and --work are required");
   return options;

@@ -17,10 +17,10 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 
+#include "ioct/hal/command_line.h"
 #include "ioct/sim/bscan_streamer.h"
 #include "ioct/sim/dataset.h"
 #include "ioct/sim/ground_truth_io.h"
@@ -75,28 +75,9 @@ class Arguments {
     return it->second;
   }
   double Number(const std::string& flag, double low, double high) const {
-    const std::string text = Text(flag);
-    std::size_t used = 0;
-    double value = 0.0;
-    try {
-      value = std::stod(text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != text.size() || !(value >= low && value <= high)) {
-      std::ostringstream message;
-      message << flag << " '" << text << "': expected a number in " << low << " .. " << high;
-      throw UsageError(message.str());
-    }
-    return value;
+    return ioct::hal::ParseNumber(flag, Text(flag), low, high);
   }
-  std::uint64_t Seed(const std::string& flag) const {
-    const std::string text = Text(flag);
-    if (text.empty() || text.find_first_not_of("0123456789") != std::string::npos) {
-      throw UsageError(flag + " '" + text + "': expected an integer >= 0");
-    }
-    return std::stoull(text);
-  }
+  std::uint64_t Seed(const std::string& flag) const { return ioct::hal::ParseUnsigned(flag, Text(flag)); }
 
  private:
   std::map<std::string, std::string> values_;
@@ -269,6 +250,9 @@ int main(int argc, char** argv) {
     if (command == "microscope") return Microscope(argc, argv);
     throw UsageError("unknown command '" + command + "'");
   } catch (const UsageError& error) {
+    std::fprintf(stderr, "ioct-sim: %s\n%s", error.what(), kUsage);
+    return 2;
+  } catch (const ioct::hal::CommandLineError& error) {  // a refused flag value
     std::fprintf(stderr, "ioct-sim: %s\n%s", error.what(), kUsage);
     return 2;
   } catch (const std::invalid_argument& error) {
