@@ -4,7 +4,8 @@
 ioct_doctest(ioct_drivers_tests
   SOURCES sdo_client_test.cc cia402_test.cc cia402_drive_test.cc canopen_network_test.cc pdo_mapping_test.cc
           simulated_drive_test.cc
-          cia402_sdo_test.cc canopen_services_test.cc joint_scaling_test.cc io_module_test.cc allocation_guard.cc
+          cia402_sdo_test.cc canopen_services_test.cc joint_scaling_test.cc io_module_test.cc
+          ${PROJECT_SOURCE_DIR}/tests/allocation_guard.cc
   DEPS ioct_drivers ioct_drive_sim_lib
   LABELS unit)
 ioct_doctest(ioct_drivers_integration_tests

@@ -1,57 +1,19 @@
-// The cyclic path must never allocate (DESIGN.md, firmware; STYLE.md, tests). This executable replaces
-// the global operator new/delete with counting versions; a guard counts every allocation made while it is
-// armed, and the test fails on any. It drives the tick through every branch: enabling, a plan of several
-// segments, contact, pedal pause/resume, abort, heartbeat loss, each drive fault, bus-off, E-stop, state
-// publication, and the cyclic loop with its statistics on a simulated clock.
+// The cyclic path must never allocate (DESIGN.md, firmware; STYLE.md, tests). This executable links
+// tests/allocation_guard.cc, the counting operator new/delete; a guard counts every allocation made while
+// it is alive, and the test fails on any. It drives the tick through every branch: enabling, a plan of
+// several segments, contact, pedal pause/resume, abort, heartbeat loss, each drive fault, bus-off, E-stop,
+// state publication, and the cyclic loop with its statistics on a simulated clock.
 
 #include <doctest/doctest.h>
 
-#include <atomic>
-#include <cstdlib>
+#include <cstddef>
 #include <memory>
-#include <new>
 
+#include "allocation_guard.h"
 #include "ioct/firmware/cyclic_loop.h"
 #include "ioct/firmware/mock_joint_bus.h"
 #include "ioct/firmware/motion_controller.h"
 #include "ioct/hal/simulated_clock.h"
-
-namespace {
-std::atomic<bool> guard_armed{false};
-std::atomic<long> guarded_allocations{0};
-
-void* CountedAllocate(std::size_t size) {
-  if (guard_armed.load(std::memory_order_relaxed))
-    guarded_allocations.fetch_add(1, std::memory_order_relaxed);
-  void* memory = std::malloc(size == 0 ? 1 : size);
-  if (memory == nullptr) throw std::bad_alloc();
-  return memory;
-}
-
-// Arms the guard for its lifetime.
-class AllocationGuard {
- public:
-  AllocationGuard() {
-    guarded_allocations = 0;
-    guard_armed = true;
-  }
-  ~AllocationGuard() { guard_armed = false; }
-  AllocationGuard(const AllocationGuard&) = delete;
-  AllocationGuard& operator=(const AllocationGuard&) = delete;
-};
-}  // namespace
-
-void* operator new(std::size_t size) { return CountedAllocate(size); }
-void* operator new[](std::size_t size) { return CountedAllocate(size); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  if (guard_armed.load(std::memory_order_relaxed))
-    guarded_allocations.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(size == 0 ? 1 : size);
-}
-void operator delete(void* memory) noexcept { std::free(memory); }
-void operator delete[](void* memory) noexcept { std::free(memory); }
-void operator delete(void* memory, std::size_t) noexcept { std::free(memory); }
-void operator delete[](void* memory, std::size_t) noexcept { std::free(memory); }
 
 namespace {
 
@@ -88,12 +50,14 @@ PlanSegments ThreeSegmentPlan(const Vec3& start) {
 }  // namespace
 
 TEST_CASE("The allocation guard counts allocations (self-test)") {
+  std::size_t allocations = 0;
   {
-    AllocationGuard guard;
+    ioct::testing::AllocationGuard guard;
     auto leak_check = std::make_unique<int>(3);
     (void)leak_check;
+    allocations = guard.count();
   }
-  CHECK(guarded_allocations.load() == 1);
+  CHECK(allocations == 1);
 }
 
 TEST_CASE("MotionController::Tick never allocates on any path") {
@@ -137,8 +101,9 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
   const SafetyInputs pedal_up{.valid = true, .estop_active = false, .pedal_pressed = false};
   const SafetyInputs estop{.valid = true, .estop_active = true, .pedal_pressed = true};
   command->plan = ThreeSegmentPlan(Vec3::Zero());
+  std::size_t allocations = 0;
   {
-    AllocationGuard guard;
+    ioct::testing::AllocationGuard guard;
     tick(3);
     send(HostCommand::Kind::kSessionStarted);
     command->kind = HostCommand::Kind::kStartPlan;
@@ -217,8 +182,9 @@ TEST_CASE("MotionController::Tick never allocates on any path") {
     }
     send(HostCommand::Kind::kSessionEnded);  // mid-plan: SESSION_ENDED, controlled stop
     tick(60);
+    allocations = guard.count();
   }
-  CHECK(guarded_allocations.load() == 0);
+  CHECK(allocations == 0);
   CHECK(ticks > 3000);
   CHECK(controller.snapshot().plans_completed >= 1);
 }
@@ -230,11 +196,13 @@ TEST_CASE("CyclicLoop ticks and records its statistics without allocating") {
   MotionController controller(config, bus, *channels, SafetyIoSource::kSimulated);
   ioct::hal::SimulatedClock clock;
   CyclicLoop loop(clock, controller, config.period);
+  std::size_t allocations = 0;
   {
-    AllocationGuard guard;
+    ioct::testing::AllocationGuard guard;
     loop.RunTicks(5000);
+    allocations = guard.count();
   }
-  CHECK(guarded_allocations.load() == 0);
+  CHECK(allocations == 0);
   CHECK(loop.statistics().compute.count() == 5000);
   CHECK(loop.statistics().overruns == 0);
 }

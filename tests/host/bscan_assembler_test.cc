@@ -6,7 +6,7 @@
 #include <random>
 #include <string>
 
-#include "allocation_cap.h"
+#include "allocation_guard.h"
 
 namespace ioct::host {
 namespace {

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "allocation_cap.h"
+#include "allocation_guard.h"
 #include "test_skip.h"
 
 namespace ioct::host {

@@ -7,7 +7,7 @@
 #include <string>
 #include <thread>
 
-#include "allocation_cap.h"
+#include "allocation_guard.h"
 #include "ioct/proto/connection.h"
 #include "ioct/proto/protocol_version.h"
 

@@ -3,29 +3,13 @@
 #include <doctest/doctest.h>
 
 #include <Eigen/LU>
-#include <atomic>
 #include <cmath>
 #include <cstdlib>
-#include <new>
 #include <numbers>
 
+#include "allocation_guard.h"
 #include "synthetic_needle_volume.h"
 #include "test_segmenters.h"
-
-// Counts heap allocations while enabled (this test binary's operator new forwards to malloc).
-namespace {
-std::atomic<bool> g_count_allocations{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_count_allocations.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace ioct::host {
 namespace {
@@ -290,12 +274,14 @@ TEST_CASE("NeedlePoseEstimator allocates nothing per volume after warm-up") {
   NeedlePose pose;
   estimator.Estimate(volume, &projection, &pose);  // warm-up
   REQUIRE(pose.ok());
-  g_allocations = 0;
-  g_count_allocations = true;
-  estimator.Estimate(volume, &projection, &pose);
-  g_count_allocations = false;
+  std::size_t allocations = 0;
+  {
+    const ioct::testing::AllocationGuard guard;  // tests/allocation_guard.cc, linked into this program
+    estimator.Estimate(volume, &projection, &pose);
+    allocations = guard.count();
+  }
   REQUIRE(pose.ok());
-  CHECK(g_allocations.load() == 0);
+  CHECK(allocations == 0);
 }
 
 }  // namespace

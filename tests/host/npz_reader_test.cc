@@ -10,7 +10,7 @@
 #include <fstream>
 #include <numeric>
 
-#include "allocation_cap.h"
+#include "allocation_guard.h"
 #include "test_skip.h"
 
 namespace ioct::host {

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "allocation_cap.h"
+#include "allocation_guard.h"
 
 namespace ioct::host {
 namespace {

@@ -8,7 +8,7 @@
 #include <iterator>
 #include <vector>
 
-#include "allocation_cap.h"
+#include "allocation_guard.h"
 #include "ioct/host/nrrd_io.h"
 #include "test_skip.h"
 
