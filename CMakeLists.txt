@@ -15,6 +15,8 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 option(IOCT_BUILD_TESTS "Build doctest unit and integration tests" ON)
 option(IOCT_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
 option(IOCT_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
+# Warnings are errors in our code (ON, as in CI); OFF to build with a newer compiler that warns more.
+option(IOCT_WERROR "Treat compiler warnings in our code as errors (-Werror)" ON)
 option(IOCT_FUZZ_ONLY "Build only what the fuzz targets need (proto/, hal/, host/'s readers)" OFF)
 # The real OCT recordings (README.md, "Data"): tests and benchmarks that read them skip with the reason
 # when a file is absent. Point it at an empty folder to see those skips.

@@ -1,8 +1,8 @@
 # Helpers every part uses, so warnings, output folders and test registration are stated once.
 
-# Our own code builds with these warnings as errors (STYLE.md, Tooling).
+# Our own code builds with these warnings, as errors unless IOCT_WERROR is OFF (STYLE.md, Tooling).
 function(ioct_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic $<$<BOOL:${IOCT_WERROR}>:-Werror>)
 endfunction()
 
 # ioct_library(NAME SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
