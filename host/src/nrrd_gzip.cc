@@ -14,29 +14,29 @@ namespace {
 
 constexpr std::size_t kChunkBytes = 1u << 20;
 
-NrrdStatus WriteAll(std::FILE* file, const void* data, std::size_t size, const std::string& path) {
+FileStatus WriteAll(std::FILE* file, const void* data, std::size_t size, const std::string& path) {
   if (size > 0 && std::fwrite(data, 1, size, file) != size) {
-    return {NrrdCode::kIo, path + ": write failed: " + std::strerror(errno)};
+    return {FileCode::kIo, path + ": write failed: " + std::strerror(errno)};
   }
   return {};
 }
 
-NrrdStatus Format(const std::string& path, const std::string& what) {
-  return {NrrdCode::kFormat, path + ": " + what};
+FileStatus Format(const std::string& path, const std::string& what) {
+  return {FileCode::kFormat, path + ": " + what};
 }
 
 }  // namespace
 
-NrrdStatus WriteGzip(std::FILE* file, std::span<const std::uint8_t> data, int level,
+FileStatus WriteGzip(std::FILE* file, std::span<const std::uint8_t> data, int level,
                      const std::string& path) {
   z_stream stream{};
   // windowBits 15 + 16: gzip wrapper, as NRRD's "encoding: gzip" requires.
   if (deflateInit2(&stream, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK) {
-    return {NrrdCode::kIo, path + ": deflateInit2 failed"};
+    return {FileCode::kIo, path + ": deflateInit2 failed"};
   }
   std::vector<std::uint8_t> out(kChunkBytes);
   std::size_t offset = 0;
-  NrrdStatus status;
+  FileStatus status;
   int flush = Z_NO_FLUSH;
   do {
     const std::size_t take = std::min<std::size_t>(kChunkBytes, data.size() - offset);
@@ -56,7 +56,7 @@ NrrdStatus WriteGzip(std::FILE* file, std::span<const std::uint8_t> data, int le
   return status;
 }
 
-NrrdStatus Inflate(std::FILE* file, std::uint64_t expected_bytes, long long byte_skip,
+FileStatus Inflate(std::FILE* file, std::uint64_t expected_bytes, long long byte_skip,
                    std::vector<std::uint8_t>* out, const std::string& path) {
   const CompressedSource source = [file](std::uint8_t* buffer, std::size_t capacity) {
     return std::fread(buffer, 1, capacity, file);

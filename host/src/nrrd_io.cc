@@ -23,14 +23,14 @@ namespace {
 // Header reads stop here; a volume header is a few hundred bytes.
 constexpr std::size_t kMaxHeaderBytes = 1u << 20;
 
-NrrdStatus Io(const std::string& path, const std::string& what) {
-  return {NrrdCode::kIo, path + ": " + what + ": " + std::strerror(errno)};
+FileStatus Io(const std::string& path, const std::string& what) {
+  return {FileCode::kIo, path + ": " + what + ": " + std::strerror(errno)};
 }
-NrrdStatus Format(const std::string& path, const std::string& what) {
-  return {NrrdCode::kFormat, path + ": " + what};
+FileStatus Format(const std::string& path, const std::string& what) {
+  return {FileCode::kFormat, path + ": " + what};
 }
-NrrdStatus Unsupported(const std::string& path, const std::string& what) {
-  return {NrrdCode::kUnsupported, path + ": " + what};
+FileStatus Unsupported(const std::string& path, const std::string& what) {
+  return {FileCode::kUnsupported, path + ": " + what};
 }
 
 std::string Trim(const std::string& text) {
@@ -54,7 +54,7 @@ struct FileCloser {
 };
 using File = std::unique_ptr<std::FILE, FileCloser>;
 
-NrrdStatus WriteAll(std::FILE* file, const void* data, std::size_t size, const std::string& path) {
+FileStatus WriteAll(std::FILE* file, const void* data, std::size_t size, const std::string& path) {
   if (size > 0 && std::fwrite(data, 1, size, file) != size) return Io(path, "write failed");
   return {};
 }
@@ -74,7 +74,7 @@ struct ParsedHeader {
   NrrdHeaderInfo info;
 };
 
-NrrdStatus ParseTriples(const std::string& path, const std::string& value,
+FileStatus ParseTriples(const std::string& path, const std::string& value,
                         std::array<std::array<double, 3>, 3>* out) {
   std::size_t position = 0;
   for (int axis = 0; axis < 3; ++axis) {
@@ -97,7 +97,7 @@ NrrdStatus ParseTriples(const std::string& path, const std::string& value,
   return {};
 }
 
-NrrdStatus ParseField(const std::string& path, const std::string& field, const std::string& value,
+FileStatus ParseField(const std::string& path, const std::string& field, const std::string& value,
                       ParsedHeader* header) {
   std::istringstream stream(value);
   if (field == "type") {
@@ -108,7 +108,7 @@ NrrdStatus ParseField(const std::string& path, const std::string& field, const s
     long long size = 0;
     while (stream >> size) header->sizes.push_back(size);
   } else if (field == "space directions") {
-    NrrdStatus status = ParseTriples(path, value, &header->info.space_directions_mm);
+    FileStatus status = ParseTriples(path, value, &header->info.space_directions_mm);
     if (!status.ok()) return status;
     for (int axis = 0; axis < 3; ++axis) {
       const auto& d = header->info.space_directions_mm[axis];
@@ -170,7 +170,7 @@ NrrdStatus ParseField(const std::string& path, const std::string& field, const s
   return {};
 }
 
-NrrdStatus ReadHeader(const std::string& path, std::FILE* file, ParsedHeader* header, long* data_offset) {
+FileStatus ReadHeader(const std::string& path, std::FILE* file, ParsedHeader* header, long* data_offset) {
   char line_buffer[8192];
   if (!std::fgets(line_buffer, sizeof line_buffer, file)) return Format(path, "empty file");
   const std::string magic = Trim(line_buffer);
@@ -196,7 +196,7 @@ NrrdStatus ReadHeader(const std::string& path, std::FILE* file, ParsedHeader* he
     }
     if (field == std::string::npos)
       return Format(path, "header line '" + line + "' is neither field nor key:=value");
-    NrrdStatus status = ParseField(path, line.substr(0, field), Trim(line.substr(field + 2)), header);
+    FileStatus status = ParseField(path, line.substr(0, field), Trim(line.substr(field + 2)), header);
     if (!status.ok()) return status;
   }
   if (!blank_line_seen && header->data_file.empty()) {
@@ -222,7 +222,7 @@ void NrrdWriteOptions::Validate() const {
   }
 }
 
-NrrdStatus WriteNrrd(const std::string& path, const Volume& volume, const NrrdWriteOptions& options) {
+FileStatus WriteNrrd(const std::string& path, const Volume& volume, const NrrdWriteOptions& options) {
   options.Validate();
   const VolumeGeometry& g = volume.geometry();
   std::ostringstream header;
@@ -250,7 +250,7 @@ NrrdStatus WriteNrrd(const std::string& path, const Volume& volume, const NrrdWr
   File file(std::fopen(path.c_str(), "wb"));
   if (!file) return Io(path, "cannot open for writing");
   const std::string text = header.str();
-  NrrdStatus status = WriteAll(file.get(), text.data(), text.size(), path);
+  FileStatus status = WriteAll(file.get(), text.data(), text.size(), path);
   if (!status.ok()) return status;
   // Volume bytes are little-endian already (volume.h); this code runs on little-endian hosts only.
   static_assert(std::endian::native == std::endian::little, "NRRD writer assumes a little-endian host");
@@ -262,12 +262,12 @@ NrrdStatus WriteNrrd(const std::string& path, const Volume& volume, const NrrdWr
   return {};
 }
 
-NrrdStatus ReadNrrd(const std::string& path, Volume* volume, NrrdHeaderInfo* info) {
+FileStatus ReadNrrd(const std::string& path, Volume* volume, NrrdHeaderInfo* info) {
   File file(std::fopen(path.c_str(), "rb"));
   if (!file) return Io(path, "cannot open");
   ParsedHeader header;
   long data_offset = 0;
-  NrrdStatus status = ReadHeader(path, file.get(), &header, &data_offset);
+  FileStatus status = ReadHeader(path, file.get(), &header, &data_offset);
   if (!status.ok()) return status;
 
   SampleType type;

@@ -45,14 +45,8 @@ FileStatus ReadVolumeFile(const std::string& path, const VolumeReadOptions& opti
     return {FileCode::kUnsupported, path + ": unknown extension; accepted: .nrrd, .nhdr, .npz, .vol"};
   }
   switch (out.format) {
-    case VolumeFormat::kNrrd: {
-      const NrrdStatus status = ReadNrrd(path, volume);
-      if (status.ok()) return FileStatus::Ok();
-      const FileCode code = status.code() == NrrdCode::kIo       ? FileCode::kIo
-                            : status.code() == NrrdCode::kFormat ? FileCode::kFormat
-                                                                 : FileCode::kUnsupported;
-      return {code, status.message()};
-    }
+    case VolumeFormat::kNrrd:
+      return ReadNrrd(path, volume);
     case VolumeFormat::kNpz:
       return ReadNeedleVolumeNpz(path, options.npz, volume, &out.robot_pose);
     case VolumeFormat::kHeidelbergVol: {

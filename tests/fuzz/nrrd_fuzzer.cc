@@ -11,7 +11,7 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   ioct::host::Volume volume;
   ioct::host::NrrdHeaderInfo info;
-  const ioct::host::NrrdStatus status =
+  const ioct::host::FileStatus status =
       ioct::host::ReadNrrd(ioct::fuzz::MemoryFileWith(data, size), &volume, &info);
   if (status.ok()) {
     const ioct::host::VolumeGeometry& g = volume.geometry();

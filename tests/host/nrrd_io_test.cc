@@ -66,7 +66,7 @@ TEST_CASE("WriteNrrd and ReadNrrd round-trip raw and gzip volumes with their los
       REQUIRE(WriteNrrd(path.string(), volume, options).ok());
       Volume read;
       NrrdHeaderInfo info;
-      const NrrdStatus status = ReadNrrd(path.string(), &read, &info);
+      const FileStatus status = ReadNrrd(path.string(), &read, &info);
       REQUIRE_MESSAGE(status.ok(), status.message());
       CHECK(read.geometry() == volume.geometry());
       CHECK(read.sample_type() == type);
@@ -98,7 +98,7 @@ TEST_CASE(
   WriteText(path, header + data);
   Volume volume;
   NrrdHeaderInfo info;
-  const NrrdStatus status = ReadNrrd(path.string(), &volume, &info);
+  const FileStatus status = ReadNrrd(path.string(), &volume, &info);
   REQUIRE_MESSAGE(status.ok(), status.message());
   CHECK(volume.geometry().samples_per_ascan == 3);
   CHECK(volume.geometry().spacing_z_um == doctest::Approx(4.0));
@@ -118,7 +118,7 @@ TEST_CASE("ReadNrrd reads a detached data file named relative to the header") {
             "encoding: raw\ndata file: detached.raw\n");
   WriteText(dir / "detached.raw", std::string("\x01\x02\x03\x04", 4));
   Volume volume;
-  const NrrdStatus status = ReadNrrd((dir / "detached.nhdr").string(), &volume);
+  const FileStatus status = ReadNrrd((dir / "detached.nhdr").string(), &volume);
   REQUIRE_MESSAGE(status.ok(), status.message());
   CHECK(volume.At(1, 0, 1) == 4.0);
 }
@@ -128,28 +128,28 @@ TEST_CASE("ReadNrrd names the unsupported field, type or encoding and the trunca
   const std::string base = "NRRD0004\ndimension: 3\nsizes: 2 2 2\nspacings: 0.001 0.001 0.001\n";
   struct Case {
     std::string header;
-    NrrdCode code;
+    FileCode code;
     std::string says;
   };
   const Case cases[] = {
-      {base + "type: float\nencoding: raw\n\n", NrrdCode::kUnsupported, "type 'float'"},
-      {base + "type: uchar\nencoding: bzip2\n\n", NrrdCode::kUnsupported, "encoding 'bzip2'"},
-      {base + "type: uchar\nencoding: raw\nfancy field: 1\n\n", NrrdCode::kUnsupported, "fancy field"},
-      {base + "type: uchar\nencoding: raw\n\nabc", NrrdCode::kFormat, "8 needed"},
+      {base + "type: float\nencoding: raw\n\n", FileCode::kUnsupported, "type 'float'"},
+      {base + "type: uchar\nencoding: bzip2\n\n", FileCode::kUnsupported, "encoding 'bzip2'"},
+      {base + "type: uchar\nencoding: raw\nfancy field: 1\n\n", FileCode::kUnsupported, "fancy field"},
+      {base + "type: uchar\nencoding: raw\n\nabc", FileCode::kFormat, "8 needed"},
       {"NRRD0004\ntype: uchar\ndimension: 2\nsizes: 2 2\nspacings: 1 1\nencoding: raw\n\n",
-       NrrdCode::kUnsupported, "dimension 2"},
-      {"P5\n", NrrdCode::kFormat, "magic"},
-      {base + "type: uchar\nencoding: raw\nioct_lost_bscans:=0 9\n\n12345678", NrrdCode::kFormat, "'9'"},
+       FileCode::kUnsupported, "dimension 2"},
+      {"P5\n", FileCode::kFormat, "magic"},
+      {base + "type: uchar\nencoding: raw\nioct_lost_bscans:=0 9\n\n12345678", FileCode::kFormat, "'9'"},
   };
   for (const Case& c : cases) {
     WriteText(path, c.header);
     Volume volume;
-    const NrrdStatus status = ReadNrrd(path.string(), &volume);
+    const FileStatus status = ReadNrrd(path.string(), &volume);
     CHECK(status.code() == c.code);
     CHECK_MESSAGE(status.message().find(c.says) != std::string::npos, status.message());
   }
   Volume volume;
-  CHECK(ReadNrrd((TestDir() / "missing.nrrd").string(), &volume).code() == NrrdCode::kIo);
+  CHECK(ReadNrrd((TestDir() / "missing.nrrd").string(), &volume).code() == FileCode::kIo);
 }
 
 TEST_CASE("ReadNrrd refuses sizes whose byte count overflows 64 bits") {
@@ -160,8 +160,8 @@ TEST_CASE("ReadNrrd refuses sizes whose byte count overflows 64 bits") {
             "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 16777216 16777216 65536\n"
             "spacings: 0.001 0.001 0.001\nencoding: raw\n\n");
   Volume volume;
-  const NrrdStatus status = ReadNrrd(path.string(), &volume);
-  CHECK(status.code() == NrrdCode::kUnsupported);
+  const FileStatus status = ReadNrrd(path.string(), &volume);
+  CHECK(status.code() == FileCode::kUnsupported);
   CHECK_MESSAGE(status.message().find("limit 4 GiB") != std::string::npos, status.message());
 }
 
@@ -181,14 +181,14 @@ TEST_CASE("ReadNrrd refuses a gzip payload too small for the declared volume, be
                 std::string(compressed.begin(), compressed.end()));
   const auto start = std::chrono::steady_clock::now();
   Volume volume;
-  NrrdStatus status;
+  FileStatus status;
   {
     const testing::AllocationCap cap(std::size_t{16} << 20);
     status = ReadNrrd(path.string(), &volume);
     CHECK(cap.refused() == 0);
   }
   CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(1));
-  CHECK(status.code() == NrrdCode::kFormat);
+  CHECK(status.code() == FileCode::kFormat);
   CHECK_MESSAGE(status.message().find("1032") != std::string::npos, status.message());
 }
 
@@ -199,8 +199,8 @@ TEST_CASE("ReadNrrd refuses a byte skip past the end of the file without overflo
                                 "spacings: 0.001 0.001 0.001\nencoding: raw\nbyte skip: ") +
                         skip + "\n\n12345678");
     Volume volume;
-    const NrrdStatus status = ReadNrrd(path.string(), &volume);
-    CHECK(status.code() == NrrdCode::kFormat);
+    const FileStatus status = ReadNrrd(path.string(), &volume);
+    CHECK(status.code() == FileCode::kFormat);
     CHECK_MESSAGE(status.message().find("8 needed") != std::string::npos, status.message());
   }
 }
@@ -213,8 +213,8 @@ TEST_CASE("ReadNrrd refuses a detached data file that is not a regular file") {
             "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 0.001 0.001 0.001\n"
             "encoding: gzip\ndata file: /dev/zero\n\n");
   Volume volume;
-  const NrrdStatus status = ReadNrrd(path.string(), &volume);
-  CHECK(status.code() == NrrdCode::kUnsupported);
+  const FileStatus status = ReadNrrd(path.string(), &volume);
+  CHECK(status.code() == FileCode::kUnsupported);
   CHECK_MESSAGE(status.message().find("not a regular file") != std::string::npos, status.message());
 }
 

@@ -34,7 +34,7 @@ TEST_CASE("WriteRenderOutput writes the volume, truth.json with the contract key
   CHECK(j["tip_um"]["z_optical_um"].get<double>() == doctest::Approx(truth.tip_optical_depth_um));
 
   host::Volume read;
-  const host::NrrdStatus nrrd = host::ReadNrrd((dir / "volume.nrrd").string(), &read);
+  const host::FileStatus nrrd = host::ReadNrrd((dir / "volume.nrrd").string(), &read);
   REQUIRE_MESSAGE(nrrd.ok(), nrrd.message());
   CHECK(read.LostBScans() == truth.lost_bscans);
   CHECK(std::equal(read.bytes().begin(), read.bytes().end(), volume.bytes().begin()));

@@ -95,7 +95,7 @@ WriteStatus WriteRenderOutput(const std::string& directory, const host::Volume& 
   options.key_values["ioct_scene"] = SceneKindName(truth.scene.kind);
   options.key_values["ioct_seed"] = std::to_string(truth.scene.seed);
   options.key_values["ioct_depth"] = "optical path length";
-  const host::NrrdStatus nrrd = host::WriteNrrd((dir / "volume.nrrd").string(), volume, options);
+  const host::FileStatus nrrd = host::WriteNrrd((dir / "volume.nrrd").string(), volume, options);
   if (!nrrd.ok()) return {false, nrrd.message()};
 
   {

@@ -1,16 +1,16 @@
 #pragma once
-/// @file The status of reading a file of outside bytes (npz_reader.h, heidelberg_vol_reader.h,
-/// volume_io.h): expected runtime failures are returned, never thrown (STYLE.md, Errors).
+/// @file The status of reading or writing a file of outside bytes (npz_reader.h, heidelberg_vol_reader.h,
+/// nrrd_io.h, volume_io.h): expected runtime failures are returned, never thrown (STYLE.md, Errors).
 
 #include <string>
 #include <utility>
 
 namespace ioct::host {
 
-/// Why a file could not be read.
+/// Why a file could not be read (or, for WriteNrrd, written).
 enum class FileCode {
   kOk,
-  kIo,           ///< cannot open or read the file (errno text in the message)
+  kIo,           ///< cannot open, read or write the file (errno text in the message)
   kFormat,       ///< the bytes are not a well-formed file of the expected format
   kUnsupported,  ///< well-formed, but a variant this reader does not handle (the message says which)
 };
@@ -30,7 +30,7 @@ inline const char* FileCodeName(FileCode code) {
   return "unknown";
 }
 
-/// Outcome of a file read: a code and, when not ok, a message naming the file and the problem.
+/// Outcome of a file read or write: a code and, when not ok, a message naming the file and the problem.
 class [[nodiscard]] FileStatus {
  public:
   FileStatus() = default;

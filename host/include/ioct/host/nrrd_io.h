@@ -16,31 +16,10 @@
 #include <string>
 #include <utility>
 
+#include "ioct/host/file_status.h"
 #include "ioct/host/volume.h"
 
 namespace ioct::host {
-
-/// Why an NRRD operation did not succeed.
-enum class NrrdCode {
-  kOk,
-  kIo,           ///< the file cannot be opened, read or written (errno text in the message)
-  kFormat,       ///< not a well-formed NRRD header, or the data is shorter than the header says
-  kUnsupported,  ///< well-formed NRRD that this reader does not handle (the message names the field)
-};
-
-/// Outcome of ReadNrrd/WriteNrrd: a code and, when not ok, a message naming the file and the problem.
-class [[nodiscard]] NrrdStatus {
- public:
-  NrrdStatus() = default;
-  NrrdStatus(NrrdCode code, std::string message) : code_(code), message_(std::move(message)) {}
-  bool ok() const { return code_ == NrrdCode::kOk; }
-  NrrdCode code() const { return code_; }
-  const std::string& message() const { return message_; }
-
- private:
-  NrrdCode code_ = NrrdCode::kOk;
-  std::string message_;
-};
 
 /// Payload encoding of a written NRRD file.
 enum class NrrdEncoding { kRaw, kGzip };
@@ -73,7 +52,7 @@ struct NrrdHeaderInfo {
 /// the volume's lost B-scans in "ioct_lost_bscans" and options.key_values. uint16 is written
 /// little-endian. Returns kIo when the file cannot be written. Throws only on invalid options.
 /// Thread safety: reads `volume` only.
-NrrdStatus WriteNrrd(const std::string& path, const Volume& volume, const NrrdWriteOptions& options = {});
+FileStatus WriteNrrd(const std::string& path, const Volume& volume, const NrrdWriteOptions& options = {});
 
 /// Reads a 3-D uint8/uint16 NRRD written by WriteNrrd or by 3D Slicer into `volume` (reshaped).
 /// Accepted: magic NRRD0001..NRRD0005; "type" uchar/uint8/unsigned char/uint8_t or
@@ -84,7 +63,8 @@ NrrdStatus WriteNrrd(const std::string& path, const Volume& volume, const NrrdWr
 /// "space origin", "space units", "kinds", "centerings", "content", "thicknesses", "labels", "units",
 /// "measurement frame" (read or ignored). Anything else is kUnsupported with the field's name.
 /// "ioct_lost_bscans" marks those B-scans not present. `info` (optional) receives the rest.
-/// Returns kIo/kFormat/kUnsupported with the file and the reason; the volume is unspecified then.
-NrrdStatus ReadNrrd(const std::string& path, Volume* volume, NrrdHeaderInfo* info = nullptr);
+/// Returns kIo/kFormat (not well-formed NRRD, or data shorter than the header says)/kUnsupported (the
+/// message names the field) with the file and the reason; the volume is unspecified then.
+FileStatus ReadNrrd(const std::string& path, Volume* volume, NrrdHeaderInfo* info = nullptr);
 
 }  // namespace ioct::host
