@@ -77,6 +77,9 @@ class Arguments {
   double Number(const std::string& flag, double low, double high) const {
     return ioct::hal::ParseNumber(flag, Text(flag), low, high);
   }
+  int Integer(const std::string& flag, int low, int high) const {
+    return ioct::hal::ParseInt(flag, Text(flag), low, high);
+  }
   std::uint64_t Seed(const std::string& flag) const { return ioct::hal::ParseUnsigned(flag, Text(flag)); }
 
  private:
@@ -109,7 +112,7 @@ int Render(int argc, char** argv) {
   const SceneParameters scene = SceneFromArguments(args);
   const std::string out = args.Text("--out");
   ioct::sim::RenderOptions options;
-  if (args.Has("--threads")) options.threads = static_cast<int>(args.Number("--threads", 1, 64));
+  if (args.Has("--threads")) options.threads = args.Integer("--threads", 1, 64);
   ioct::host::Volume volume;
   ioct::sim::GroundTruth truth;
   ioct::sim::RenderVolume(scene, &volume, &truth, options);
@@ -140,10 +143,10 @@ int Stream(int argc, char** argv) {
   const SceneParameters scene = SceneFromArguments(args);
   ioct::sim::StreamOptions options;
   options.endpoint = args.Text("--endpoint");
-  if (args.Has("--volumes")) options.volume_count = static_cast<int>(args.Number("--volumes", 1, 1e6));
+  if (args.Has("--volumes")) options.volume_count = args.Integer("--volumes", 1, 1000000);
   if (args.Has("--rate-hz")) options.rate_hz = args.Number("--rate-hz", 1e-3, 1000.0);
   if (args.Has("--drop-bscans")) options.drop_bscan_fraction = args.Number("--drop-bscans", 0.0, 0.9);
-  if (args.Has("--threads")) options.render_threads = static_cast<int>(args.Number("--threads", 1, 64));
+  if (args.Has("--threads")) options.render_threads = args.Integer("--threads", 1, 64);
   ioct::sim::StreamSummary summary;
   const ioct::proto::LinkStatus status = ioct::sim::StreamVolumes(scene, options, &summary);
   std::size_t dropped = 0;
@@ -186,10 +189,10 @@ int Microscope(int argc, char** argv) {
   options.truth_file = args.Text("--truth-file");
   if (args.Has("--rate-hz")) options.stream.rate_hz = args.Number("--rate-hz", 1e-3, 1000.0);
   if (args.Has("--threads"))
-    options.stream.render_threads = static_cast<int>(args.Number("--threads", 1, 64));
-  if (args.Has("--volumes")) options.stream.volume_count = static_cast<int>(args.Number("--volumes", 1, 1e6));
+    options.stream.render_threads = args.Integer("--threads", 1, 64);
+  if (args.Has("--volumes")) options.stream.volume_count = args.Integer("--volumes", 1, 1000000);
   if (args.Has("--idle-ms")) {
-    options.idle_period = std::chrono::milliseconds(static_cast<int>(args.Number("--idle-ms", 1, 600000)));
+    options.idle_period = std::chrono::milliseconds(args.Integer("--idle-ms", 1, 600000));
   }
   std::signal(SIGTERM, OnStopSignal);
   std::signal(SIGINT, OnStopSignal);
@@ -213,9 +216,9 @@ int Dataset(int argc, char** argv) {
   const Arguments args(argc, argv, {"--out", "--count", "--seed", "--scenes", "--threads"}, {});
   ioct::sim::DatasetOptions options;
   options.directory = args.Text("--out");
-  options.count = static_cast<int>(args.Number("--count", 1, 1e6));
+  options.count = args.Integer("--count", 1, 1000000);
   options.seed = args.Seed("--seed");
-  if (args.Has("--threads")) options.render_threads = static_cast<int>(args.Number("--threads", 1, 64));
+  if (args.Has("--threads")) options.render_threads = args.Integer("--threads", 1, 64);
   if (args.Has("--scenes")) {
     options.scenes.clear();
     std::stringstream list(args.Text("--scenes"));
