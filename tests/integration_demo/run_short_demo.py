@@ -9,13 +9,15 @@ import os
 import subprocess
 import sys
 
-# Regression guards, not the goals (<= 10 um in air, <= 12 um in tissue for the full run,
-# docs/results.md). This short run (seed 5, 3 trials, the separate processes) measured, with a stop at J
-# only, 14.4 um (air) and 11.6 um (tissue) after correction on the idle 2-core VM, and 25.2 / 29.4 um with
-# --single-plan; the guards sit above that so the test catches a broken loop or a staging that never
-# re-plans, not run-to-run scatter. Trials that do not complete are reported by ioct-demo (exit status 3)
-# and tolerated here as long as one trial per scene completes.
-MAX_MEAN_ERROR_AFTER_CORRECTION_UM = {"air": 30.0, "tissue": 45.0}
+# Regression guards within 2x of the documented figures (docs/results.md: after correction 7.4-9.7 um in
+# air and 11.2-15.3 um in tissue for the full runs, against the goals of <= 10 and <= 12 um): 2 x 10 um in
+# air, 2 x 12.5 um in tissue. This short run (seed 5, 3 trials, the separate processes, default staging) measured
+# 11.9-12.1 um (air) and 18.6 um (tissue) after correction in four runs on the shared 2-core VM at a load
+# average of about 6 (2026-12-22); the guards catch a broken loop or a staging that never re-plans (25.2 /
+# 29.4 um with --single-plan in an earlier measurement), not run-to-run scatter. Trials that do not
+# complete are reported by ioct-demo (exit status 3) and tolerated here as long as one trial per scene
+# completes.
+MAX_MEAN_ERROR_AFTER_CORRECTION_UM = {"air": 20.0, "tissue": 25.0}
 TRIALS = 3
 
 
