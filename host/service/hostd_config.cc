@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "ioct/host/intensity_bscan_classifier.h"
+#include "ioct/host/service/igtl_bridge.h"
 #include "ioct/proto/connection.h"
 
 namespace ioct::host::service {
@@ -210,6 +211,34 @@ ReplayConfig ParseReplay(Section section, const std::string& base) {
   return config;
 }
 
+IgtlConfig ParseIgtl(Section section) {
+  IgtlConfig config;
+  config.listen = section.EndpointText("listen", "");
+  const auto parsed = ioct::proto::Endpoint::Parse(config.listen);
+  if (config.listen.empty() || !parsed.ok() || parsed.value().kind != ioct::proto::Endpoint::Kind::kTcp)
+    Section::Fail(section.Key("listen"), config.listen.empty() ? json(nullptr) : json(config.listen),
+                  "\"tcp:HOST:PORT\" (3D Slicer connects over TCP)");
+  config.max_clients = section.Integer("max_clients", config.max_clients, 1, 64);
+  config.image_downsample = section.Integer("image_downsample", config.image_downsample, 1, 16);
+  config.send_queue_mib = section.Integer("send_queue_mib", config.send_queue_mib, 1, 16384);
+  if (section.Has("string_commands")) {
+    const json& value = section.object()["string_commands"];
+    const std::string accepted = "an array of \"abort\", \"reject_plan\", \"approve_plan\" (each at most once)";
+    if (!value.is_array()) Section::Fail(section.Key("string_commands"), value, accepted);
+    for (const json& item : value) {
+      const bool known =
+          item.is_string() && std::find_if(std::begin(igtl::kStringCommands), std::end(igtl::kStringCommands),
+                                           [&](const char* c) { return item == c; }) != std::end(igtl::kStringCommands);
+      if (!known || std::find(config.string_commands.begin(), config.string_commands.end(),
+                              item.get<std::string>()) != config.string_commands.end())
+        Section::Fail(section.Key("string_commands"), value, accepted);
+      config.string_commands.push_back(item.get<std::string>());
+    }
+  }
+  section.Finish();
+  return config;
+}
+
 }  // namespace
 
 SegmenterOptions ModelsConfig::ProjectionOptions() const {
@@ -250,6 +279,7 @@ HostdConfig ParseHostdConfig(const nlohmann::json& document, const std::string& 
   config.approval = ParseApproval(root.Child("approval"), base_directory);
   config.operator_api = ParseOperator(root.Child("operator"));
   if (root.Has("replay")) config.replay = ParseReplay(root.Child("replay"), base_directory);
+  if (root.Has("igtl")) config.igtl = ParseIgtl(root.Child("igtl"));
   {
     Section log = root.Child("log");
     config.log.file = Resolve(log.Text("file", "", true), base_directory);

@@ -1,7 +1,8 @@
 // ioct-hostd: the host service as its own long-running process (issue 13, docs/host_service.md).
-//   ioct-hostd --config FILE [--replay PATH] [--replay-once] [--replay-rate-hz R]
+//   ioct-hostd --config FILE [--replay PATH] [--replay-once] [--replay-rate-hz R] [--igtl tcp:HOST:PORT]
 // Serves the operator API (operator.proto) on operator.listen. With a replay it plays recorded volumes as
 // a microscope would stream them, estimates each volume's needle pose and publishes it with its images.
+// With --igtl (or the igtl key) it also serves 3D Slicer over OpenIGTLink (igtl_bridge.h, docs/slicer.md).
 // Motion commands are refused while no navigation session drives a controller (this build has none).
 // Exit status: 0 after SIGTERM or SIGINT (the log says which), 2 for bad usage, a bad config or a start-up
 // failure (the error on stderr), 1 for an unexpected error while running.
@@ -31,12 +32,14 @@
 #include "ioct/host/intensity_bscan_classifier.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/service/hostd_config.h"
+#include "ioct/host/service/igtl_bridge.h"
 #include "ioct/host/service/operator_images.h"
 #include "ioct/host/service/operator_server.h"
 #include "ioct/host/service/replay_service.h"
 #include "ioct/host/service/volume_replay.h"
 #include "ioct/host/workflow.h"
 #include "ioct/proto/approval_token.h"
+#include "ioct/proto/connection.h"
 
 namespace {
 
@@ -45,11 +48,13 @@ using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
     "usage: ioct-hostd --config FILE [--replay PATH] [--replay-once] [--replay-rate-hz R]\n"
+    "                  [--igtl tcp:HOST:PORT]\n"
     "  --config FILE       the service's JSON config (docs/host_service.md, \"ioct-hostd\")\n"
     "  --replay PATH       serve the recorded volumes of PATH (a .nrrd/.nhdr/.npz/.vol file or a directory\n"
     "                      of them, in name order) instead of the config's microscope\n"
     "  --replay-once       play the files once (default: in a loop)\n"
     "  --replay-rate-hz R  volumes per second, (0, 1000] (default: the config's replay.rate_hz, or 2)\n"
+    "  --igtl tcp:HOST:PORT  serve 3D Slicer over OpenIGTLink there (sets igtl.listen; docs/slicer.md)\n"
     "  --help              this text\n"
     "Ends cleanly on SIGTERM or SIGINT (exit 0); a bad config exits 2 with the error.\n";
 
@@ -62,6 +67,7 @@ struct Arguments {
   std::optional<std::string> replay;
   bool replay_once = false;
   std::optional<double> replay_rate_hz;
+  std::optional<std::string> igtl;
   bool help = false;
 };
 
@@ -79,6 +85,8 @@ Arguments Parse(int argc, char** argv) {
       arguments.config = value();
     } else if (flag == "--replay") {
       arguments.replay = value();
+    } else if (flag == "--igtl") {
+      arguments.igtl = value();
     } else if (flag == "--replay-once") {
       arguments.replay_once = true;
     } else if (flag == "--replay-rate-hz") {
@@ -141,13 +149,17 @@ struct Mailbox {
 };
 
 // Acquires, estimates and posts every volume until the source stops (finished or RequestStop()).
+// With the 3D Slicer bridge, each complete volume is handed to it before the estimate (its IMAGE is made on
+// the bridge's thread); a volume the bridge still holds is not overwritten: the next one gets new memory.
 void Acquisition(service::VolumeReplay* replay, ioct::host::NeedlePoseEstimator* estimator, Mailbox* mailbox,
-                 service::OperatorServer* server, Log* log) {
-  ioct::host::Volume volume;
+                 service::OperatorServer* server, service::igtl::IgtlBridge* igtl, Log* log) {
+  auto shared_volume = std::make_shared<ioct::host::Volume>();
   ioct::host::NeedlePose pose;
   std::size_t skipped_seen = 0;
   for (;;) {
     std::string why;
+    if (shared_volume.use_count() > 1) shared_volume = std::make_shared<ioct::host::Volume>();
+    ioct::host::Volume& volume = *shared_volume;
     const bool got = replay->Acquire(&volume, nullptr, &why);
     {
       const std::lock_guard<std::mutex> lock(mailbox->mutex);
@@ -165,6 +177,11 @@ void Acquisition(service::VolumeReplay* replay, ioct::host::NeedlePoseEstimator*
       return;
     }
     const service::ReplayedVolume& served = replay->last();
+    if (igtl != nullptr)
+      igtl->PublishVolume(shared_volume, served.volume_id,
+                          std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              std::chrono::system_clock::now().time_since_epoch())
+                              .count());
     const auto start = Clock::now();
     estimator->Estimate(volume, nullptr, &pose);
     const double estimate_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
@@ -237,6 +254,14 @@ int Run(const Arguments& arguments) {
   }
   if ((arguments.replay_once || arguments.replay_rate_hz) && !config.replay)
     throw UsageError("--replay-once and --replay-rate-hz need a replay (--replay PATH or replay.path)");
+  if (arguments.igtl) {
+    service::IgtlConfig igtl = config.igtl.value_or(service::IgtlConfig{});
+    const auto parsed = ioct::proto::Endpoint::Parse(*arguments.igtl);
+    if (!parsed.ok() || parsed.value().kind != ioct::proto::Endpoint::Kind::kTcp)
+      throw UsageError("--igtl " + *arguments.igtl + ": expected tcp:HOST:PORT");
+    igtl.listen = *arguments.igtl;
+    config.igtl = igtl;
+  }
   if (arguments.replay_once) config.replay->once = true;
   if (arguments.replay_rate_hz) config.replay->rate_hz = *arguments.replay_rate_hz;
   config.Validate();
@@ -270,6 +295,26 @@ int Run(const Arguments& arguments) {
   } catch (const std::exception& error) {
     throw std::invalid_argument(std::string("operator.listen: ") + error.what());
   }
+  std::unique_ptr<service::igtl::IgtlBridge> igtl;
+  if (config.igtl) {
+    service::igtl::IgtlBridgeOptions igtl_options;
+    igtl_options.server.endpoint = config.igtl->listen;
+    igtl_options.server.max_clients = config.igtl->max_clients;
+    igtl_options.server.max_queued_bytes = static_cast<std::size_t>(config.igtl->send_queue_mib) << 20;
+    igtl_options.image_downsample = config.igtl->image_downsample;
+    igtl_options.string_commands = config.igtl->string_commands;
+    try {
+      igtl = std::make_unique<service::igtl::IgtlBridge>(
+          igtl_options, [&log](const std::string& line) { log(line); }, [&server] { server->Wake(); });
+    } catch (const std::exception& error) {
+      throw std::invalid_argument(std::string("igtl.listen: ") + error.what());
+    }
+    std::string commands;
+    for (const std::string& c : config.igtl->string_commands) commands += (commands.empty() ? "" : ", ") + c;
+    log("started: OpenIGTLink (3D Slicer) listening on " + igtl->endpoint() + "; IMAGE downsampled by " +
+        std::to_string(config.igtl->image_downsample) + "; STRING commands: " +
+        (commands.empty() ? "none" : commands));
+  }
   log("started: operator API listening on " + server->endpoint() + "; replay of " +
       std::to_string(replay.files().size()) + " file(s) from " + config.replay->path + " at " +
       std::to_string(config.replay->rate_hz) + " Hz" + (config.replay->once ? ", once" : ", in a loop") +
@@ -290,12 +335,18 @@ int Run(const Arguments& arguments) {
       config.replay->path,
       config.controller ? std::optional<std::string>(config.controller->endpoint) : std::nullopt,
       [&log](const std::string& line) { log(line); });
-  std::thread acquisition(Acquisition, &replay, estimator.get(), &mailbox, server.get(), &log);
+  std::thread acquisition(Acquisition, &replay, estimator.get(), &mailbox, server.get(), igtl.get(), &log);
 
-  server->PublishState(loop.NextState(HostNs(Clock::now())));
+  auto publish = [&] {
+    const ioct::v1::ServiceState& state = loop.NextState(HostNs(Clock::now()));
+    server->PublishState(state);
+    if (igtl) igtl->PublishState(state);
+  };
+  publish();
   auto last_publish = Clock::now();
   const auto period = config.operator_api.state_period;
   std::vector<service::ReceivedCommand> commands;
+  std::vector<service::igtl::IgtlCommand> igtl_commands;
   while (stop_signal == 0) {
     commands.clear();
     (void)server->WaitForCommands(std::min<std::chrono::milliseconds>(period, std::chrono::milliseconds(100)),
@@ -303,8 +354,15 @@ int Run(const Arguments& arguments) {
     bool changed = TakeMail(&mailbox, &loop);
     for (const service::ReceivedCommand& command : commands)
       server->Reply(command.client_id, loop.Handle(command.command, command.peer, &changed));
+    if (igtl) {
+      // 3D Slicer's commands (a Target point, allowed STRING commands) take the operator API's path.
+      igtl_commands.clear();
+      igtl->TakeCommands(&igtl_commands);
+      for (const service::igtl::IgtlCommand& command : igtl_commands)
+        igtl->Answer(command, loop.Handle(command.command, command.peer, &changed));
+    }
     if (changed || Clock::now() - last_publish >= period) {
-      server->PublishState(loop.NextState(HostNs(Clock::now())));
+      publish();
       last_publish = Clock::now();
     }
   }
@@ -312,6 +370,7 @@ int Run(const Arguments& arguments) {
   replay.RequestStop();
   acquisition.join();
   signals.join();
+  igtl.reset();
   server.reset();
   log("stopped");
   return 0;

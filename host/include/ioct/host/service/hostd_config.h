@@ -15,6 +15,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "ioct/host/segmenter.h"
 
@@ -74,6 +75,15 @@ struct ReplayConfig {
   bool once = false;     ///< play the files once, then stop serving volumes (the service goes on)
 };
 
+/// The 3D Slicer bridge over OpenIGTLink (igtl_bridge.h, docs/slicer.md).
+struct IgtlConfig {
+  std::string listen;            ///< "tcp:HOST:PORT" (port 0: any free port, logged)
+  int max_clients = 4;           ///< connected clients at once, [1, 64]
+  int image_downsample = 1;      ///< IMAGE downsampling factor per axis, [1, 16]
+  int send_queue_mib = 512;      ///< `send_queue_mib`: unsent bytes per client before it is dropped, [1, 16384]
+  std::vector<std::string> string_commands;  ///< STRING commands taken: of "abort", "reject_plan", "approve_plan"
+};
+
 /// Where the log goes besides stderr.
 struct LogConfig {
   std::string file;  ///< appended to; empty: stderr only
@@ -89,6 +99,7 @@ struct HostdConfig {
   ApprovalConfig approval;
   OperatorConfig operator_api;
   std::optional<ReplayConfig> replay;
+  std::optional<IgtlConfig> igtl;  ///< absent: no OpenIGTLink server (the command line's --igtl sets it)
   LogConfig log;
 
   /// Checks what spans keys: a volume source, the approval key with a controller. Throws
