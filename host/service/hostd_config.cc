@@ -29,7 +29,7 @@ class Section {
   }
 
   bool Has(const std::string& key) {
-    known_.push_back(key);
+    if (std::find(known_.begin(), known_.end(), key) == known_.end()) known_.push_back(key);
     return object_.contains(key) && !object_[key].is_null();
   }
 

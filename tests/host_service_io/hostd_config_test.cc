@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace ioct::host::service {
 namespace {
@@ -157,6 +158,47 @@ TEST_CASE("LoadHostdConfig names the file for a missing file, bad JSON and a bad
   const std::string expected = path + ": replay.rate_hz: 5000";
   CHECK_THROWS_WITH_AS(LoadHostdConfig(path), doctest::Contains(expected.c_str()), std::invalid_argument);
   std::filesystem::remove(path);
+}
+
+TEST_CASE("ParseHostdConfig reads the igtl section and names the key and the accepted range in each error") {
+  const HostdConfig none = ParseHostdConfig(json::object(), "");
+  CHECK_FALSE(none.igtl.has_value());
+  const HostdConfig config = ParseHostdConfig(
+      {{"igtl", {{"listen", "tcp:127.0.0.1:18944"}, {"image_downsample", 4}, {"string_commands", {"abort"}}}}}, "");
+  REQUIRE(config.igtl.has_value());
+  CHECK(config.igtl->listen == "tcp:127.0.0.1:18944");
+  CHECK(config.igtl->max_clients == 4);
+  CHECK(config.igtl->image_downsample == 4);
+  CHECK(config.igtl->send_queue_mib == 512);
+  CHECK(config.igtl->string_commands == std::vector<std::string>{"abort"});
+  struct Case {
+    json document;
+    std::string expected;
+  };
+  const json listen = {{"listen", "tcp:127.0.0.1:0"}};
+  auto with = [&](const char* key, json value) {
+    json igtl = listen;
+    igtl[key] = std::move(value);
+    return json{{"igtl", igtl}};
+  };
+  const Case cases[] = {
+      {{{"igtl", json::object()}}, "igtl.listen: null is not accepted; accepted: \"tcp:HOST:PORT\""},
+      {{{"igtl", {{"listen", "unix:/tmp/x"}}}}, "igtl.listen: \"unix:/tmp/x\" is not accepted; accepted: \"tcp:HOST:PORT\""},
+      {with("max_clients", 0), "igtl.max_clients: 0 is not accepted; accepted: an integer in [1, 64]"},
+      {with("image_downsample", 17), "igtl.image_downsample: 17 is not accepted; accepted: an integer in [1, 16]"},
+      {with("send_queue_mib", 0), "igtl.send_queue_mib: 0 is not accepted; accepted: an integer in [1, 16384]"},
+      {with("string_commands", {"move"}),
+       "igtl.string_commands: [\"move\"] is not accepted; accepted: an array of \"abort\", \"reject_plan\", "
+       "\"approve_plan\""},
+      {with("string_commands", {"abort", "abort"}), "igtl.string_commands: [\"abort\",\"abort\"] is not accepted"},
+      {with("string_commands", "abort"), "igtl.string_commands: \"abort\" is not accepted"},
+      {with("port", 1), "igtl.port: unknown key; accepted in igtl: listen, max_clients, image_downsample"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.document.dump());
+    CAPTURE(ErrorOf(c.document));
+    CHECK(ErrorOf(c.document).find(c.expected) != std::string::npos);
+  }
 }
 
 }  // namespace
