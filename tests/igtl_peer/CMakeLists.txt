@@ -30,9 +30,14 @@ target_compile_options(igtl-receive-client PRIVATE -w)
 set_target_properties(igtl-receive-client PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
 
 if(TARGET ioct-sim)
+  if(TARGET protobuf::protoc)
+    set(ioct_protoc $<TARGET_FILE:protobuf::protoc>)
+  else()
+    find_program(ioct_protoc protoc REQUIRED)
+  endif()
   add_test(NAME igtl_peer.replay
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/run_igtl_peers.py
                    $<TARGET_FILE:ioct-hostd> $<TARGET_FILE:ioct-sim> $<TARGET_FILE:igtl-receive-client>
-                   ${CMAKE_CURRENT_BINARY_DIR}/work)
+                   ${ioct_protoc} ${PROJECT_SOURCE_DIR}/proto ${CMAKE_CURRENT_BINARY_DIR}/work)
   set_tests_properties(igtl_peer.replay PROPERTIES LABELS "integration" TIMEOUT 300)
 endif()
