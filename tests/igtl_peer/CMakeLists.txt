@@ -41,3 +41,10 @@ if(TARGET ioct-sim)
                    ${ioct_protoc} ${PROJECT_SOURCE_DIR}/proto ${CMAKE_CURRENT_BINARY_DIR}/work)
   set_tests_properties(igtl_peer.replay PROPERTIES LABELS "integration" TIMEOUT 300)
 endif()
+
+# Our encodings against the library's, in both directions (label unit).
+ioct_doctest(ioct_igtl_library_crosscheck_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/igtl_library_crosscheck_test.cc
+             DEPS ioct_host_service ${IOCT_OPENIGTLINK_LIBRARY})
+if(TARGET ioct_igtl_library_crosscheck_tests)
+  target_include_directories(ioct_igtl_library_crosscheck_tests SYSTEM PRIVATE ${OpenIGTLink_INCLUDE_DIRS})
+endif()
