@@ -51,6 +51,15 @@ endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/service/hostd_main.cc)
   ioct_executable(ioct-hostd SOURCES service/hostd_main.cc DEPS ioct_host_service)
 endif()
+# The 3D Slicer bridge's figures (docs/slicer.md): throughput to a local client, the cost to the pose, the
+# latency to the TRANSFORM. A short smoke run in CTest (label benchmark).
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/service/igtl_benchmark_main.cc)
+  ioct_executable(ioct-igtl-benchmark SOURCES service/igtl_benchmark_main.cc DEPS ioct_host_service)
+  if(IOCT_BUILD_TESTS)
+    add_test(NAME ioct-igtl-benchmark.smoke COMMAND ioct-igtl-benchmark --seconds 0.5 --rate-hz 4 --downsample 2)
+    set_tests_properties(ioct-igtl-benchmark.smoke PROPERTIES LABELS "benchmark" TIMEOUT 300)
+  endif()
+endif()
 
 # Benchmarks beside the code they measure: host/bench/*_benchmark.cc, one executable each.
 file(GLOB IOCT_HOST_BENCHMARKS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*_benchmark.cc)

@@ -256,6 +256,18 @@ SegmenterOptions ModelsConfig::BScanOptions() const {
   return options;
 }
 
+std::unique_ptr<ioct::host::NeedlePoseEstimator> ModelsConfig::MakePoseEstimator() const {
+  try {
+    ioct::host::NeedlePoseOptions options;
+    options.threads = threads;
+    options.fit_tip_in_volume = fit_tip_in_volume;
+    return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(ProjectionOptions()),
+                                                             ioct::host::MakeBScanClasses(BScanOptions()), options);
+  } catch (const std::exception& error) {
+    throw std::invalid_argument(std::string("models: ") + error.what());
+  }
+}
+
 void HostdConfig::Validate() const {
   if (microscope && replay)
     throw std::invalid_argument("microscope and replay: both set; accepted: one volume source");

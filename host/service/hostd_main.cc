@@ -222,20 +222,6 @@ bool TakeMail(Mailbox* mailbox, service::ReplayService* loop) {
   return !results.empty() || !faults.empty() || finished.has_value();
 }
 
-// Checks the parts of the config that need files or devices, in the order a reader of the config expects.
-std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const service::ModelsConfig& models) {
-  try {
-    ioct::host::NeedlePoseOptions options;
-    options.threads = models.threads;
-    options.fit_tip_in_volume = models.fit_tip_in_volume;
-    return std::make_unique<ioct::host::NeedlePoseEstimator>(
-        ioct::host::MakeSegmenter(models.ProjectionOptions()),
-        ioct::host::MakeBScanClasses(models.BScanOptions()), options);
-  } catch (const std::exception& error) {
-    throw std::invalid_argument(std::string("models: ") + error.what());
-  }
-}
-
 int Run(const Arguments& arguments) {
   // SIGTERM and SIGINT go to one thread that waits for them (sigwait), so that every other thread, started
   // after this, has them blocked and the stop is handled in ordinary code. Blocked from the start: a signal
@@ -284,7 +270,7 @@ int Run(const Arguments& arguments) {
   replay_options.rate_hz = config.replay->rate_hz;
   replay_options.once = config.replay->once;
   service::VolumeReplay replay(replay_options, [&log](const std::string& line) { log(line); });
-  auto estimator = MakeEstimator(config.models);
+  auto estimator = config.models.MakePoseEstimator();
   service::OperatorServerOptions server_options;
   server_options.endpoint = config.operator_api.listen;
   server_options.max_clients = config.operator_api.max_clients;

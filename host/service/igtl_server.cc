@@ -35,6 +35,8 @@ struct IgtlServer::Client {
   std::deque<std::shared_ptr<const OutgoingMessage>> queue;
   std::size_t queued_bytes = 0;
   std::size_t front_sent = 0;  // bytes of queue.front() already written
+  std::uint64_t bytes_sent = 0;
+  std::chrono::steady_clock::time_point last_progress = std::chrono::steady_clock::now();  // or queue empty
   std::vector<std::uint8_t> in;
   bool has_header = false;
   Header header;
@@ -67,6 +69,8 @@ void IgtlServerOptions::Validate() const {
         "max_clients = " + std::to_string(max_clients) + "; accepted: [1, 64]");
   check(max_queued_bytes >= (1u << 20) && max_queued_bytes <= (std::size_t{16} << 30),
         "max_queued_bytes = " + std::to_string(max_queued_bytes) + "; accepted: [1 MiB, 16 GiB]");
+  check(stall_timeout.count() >= 100 && stall_timeout.count() <= 60000,
+        "stall_timeout = " + std::to_string(stall_timeout.count()) + " ms; accepted: [100, 60000]");
   check(max_receive_body_bytes >= 1024 && max_receive_body_bytes <= (64u << 20),
         "max_receive_body_bytes = " + std::to_string(max_receive_body_bytes) + "; accepted: [1 KiB, 64 MiB]");
 }
@@ -135,15 +139,34 @@ int IgtlServer::client_count() const {
   return client_count_;
 }
 
+std::uint64_t IgtlServer::images_coalesced() const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  return images_coalesced_;
+}
+
 std::uint64_t IgtlServer::clients_dropped() const {
   const std::lock_guard<std::mutex> lock(mutex_);
   return clients_dropped_;
 }
 
-bool IgtlServer::Enqueue(Client* client, std::shared_ptr<const OutgoingMessage> message, std::string* why) const {
+bool IgtlServer::Enqueue(Client* client, std::shared_ptr<const OutgoingMessage> message, std::string* why) {
+  if (message->type == "IMAGE") {
+    // A newer IMAGE of the same device replaces one not yet started, and goes to the end of the queue, after
+    // the older volume's pose: a client reading slower than volumes come gets the newest, not a backlog.
+    for (std::size_t n = client->front_sent > 0 ? 1 : 0; n < client->queue.size(); ++n) {
+      const OutgoingMessage& queued = *client->queue[n];
+      if (queued.type != "IMAGE" || queued.device_name != message->device_name) continue;
+      client->queued_bytes -= queued.size();
+      client->queue.erase(client->queue.begin() + static_cast<std::ptrdiff_t>(n));
+      const std::lock_guard<std::mutex> lock(mutex_);
+      ++images_coalesced_;
+      break;
+    }
+  }
+  if (client->queue.empty()) client->last_progress = std::chrono::steady_clock::now();
   if (client->queued_bytes + message->size() > options_.max_queued_bytes) {
-    *why = "not reading fast enough: " + std::to_string(client->queue.size()) + " messages (" +
-           MiB(client->queued_bytes) + ") unsent, and " + message->type + " " + message->device_name +
+ *why = "not reading fast enough: " + std::to_string(client->queue.size()) + " messages (" +
+           MiB(client->queued_bytes) + ") unsent after " + MiB(client->bytes_sent) + " sent, and " + message->type + " " + message->device_name +
            " would pass the bound of " + MiB(options_.max_queued_bytes) + " (igtl.send_queue_mib)";
     return false;
   }
@@ -255,6 +278,8 @@ bool IgtlServer::Write(Client* client, std::string* why) {
       return false;
     }
     written += static_cast<std::size_t>(sent);
+    if (sent > 0) client->last_progress = std::chrono::steady_clock::now();
+    client->bytes_sent += static_cast<std::uint64_t>(sent);
     client->front_sent += static_cast<std::size_t>(sent);
     if (client->front_sent == message.size()) {
       client->queued_bytes -= message.size();
@@ -338,6 +363,14 @@ void IgtlServer::Run() {
       std::string why;
       if (!Write(clients[n].get(), &why)) {
         drop(n, why, true);
+        continue;
+      }
+      Client& client = *clients[n];
+      if (!client.queue.empty() && std::chrono::steady_clock::now() - client.last_progress > options_.stall_timeout) {
+        drop(n,
+             "stalled: took no byte for " + std::to_string(options_.stall_timeout.count()) + " ms with " +
+                 std::to_string(client.queue.size()) + " messages (" + MiB(client.queued_bytes) + ") waiting",
+             true);
         continue;
       }
       ++n;

@@ -40,5 +40,18 @@ TEST_CASE("Crc64 agrees with the bitwise definition for random bytes of every le
   }
 }
 
+TEST_CASE("Crc64's folding path equals the tables for every length around its block sizes, with any start") {
+  std::mt19937_64 random(64);
+  std::vector<std::uint8_t> bytes(70000);
+  for (auto& b : bytes) b = static_cast<std::uint8_t>(random());
+  for (std::size_t length = 250; length < 420; ++length) {
+    CAPTURE(length);
+    const std::uint64_t start = random();
+    CHECK(Crc64(std::span(bytes).first(length), start) == Crc64Portable(std::span(bytes).first(length), start));
+  }
+  CHECK(Crc64(bytes) == Crc64Portable(bytes));
+  CHECK(Crc64(bytes) == BitwiseCrc64(bytes));
+}
+
 }  // namespace
 }  // namespace ioct::host::service::igtl

@@ -149,6 +149,7 @@ TEST_CASE("IgtlServer drops a client that does not read, without blocking the pu
   Lines log;
   IgtlServerOptions options = LocalOptions();
   options.max_queued_bytes = 1u << 20;
+  options.stall_timeout = 300ms;
   IgtlServer server(options, std::ref(log), {});
   TestClient stalled(server.endpoint());  // never reads
   TestClient reader(server.endpoint());
@@ -160,25 +161,58 @@ TEST_CASE("IgtlServer drops a client that does not read, without blocking the pu
     while (!stop)
       if (reader.Receive(100ms)) ++read_count;
   });
+  // Messages that are not coalesced (not IMAGE) fill the stalled client's queue past its bound.
   double slowest_publish_ms = 0.0;
-  for (int n = 0; n < 200 && server.clients_dropped() == 0; ++n) {
-    const auto message = MakeMessage("IMAGE", "Volume", 0, {}, *voxels, voxels);
+  for (int n = 0; n < 400 && server.clients_dropped() == 0; ++n) {
+    const auto message = MakeMessage("NDARRAY", "Data", 0, {}, *voxels, voxels);
     const auto start = std::chrono::steady_clock::now();
     server.Publish(message);
     slowest_publish_ms = std::max(
         slowest_publish_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
-    std::this_thread::sleep_for(2ms);
+    std::this_thread::sleep_for(1ms);
   }
   CHECK(WaitFor([&] { return server.clients_dropped() == 1; }));
   CHECK(log.Has("dropped: not reading fast enough"));
   CHECK(log.Has("(igtl.send_queue_mib)"));
   CHECK(slowest_publish_ms < 50.0);  // a queue append, not a send
   const int read_before = read_count;
-  server.Publish(MakeMessage("IMAGE", "Volume", 0, {}, *voxels, voxels));
+  server.Publish(MakeMessage("NDARRAY", "Data", 0, {}, *voxels, voxels));
   CHECK(WaitFor([&] { return read_count > read_before; }));
   stop = true;
   reading.join();
   CHECK(server.client_count() == 1);
+
+  // IMAGEs are coalesced, so a client that stops reading is dropped for stalling instead.
+  TestClient stalled_on_images(server.endpoint());
+  REQUIRE(WaitFor([&] { return server.client_count() == 2; }));
+  for (int n = 0; n < 100 && server.clients_dropped() == 1; ++n) {
+    server.Publish(MakeMessage("IMAGE", "Volume", 0, {}, *voxels, voxels));
+    std::this_thread::sleep_for(10ms);
+  }
+  CHECK(WaitFor([&] { return server.clients_dropped() == 2; }));
+  CHECK(log.Has("dropped: stalled: took no byte for 300 ms"));
+  CHECK(server.images_coalesced() > 0);
+}
+
+TEST_CASE("IgtlServer gives a slow reader the newest IMAGE rather than a backlog, after the older poses") {
+  IgtlServer server(LocalOptions(), {}, {});
+  TestClient client(server.endpoint());
+  REQUIRE(WaitFor([&] { return server.client_count() == 1; }));
+  auto voxels = std::make_shared<std::vector<std::uint8_t>>(8u << 20, 1);  // 8 MiB: more than a socket holds
+  for (std::uint64_t n = 1; n <= 5; ++n) {
+    server.Publish(MakeMessage("IMAGE", "Volume", n, {}, *voxels, voxels));
+    server.Publish(MakeMessage("TRANSFORM", "NeedleTipToVolume", n, PackTransform(Eigen::Matrix4d::Identity())));
+  }
+  std::vector<std::uint64_t> images, transforms;
+  while (auto message = client.Receive(500ms)) {
+    (message->header.type == "IMAGE" ? images : transforms).push_back(message->header.timestamp);
+    if (!transforms.empty() && transforms.back() == 5 && !images.empty() && images.back() == 5) break;
+  }
+  CHECK(transforms == std::vector<std::uint64_t>{1, 2, 3, 4, 5});  // every pose
+  REQUIRE_FALSE(images.empty());
+  CHECK(images.back() == 5);  // the newest volume
+  CHECK(images.size() < 5);   // not every one: coalesced while the first was being sent
+  CHECK(server.images_coalesced() == 5 - images.size());
 }
 
 TEST_CASE("IgtlServer refuses a client beyond max_clients and validates its options") {

@@ -225,7 +225,7 @@ def main():
         process.communicate(timeout=30)
     except BaseException:
         process.kill()
-        process.communicate()
+        print(f"ioct-hostd (exit {process.poll()}):\n{process.communicate()[0]}")
         raise
     log = open(log_path).read()
     sys.stdout.write(log)

@@ -12,11 +12,13 @@
 #include <Eigen/Core>
 #include <chrono>
 #include <cstddef>
+#include <memory>
 #include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "ioct/host/needle_pose.h"
 #include "ioct/host/segmenter.h"
 
 namespace ioct::host::service {
@@ -45,6 +47,9 @@ struct ModelsConfig {
   SegmenterOptions ProjectionOptions() const;
   /// The options of the B-scan classes' source (model_path = bscan_model).
   SegmenterOptions BScanOptions() const;
+  /// The pose estimator these models give, as `ioct-host estimate` builds it. Throws std::invalid_argument
+  /// ("models: " and the loader's reason) when a model cannot be loaded.
+  std::unique_ptr<ioct::host::NeedlePoseEstimator> MakePoseEstimator() const;
 };
 
 /// How volume points map to the robot.

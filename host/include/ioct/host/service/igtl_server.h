@@ -5,11 +5,14 @@
 ///
 /// Never blocks a publisher: Publish() and SendTo() queue an immutable, shared message and return; one
 /// server thread owns the sockets and writes without blocking. Each client has a send queue bounded in
-/// bytes; a client whose queue would pass the bound (it does not read fast enough) is dropped with a log
-/// line, and the others go on. Received messages are checked (header version 1 or 2, body size bound,
+/// bytes. IMAGEs are coalesced per client: a newer IMAGE replaces one of the same device not yet started
+/// (a client that reads slower than volumes come gets the newest volume, not a backlog). A client whose
+/// queue would pass the bound, or that takes no byte for stall_timeout while messages wait, is dropped
+/// with a log line, and the others go on. Received messages are checked (header version 1 or 2, body size bound,
 /// CRC-64) before anything else; a bad one closes its client with a log line. Good ones are handed out
 /// by TakeReceived() with their content (a version 2 body's extended header and metadata removed).
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -28,6 +31,7 @@ struct IgtlServerOptions {
   int max_clients = 4;                            ///< [1, 64]; one more is closed at once (logged)
   std::size_t max_queued_bytes = 512u << 20;      ///< unsent bytes per client, [1 MiB, 16 GiB]
   std::size_t max_receive_body_bytes = 1u << 20;  ///< a received body, [1 KiB, 64 MiB]
+  std::chrono::milliseconds stall_timeout{2000};  ///< no byte taken this long with data waiting: dropped; [100, 60000]
   void Validate() const;
 };
 
@@ -67,6 +71,8 @@ class IgtlServer {
 
   /// Clients connected now. Thread-safe.
   int client_count() const;
+  /// IMAGEs replaced by a newer one before they were sent, over all clients. Thread-safe.
+  std::uint64_t images_coalesced() const;
   /// Clients dropped so far (slow, bad bytes). Thread-safe.
   std::uint64_t clients_dropped() const;
 
@@ -78,7 +84,7 @@ class IgtlServer {
   // False when the client must go (`why`; `fault`: dropped for a fault, not an orderly close).
   bool Read(Client* client, std::string* why, bool* fault);
   bool Write(Client* client, std::string* why);
-  bool Enqueue(Client* client, std::shared_ptr<const OutgoingMessage> message, std::string* why) const;
+  bool Enqueue(Client* client, std::shared_ptr<const OutgoingMessage> message, std::string* why);
   void Log(const std::string& line) const;
 
   IgtlServerOptions options_;
@@ -94,6 +100,7 @@ class IgtlServer {
   std::vector<Received> received_;
   int client_count_ = 0;
   std::uint64_t clients_dropped_ = 0;
+  std::uint64_t images_coalesced_ = 0;
 
   std::thread thread_;
 };
