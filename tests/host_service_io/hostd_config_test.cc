@@ -41,6 +41,9 @@ TEST_CASE("LoadHostdConfig reads the example config with its paths relative to t
   CHECK_FALSE(config.microscope.has_value());
   CHECK_FALSE(config.controller.has_value());
   CHECK(config.approval.key_file.empty());
+  REQUIRE(config.igtl.has_value());  // the 3D Slicer bridge on OpenIGTLink's usual port (docs/slicer.md)
+  CHECK(config.igtl->listen == "tcp:127.0.0.1:18944");
+  CHECK(config.igtl->string_commands.empty());
   CHECK_NOTHROW(config.Validate());
 }
 

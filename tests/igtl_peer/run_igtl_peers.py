@@ -181,8 +181,12 @@ def main():
         if not bad.closed_within(20):
             failures.append("a bad CRC did not close its client")
         big = igtl_client.Client(igtl_port)
-        big.send(igtl_client.pack("STRING", "Command", b"\0" * (2 << 20)))
-        if not big.closed_within(20):
+        try:
+            big.send(igtl_client.pack("STRING", "Command", b"\0" * (2 << 20)))
+            closed = big.closed_within(20)
+        except (ConnectionResetError, BrokenPipeError):
+            closed = True  # closed on the header, while the body was still being sent
+        if not closed:
             failures.append("an oversize body did not close its client")
         client.send(igtl_client.pack("POINT", "Target", igtl_client.point_body(
             [("Target", "Target", (255, 0, 0, 255), tuple(target_S_mm), 0.05, "Volume")])))
@@ -199,7 +203,7 @@ def main():
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             text = "".join(lines)
-            if "Dimensions" in text and text.count("=============") >= 2 and "String:" in text:
+            if "Dimensions" in text and re.search(r"TRANSFORM data type.\n=============\n(.*\n){4}=============", text):
                 break
             time.sleep(0.1)
         peer.terminate()
@@ -212,7 +216,7 @@ def main():
                               "Receiving POINT data type.", "String: wait_for_target"):
             if expected_line not in output:
                 failures.append(f"ReceiveClient did not print '{expected_line}'")
-        matrix = re.search(r"=============\n(.*)\n(.*)\n(.*)\n(.*)\n=============", output)
+        matrix = re.search(r"TRANSFORM data type.\n=============\n(.*)\n(.*)\n(.*)\n(.*)\n=============", output)
         if matrix is None:
             failures.append("ReceiveClient printed no TRANSFORM matrix (its CRC check failed, or none came)")
         else:
