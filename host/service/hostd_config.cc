@@ -223,12 +223,14 @@ IgtlConfig ParseIgtl(Section section) {
   config.send_queue_mib = section.Integer("send_queue_mib", config.send_queue_mib, 1, 16384);
   if (section.Has("string_commands")) {
     const json& value = section.object()["string_commands"];
-    const std::string accepted = "an array of \"abort\", \"reject_plan\", \"approve_plan\" (each at most once)";
+    const std::string accepted =
+        "an array of \"abort\", \"reject_plan\", \"approve_plan\" (each at most once)";
     if (!value.is_array()) Section::Fail(section.Key("string_commands"), value, accepted);
     for (const json& item : value) {
       const bool known =
-          item.is_string() && std::find_if(std::begin(igtl::kStringCommands), std::end(igtl::kStringCommands),
-                                           [&](const char* c) { return item == c; }) != std::end(igtl::kStringCommands);
+          item.is_string() &&
+          std::find_if(std::begin(igtl::kStringCommands), std::end(igtl::kStringCommands),
+                       [&](const char* c) { return item == c; }) != std::end(igtl::kStringCommands);
       if (!known || std::find(config.string_commands.begin(), config.string_commands.end(),
                               item.get<std::string>()) != config.string_commands.end())
         Section::Fail(section.Key("string_commands"), value, accepted);
@@ -262,7 +264,8 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> ModelsConfig::MakePoseEstimator
     options.threads = threads;
     options.fit_tip_in_volume = fit_tip_in_volume;
     return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(ProjectionOptions()),
-                                                             ioct::host::MakeBScanClasses(BScanOptions()), options);
+                                                             ioct::host::MakeBScanClasses(BScanOptions()),
+                                                             options);
   } catch (const std::exception& error) {
     throw std::invalid_argument(std::string("models: ") + error.what());
   }

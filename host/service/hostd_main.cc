@@ -298,8 +298,8 @@ int Run(const Arguments& arguments) {
     std::string commands;
     for (const std::string& c : config.igtl->string_commands) commands += (commands.empty() ? "" : ", ") + c;
     log("started: OpenIGTLink (3D Slicer) listening on " + igtl->endpoint() + "; IMAGE downsampled by " +
-        std::to_string(config.igtl->image_downsample) + "; STRING commands: " +
-        (commands.empty() ? "none" : commands));
+        std::to_string(config.igtl->image_downsample) +
+        "; STRING commands: " + (commands.empty() ? "none" : commands));
   }
   log("started: operator API listening on " + server->endpoint() + "; replay of " +
       std::to_string(replay.files().size()) + " file(s) from " + config.replay->path + " at " +

@@ -46,7 +46,8 @@ namespace igtl = ioct::host::service::igtl;
 using Clock = std::chrono::steady_clock;
 
 std::int64_t UnixNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
 
@@ -180,7 +181,8 @@ std::shared_ptr<const ioct::host::Volume> LoadVolume(const std::string& path) {
   if (path.empty()) {
     volume->Reset(ioct::host::VolumeGeometry{}, ioct::host::SampleType::kUint8);
     auto samples = volume->u8();
-    for (std::size_t n = 0; n < samples.size(); ++n) samples[n] = static_cast<std::uint8_t>((n * 2654435761u) >> 24);
+    for (std::size_t n = 0; n < samples.size(); ++n)
+      samples[n] = static_cast<std::uint8_t>((n * 2654435761u) >> 24);
     return volume;
   }
   const auto status = ioct::host::ReadVolumeFile(path, ioct::host::VolumeReadOptions{}, volume.get());
@@ -199,8 +201,8 @@ int main(int argc, char** argv) {
     const double volume_mb = volume->bytes().size() / 1e6;
     std::printf("volume: %d x %d x %d, %.1f MB (%s); IMAGE downsampled by %d; client CRC check: %s\n",
                 g.ascan_count, g.bscan_count, g.samples_per_ascan, volume_mb,
-                arguments.volume.empty() ? "synthetic, no needle" : arguments.volume.c_str(), arguments.downsample,
-                arguments.client_crc ? "on" : "off");
+                arguments.volume.empty() ? "synthetic, no needle" : arguments.volume.c_str(),
+                arguments.downsample, arguments.client_crc ? "on" : "off");
     ioct::host::service::ModelsConfig models =
         ioct::host::service::ParseHostdConfig({{"models", {{"bscan_model", "classical"}}}}, "").models;
     auto estimator = models.MakePoseEstimator();
@@ -220,7 +222,8 @@ int main(int argc, char** argv) {
     igtl::IgtlBridgeOptions options;
     options.server.endpoint = "tcp:127.0.0.1:0";
     options.image_downsample = arguments.downsample;
-    igtl::IgtlBridge bridge(options, [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); }, {});
+    igtl::IgtlBridge bridge(options,
+                            [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); }, {});
     Client client(bridge.endpoint(), arguments.client_crc);
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
 
@@ -241,14 +244,16 @@ int main(int argc, char** argv) {
     const double seconds2 = std::chrono::duration<double>(Clock::now() - start2).count() - 0.5;
     auto figures = client.TakeFigures();
     std::printf(
-        "2. bridge alone: %llu volumes published at %.0f Hz, %llu IMAGEs received (%.1f volumes/s, %.0f MB/s), %llu "
-        "coalesced; publish call median %.1f us, max %.1f us; IMAGE complete -> received median %.1f ms, max %.1f "
+        "2. bridge alone: %llu volumes published at %.0f Hz, %llu IMAGEs received (%.1f volumes/s, %.0f "
+        "MB/s), %llu "
+        "coalesced; publish call median %.1f us, max %.1f us; IMAGE complete -> received median %.1f ms, max "
+        "%.1f "
         "ms; CRC failures %llu; clients dropped %llu\n",
         static_cast<unsigned long long>(published), arguments.rate_hz,
-        static_cast<unsigned long long>(figures.images), figures.images / seconds2, figures.bytes / 1e6 / seconds2,
+        static_cast<unsigned long long>(figures.images), figures.images / seconds2,
+        figures.bytes / 1e6 / seconds2,
         static_cast<unsigned long long>(bridge.volumes_skipped() + bridge.server().images_coalesced()),
-        Median(publish_us), Max(publish_us),
-        Median(figures.image_latency_ms), Max(figures.image_latency_ms),
+        Median(publish_us), Max(publish_us), Median(figures.image_latency_ms), Max(figures.image_latency_ms),
         static_cast<unsigned long long>(figures.crc_failures),
         static_cast<unsigned long long>(bridge.server().clients_dropped()));
 
@@ -275,16 +280,20 @@ int main(int argc, char** argv) {
     const double seconds3 = std::chrono::duration<double>(Clock::now() - start3).count() - 0.5;
     figures = client.TakeFigures();
     std::printf(
-        "3. both: %zu volumes; estimate median %.1f ms, max %.1f ms (alone %.1f ms: %+.1f %%); %llu IMAGEs (%.1f "
-        "volumes/s), %llu coalesced; volume complete -> TRANSFORM received median %.1f ms, max %.1f ms; IMAGE "
+        "3. both: %zu volumes; estimate median %.1f ms, max %.1f ms (alone %.1f ms: %+.1f %%); %llu IMAGEs "
+        "(%.1f "
+        "volumes/s), %llu coalesced; volume complete -> TRANSFORM received median %.1f ms, max %.1f ms; "
+        "IMAGE "
         "median %.1f ms; CRC failures %llu\n",
         with_ms.size(), Median(with_ms), Max(with_ms), Median(alone_ms),
         100.0 * (Median(with_ms) / Median(alone_ms) - 1.0), static_cast<unsigned long long>(figures.images),
         figures.images / seconds3,
-        static_cast<unsigned long long>(bridge.volumes_skipped() + bridge.server().images_coalesced() - skipped_before),
-        Median(figures.transform_latency_ms), Max(figures.transform_latency_ms), Median(figures.image_latency_ms),
-        static_cast<unsigned long long>(figures.crc_failures));
-    const bool ok = figures.crc_failures == 0 && bridge.server().clients_dropped() == 0 && figures.transforms > 0;
+        static_cast<unsigned long long>(bridge.volumes_skipped() + bridge.server().images_coalesced() -
+                                        skipped_before),
+        Median(figures.transform_latency_ms), Max(figures.transform_latency_ms),
+        Median(figures.image_latency_ms), static_cast<unsigned long long>(figures.crc_failures));
+    const bool ok =
+        figures.crc_failures == 0 && bridge.server().clients_dropped() == 0 && figures.transforms > 0;
     return ok ? 0 : 1;
   } catch (const std::exception& error) {
     std::cerr << "ioct-igtl-benchmark: " << error.what() << "\n";

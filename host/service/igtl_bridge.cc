@@ -18,7 +18,8 @@ constexpr const char* kCommandDevice = "Command";
 constexpr std::size_t kKeptVolumeTimes = 64;
 
 std::int64_t UnixNsNow() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
 
@@ -47,7 +48,8 @@ std::pair<std::string, std::string> SplitWord(const std::string& text) {
 
 // A plan id: a positive decimal number.
 bool ParsePlanId(const std::string& text, std::uint64_t* id) {
-  if (text.empty() || text.size() > 19 || text.find_first_not_of("0123456789") != std::string::npos) return false;
+  if (text.empty() || text.size() > 19 || text.find_first_not_of("0123456789") != std::string::npos)
+    return false;
   *id = std::stoull(text);
   return *id > 0;
 }
@@ -123,9 +125,17 @@ void IgtlBridge::EncodeImages() {
       next = std::move(*pending_);
       pending_.reset();
     }
-    VolumeImage image = MakeVolumeImage(std::move(next.volume), options_.image_downsample);
-    server_->Publish(MakeMessage("IMAGE", kVolumeDevice, TimestampFromUnixNs(next.unix_ns),
-                                 PackImageHeader(image.header), image.voxels, std::move(image.keep_alive)));
+    try {
+      VolumeImage image = MakeVolumeImage(std::move(next.volume), options_.image_downsample);
+      server_->Publish(MakeMessage("IMAGE", kVolumeDevice, TimestampFromUnixNs(next.unix_ns),
+                                   PackImageHeader(image.header), image.voxels, std::move(image.keep_alive)));
+    } catch (const std::invalid_argument& error) {
+      // A volume this factor cannot downsample (an axis shorter than it, or over 65535 voxels after it).
+      if (!image_error_logged_)
+        Log("igtl: no IMAGE of volume " + std::to_string(next.volume_id) + ": " + error.what());
+      image_error_logged_ = true;
+      continue;
+    }
     const std::lock_guard<std::mutex> lock(mutex_);
     ++images_sent_;
   }
@@ -186,9 +196,9 @@ void IgtlBridge::PublishState(const ioct::v1::ServiceState& state) {
   }
   if (!sent_target_ || *sent_target_ != target) {
     sent_target_ = target;
-    server_->Publish(MakeMessage("POINT", kTargetDevice, now,
-                                 PackPoints(state.has_target() ? std::vector<PointElement>{point}
-                                                               : std::vector<PointElement>{})));
+    server_->Publish(MakeMessage(
+        "POINT", kTargetDevice, now,
+        PackPoints(state.has_target() ? std::vector<PointElement>{point} : std::vector<PointElement>{})));
   }
   for (const ioct::v1::ServiceFault& fault : state.faults()) {
     if (fault.host_ns() <= sent_fault_host_ns_) continue;
@@ -223,9 +233,10 @@ void IgtlBridge::TakeCommands(std::vector<IgtlCommand>* commands) {
       }
       const auto named = std::find_if(points.begin(), points.end(),
                                       [](const PointElement& p) { return p.name == kTargetDevice; });
-      const PointElement* target = named != points.end()                                         ? &*named
-                                   : message.header.device_name == kTargetDevice && !points.empty() ? &points[0]
-                                                                                                    : nullptr;
+      const PointElement* target = named != points.end() ? &*named
+                                   : message.header.device_name == kTargetDevice && !points.empty()
+                                       ? &points[0]
+                                       : nullptr;
       if (target == nullptr) continue;  // another point list: not ours to act on
       const Eigen::Vector3d p_V_um = VolumeFromSlicerUm(target->p_ras_mm);
       ioct::v1::Point3Um* point = command.command.mutable_select_target()->mutable_target_v_um();
@@ -244,7 +255,8 @@ void IgtlBridge::TakeCommands(std::vector<IgtlCommand>* commands) {
                                       [&](const char* c) { return word == c; }) != std::end(kStringCommands);
       if (!known) {
         Refuse(message.client_id, command.peer, static_cast<std::uint16_t>(StatusCode::kConfigurationError),
-               "INVALID", "STRING command '" + word + "' is not known; known: abort, reject_plan, approve_plan");
+               "INVALID",
+               "STRING command '" + word + "' is not known; known: abort, reject_plan, approve_plan");
         continue;
       }
       if (std::find(options_.string_commands.begin(), options_.string_commands.end(), word) ==
@@ -261,7 +273,8 @@ void IgtlBridge::TakeCommands(std::vector<IgtlCommand>* commands) {
         std::uint64_t plan_id = 0;
         if (!ParsePlanId(id_text, &plan_id)) {
           Refuse(message.client_id, command.peer, static_cast<std::uint16_t>(StatusCode::kConfigurationError),
-                 "INVALID", "STRING command '" + word + "' needs a plan id (a positive integer), got '" + id_text + "'");
+                 "INVALID",
+                 "STRING command '" + word + "' needs a plan id (a positive integer), got '" + id_text + "'");
           continue;
         }
         if (word == "approve_plan") {

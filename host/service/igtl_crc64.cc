@@ -22,8 +22,7 @@ constexpr Tables MakeTables() {
     tables[0][b] = crc;
   }
   for (int n = 1; n < 8; ++n)
-    for (int b = 0; b < 256; ++b)
-      tables[n][b] = (tables[n - 1][b] << 8) ^ tables[0][tables[n - 1][b] >> 56];
+    for (int b = 0; b < 256; ++b) tables[n][b] = (tables[n - 1][b] << 8) ^ tables[0][tables[n - 1][b] >> 56];
   return tables;
 }
 

@@ -30,7 +30,8 @@ class Writer {
   void Float(double value) { Unsigned(std::bit_cast<std::uint32_t>(static_cast<float>(value))); }
   // `text` in a field of `bytes` bytes, NUL-padded (not NUL-terminated when it fills the field).
   void Text(const std::string& text, std::size_t bytes) {
-    IOCT_CHECK(text.size() <= bytes, "'" + text + "' is longer than its " + std::to_string(bytes) + "-byte field");
+    IOCT_CHECK(text.size() <= bytes,
+               "'" + text + "' is longer than its " + std::to_string(bytes) + "-byte field");
     Append(text.data(), text.size());
     out_->resize(out_->size() + bytes - text.size(), 0);
   }
@@ -130,7 +131,8 @@ bool MessageContent(const Header& header, std::span<const std::uint8_t> body,
            " bytes) do not fit in the body of " + std::to_string(body.size()) + " bytes";
     return false;
   }
-  *content = body.subspan(extended_bytes, body.size() - extended_bytes - metadata_header_bytes - metadata_bytes);
+  *content =
+      body.subspan(extended_bytes, body.size() - extended_bytes - metadata_header_bytes - metadata_bytes);
   return true;
 }
 
@@ -175,7 +177,7 @@ std::vector<std::uint8_t> PackImageHeader(const ImageHeader& image) {
     for (int row = 0; row < 3; ++row) out.Float(image.directions_ras(row, axis) * image.spacing_mm[axis]);
   for (int row = 0; row < 3; ++row) out.Float(image.center_ras_mm[row]);
   for (int n = 0; n < 3; ++n) out.Unsigned<std::uint16_t>(0);  // sub-volume offset
-  for (std::uint16_t n : image.size) out.Unsigned(n);            // sub-volume size: the whole image
+  for (std::uint16_t n : image.size) out.Unsigned(n);          // sub-volume size: the whole image
   return bytes;
 }
 
@@ -193,7 +195,8 @@ bool UnpackImageHeader(std::span<const std::uint8_t> content, ImageHeader* image
   if (version != 1 || components != 1 || (scalar != 3 && scalar != 5) || (endian != 1 && endian != 2) ||
       coordinate != 1) {
     *why = "IMAGE version " + std::to_string(version) + ", " + std::to_string(components) +
-           " components, scalar type " + std::to_string(scalar) + ", coordinate " + std::to_string(coordinate) +
+           " components, scalar type " + std::to_string(scalar) + ", coordinate " +
+           std::to_string(coordinate) +
            "; accepted: version 1, 1 component, uint8 (3) or uint16 (5), RAS (1)";
     return false;
   }
@@ -258,7 +261,8 @@ std::vector<std::uint8_t> PackPoints(const std::vector<PointElement>& points) {
   return bytes;
 }
 
-bool UnpackPoints(std::span<const std::uint8_t> content, std::vector<PointElement>* points, std::string* why) {
+bool UnpackPoints(std::span<const std::uint8_t> content, std::vector<PointElement>* points,
+                  std::string* why) {
   if (content.size() % kPointElementBytes != 0) {
     *why = "POINT body of " + std::to_string(content.size()) + " bytes; accepted: a multiple of 136";
     return false;

@@ -165,9 +165,10 @@ bool IgtlServer::Enqueue(Client* client, std::shared_ptr<const OutgoingMessage> 
   }
   if (client->queue.empty()) client->last_progress = std::chrono::steady_clock::now();
   if (client->queued_bytes + message->size() > options_.max_queued_bytes) {
- *why = "not reading fast enough: " + std::to_string(client->queue.size()) + " messages (" +
-           MiB(client->queued_bytes) + ") unsent after " + MiB(client->bytes_sent) + " sent, and " + message->type + " " + message->device_name +
-           " would pass the bound of " + MiB(options_.max_queued_bytes) + " (igtl.send_queue_mib)";
+    *why = "not reading fast enough: " + std::to_string(client->queue.size()) + " messages (" +
+           MiB(client->queued_bytes) + ") unsent after " + MiB(client->bytes_sent) + " sent, and " +
+           message->type + " " + message->device_name + " would pass the bound of " +
+           MiB(options_.max_queued_bytes) + " (igtl.send_queue_mib)";
     return false;
   }
   client->queued_bytes += message->size();
@@ -210,7 +211,8 @@ bool IgtlServer::Read(Client* client, std::string* why, bool* fault) {
     for (;;) {
       if (!client->has_header) {
         if (client->in.size() < kHeaderBytes) break;
-        client->header = UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(client->in.data(), kHeaderBytes));
+        client->header =
+            UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(client->in.data(), kHeaderBytes));
         client->in.erase(client->in.begin(), client->in.begin() + kHeaderBytes);
         client->has_header = true;
         const Header& h = client->header;
@@ -231,16 +233,17 @@ bool IgtlServer::Read(Client* client, std::string* why, bool* fault) {
       *fault = true;
       if (const std::uint64_t crc = Crc64(body); crc != header.crc) {
         char text[96];
-        std::snprintf(text, sizeof(text), "bad CRC: %s %s: header 0x%016llx, body 0x%016llx", header.type.c_str(),
-                      header.device_name.c_str(), static_cast<unsigned long long>(header.crc),
-                      static_cast<unsigned long long>(crc));
+        std::snprintf(text, sizeof(text), "bad CRC: %s %s: header 0x%016llx, body 0x%016llx",
+                      header.type.c_str(), header.device_name.c_str(),
+                      static_cast<unsigned long long>(header.crc), static_cast<unsigned long long>(crc));
         *why = text;
         return false;
       }
       std::span<const std::uint8_t> content;
       if (!MessageContent(header, body, &content, why)) return false;
       Received message{client->id, client->connection.peer(), header, {content.begin(), content.end()}};
-      client->in.erase(client->in.begin(), client->in.begin() + static_cast<std::ptrdiff_t>(header.body_bytes));
+      client->in.erase(client->in.begin(),
+                       client->in.begin() + static_cast<std::ptrdiff_t>(header.body_bytes));
       client->has_header = false;
       {
         const std::lock_guard<std::mutex> lock(mutex_);
@@ -306,7 +309,8 @@ void IgtlServer::Run() {
     fds.push_back({sockets_->wake_read, POLLIN, 0});
     fds.push_back({sockets_->listener.fd(), POLLIN, 0});
     for (const auto& client : clients)
-      fds.push_back({client->connection.fd(), static_cast<short>(POLLIN | (client->queue.empty() ? 0 : POLLOUT)), 0});
+      fds.push_back(
+          {client->connection.fd(), static_cast<short>(POLLIN | (client->queue.empty() ? 0 : POLLOUT)), 0});
     if (::poll(fds.data(), fds.size(), 200) < 0 && errno != EINTR)
       Log(std::string("igtl: poll failed: ") + std::strerror(errno));
     char drain[256];
@@ -366,7 +370,8 @@ void IgtlServer::Run() {
         continue;
       }
       Client& client = *clients[n];
-      if (!client.queue.empty() && std::chrono::steady_clock::now() - client.last_progress > options_.stall_timeout) {
+      if (!client.queue.empty() &&
+          std::chrono::steady_clock::now() - client.last_progress > options_.stall_timeout) {
         drop(n,
              "stalled: took no byte for " + std::to_string(options_.stall_timeout.count()) + " ms with " +
                  std::to_string(client.queue.size()) + " messages (" + MiB(client.queued_bytes) + ") waiting",

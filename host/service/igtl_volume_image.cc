@@ -29,7 +29,8 @@ std::vector<std::uint8_t> Downsample(const ioct::host::Volume& volume, int facto
             for (int k = ok * factor; k < (ok + 1) * factor; ++k) sums[ok] += ascan[k];
         }
       Sample* target = out + (static_cast<std::size_t>(oj) * out_size[1] + oi) * out_size[0];
-      for (int ok = 0; ok < out_size[0]; ++ok) target[ok] = static_cast<Sample>((sums[ok] + block / 2) / block);
+      for (int ok = 0; ok < out_size[0]; ++ok)
+        target[ok] = static_cast<Sample>((sums[ok] + block / 2) / block);
     }
   }
   return bytes;
@@ -66,8 +67,8 @@ VolumeImage MakeVolumeImage(std::shared_ptr<const ioct::host::Volume> volume, in
   }
   VolumeImage image;
   ImageHeader& header = image.header;
-  header.scalar_type = volume->sample_type() == ioct::host::SampleType::kUint8 ? ScalarType::kUint8
-                                                                               : ScalarType::kUint16;
+  header.scalar_type =
+      volume->sample_type() == ioct::host::SampleType::kUint8 ? ScalarType::kUint8 : ScalarType::kUint16;
   header.little_endian = true;  // volume.h: uint16 samples are little-endian
   for (int axis = 0; axis < 3; ++axis) header.size[axis] = static_cast<std::uint16_t>(out_size[axis]);
   // The V axes of k, i, j, in S.
@@ -86,9 +87,10 @@ VolumeImage MakeVolumeImage(std::shared_ptr<const ioct::host::Volume> volume, in
     image.keep_alive = std::move(volume);
     return image;
   }
-  auto bytes = std::make_shared<std::vector<std::uint8_t>>(
-      volume->sample_type() == ioct::host::SampleType::kUint8 ? Downsample<std::uint8_t>(*volume, factor, out_size)
-                                                              : Downsample<std::uint16_t>(*volume, factor, out_size));
+  auto bytes =
+      std::make_shared<std::vector<std::uint8_t>>(volume->sample_type() == ioct::host::SampleType::kUint8
+                                                      ? Downsample<std::uint8_t>(*volume, factor, out_size)
+                                                      : Downsample<std::uint16_t>(*volume, factor, out_size));
   image.voxels = *bytes;
   image.keep_alive = std::move(bytes);
   return image;

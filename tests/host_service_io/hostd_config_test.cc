@@ -167,7 +167,9 @@ TEST_CASE("ParseHostdConfig reads the igtl section and names the key and the acc
   const HostdConfig none = ParseHostdConfig(json::object(), "");
   CHECK_FALSE(none.igtl.has_value());
   const HostdConfig config = ParseHostdConfig(
-      {{"igtl", {{"listen", "tcp:127.0.0.1:18944"}, {"image_downsample", 4}, {"string_commands", {"abort"}}}}}, "");
+      {{"igtl",
+        {{"listen", "tcp:127.0.0.1:18944"}, {"image_downsample", 4}, {"string_commands", {"abort"}}}}},
+      "");
   REQUIRE(config.igtl.has_value());
   CHECK(config.igtl->listen == "tcp:127.0.0.1:18944");
   CHECK(config.igtl->max_clients == 4);
@@ -186,14 +188,18 @@ TEST_CASE("ParseHostdConfig reads the igtl section and names the key and the acc
   };
   const Case cases[] = {
       {{{"igtl", json::object()}}, "igtl.listen: null is not accepted; accepted: \"tcp:HOST:PORT\""},
-      {{{"igtl", {{"listen", "unix:/tmp/x"}}}}, "igtl.listen: \"unix:/tmp/x\" is not accepted; accepted: \"tcp:HOST:PORT\""},
+      {{{"igtl", {{"listen", "unix:/tmp/x"}}}},
+       "igtl.listen: \"unix:/tmp/x\" is not accepted; accepted: \"tcp:HOST:PORT\""},
       {with("max_clients", 0), "igtl.max_clients: 0 is not accepted; accepted: an integer in [1, 64]"},
-      {with("image_downsample", 17), "igtl.image_downsample: 17 is not accepted; accepted: an integer in [1, 16]"},
-      {with("send_queue_mib", 0), "igtl.send_queue_mib: 0 is not accepted; accepted: an integer in [1, 16384]"},
+      {with("image_downsample", 17),
+       "igtl.image_downsample: 17 is not accepted; accepted: an integer in [1, 16]"},
+      {with("send_queue_mib", 0),
+       "igtl.send_queue_mib: 0 is not accepted; accepted: an integer in [1, 16384]"},
       {with("string_commands", {"move"}),
        "igtl.string_commands: [\"move\"] is not accepted; accepted: an array of \"abort\", \"reject_plan\", "
        "\"approve_plan\""},
-      {with("string_commands", {"abort", "abort"}), "igtl.string_commands: [\"abort\",\"abort\"] is not accepted"},
+      {with("string_commands", {"abort", "abort"}),
+       "igtl.string_commands: [\"abort\",\"abort\"] is not accepted"},
       {with("string_commands", "abort"), "igtl.string_commands: \"abort\" is not accepted"},
       {with("port", 1), "igtl.port: unknown key; accepted in igtl: listen, max_clients, image_downsample"},
   };

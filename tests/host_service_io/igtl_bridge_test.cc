@@ -52,7 +52,8 @@ Status StatusOf(const testing::Message& message) {
   return status;
 }
 
-TEST_CASE("IgtlBridge sends the volume's IMAGE and its pose as NeedleTipToVolume with the volume's timestamp") {
+TEST_CASE(
+    "IgtlBridge sends the volume's IMAGE and its pose as NeedleTipToVolume with the volume's timestamp") {
   IgtlBridge bridge(LocalOptions(), {}, {});
   TestClient client(bridge.endpoint());
   ioct::host::VolumeGeometry g;
@@ -142,7 +143,8 @@ TEST_CASE("IgtlBridge turns a Target POINT into select_target in V and sends the
   CHECK(WaitForCommands(&bridge, 1).empty());
 }
 
-TEST_CASE("IgtlBridge takes STRING commands only where string_commands lists them; approval is off by default") {
+TEST_CASE(
+    "IgtlBridge takes STRING commands only where string_commands lists them; approval is off by default") {
   IgtlBridge closed(LocalOptions(), {}, {});
   TestClient client(closed.endpoint());
   client.Send(*MakeMessage("STRING", "Command", 0, PackString("abort from Slicer")));
@@ -178,6 +180,38 @@ TEST_CASE("IgtlBridge takes STRING commands only where string_commands lists the
 
   options.string_commands = {"move"};
   CHECK_THROWS_WITH_AS(options.Validate(), doctest::Contains("string command 'move'"), std::invalid_argument);
+}
+
+TEST_CASE("IgtlBridge logs a volume it cannot make an IMAGE of, once, and goes on") {
+  IgtlBridgeOptions options = LocalOptions();
+  options.image_downsample = 8;
+  std::mutex mutex;
+  std::vector<std::string> lines;
+  IgtlBridge bridge(options,
+                    [&](const std::string& line) {
+                      const std::lock_guard<std::mutex> lock(mutex);
+                      lines.push_back(line);
+                    },
+                    {});
+  TestClient client(bridge.endpoint());
+  ioct::host::VolumeGeometry g;
+  g.ascan_count = 64;
+  g.bscan_count = 4;  // fewer B-scans than the factor
+  g.samples_per_ascan = 64;
+  for (std::uint64_t id = 1; id <= 2; ++id) {
+    bridge.PublishVolume(std::make_shared<ioct::host::Volume>(g, ioct::host::SampleType::kUint8), id, 0);
+    bridge.PublishState(StateWithPose(id));
+    CHECK(client.ReceiveFrom("TRANSFORM", "NeedleTipToVolume"));
+  }
+  CHECK_FALSE(client.ReceiveFrom("IMAGE", "Volume", 300ms));
+  CHECK(bridge.images_sent() == 0);
+  const std::lock_guard<std::mutex> lock(mutex);
+  int errors = 0;
+  for (const std::string& line : lines)
+    if (line.find("igtl: no IMAGE of volume 1: MakeVolumeImage") != std::string::npos &&
+        line.find("accepted: 1 to 65535 voxels") != std::string::npos)
+      ++errors;
+  CHECK(errors == 1);
 }
 
 }  // namespace

@@ -14,7 +14,8 @@ std::uint64_t BitwiseCrc64(const std::vector<std::uint8_t>& bytes) {
   std::uint64_t crc = 0;
   for (std::uint8_t byte : bytes) {
     crc ^= static_cast<std::uint64_t>(byte) << 56;
-    for (int bit = 0; bit < 8; ++bit) crc = (crc & (1ULL << 63)) ? (crc << 1) ^ 0x42F0E1EBA9EA3693ULL : crc << 1;
+    for (int bit = 0; bit < 8; ++bit)
+      crc = (crc & (1ULL << 63)) ? (crc << 1) ^ 0x42F0E1EBA9EA3693ULL : crc << 1;
   }
   return crc;
 }
@@ -47,7 +48,8 @@ TEST_CASE("Crc64's folding path equals the tables for every length around its bl
   for (std::size_t length = 250; length < 420; ++length) {
     CAPTURE(length);
     const std::uint64_t start = random();
-    CHECK(Crc64(std::span(bytes).first(length), start) == Crc64Portable(std::span(bytes).first(length), start));
+    CHECK(Crc64(std::span(bytes).first(length), start) ==
+          Crc64Portable(std::span(bytes).first(length), start));
   }
   CHECK(Crc64(bytes) == Crc64Portable(bytes));
   CHECK(Crc64(bytes) == BitwiseCrc64(bytes));

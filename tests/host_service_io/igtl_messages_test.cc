@@ -16,7 +16,8 @@ std::uint64_t BigEndian(const std::uint8_t* p, int bytes) {
   return value;
 }
 
-TEST_CASE("PackHeader writes the 58-byte header big-endian at the protocol's offsets, and UnpackHeader reads it") {
+TEST_CASE(
+    "PackHeader writes the 58-byte header big-endian at the protocol's offsets, and UnpackHeader reads it") {
   Header header;
   header.type = "TRANSFORM";
   header.device_name = "NeedleTipToVolume";
@@ -58,14 +59,16 @@ TEST_CASE("MakeMessage puts the body's CRC-64 and size in the header") {
   const std::vector<std::uint8_t> tail{9, 8, 7};
   const auto message = MakeMessage("IMAGE", "Volume", 5, {1, 2, 3}, tail);
   REQUIRE(message->head.size() == kHeaderBytes + 3);
-  const Header header = UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(message->head.data(), kHeaderBytes));
+  const Header header =
+      UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(message->head.data(), kHeaderBytes));
   CHECK(header.body_bytes == 6);
   const std::vector<std::uint8_t> body{1, 2, 3, 9, 8, 7};
   CHECK(header.crc == Crc64(body));
   CHECK(message->size() == kHeaderBytes + 6);
 }
 
-TEST_CASE("MessageContent skips a version 2 extended header and metadata, and refuses sizes that do not fit") {
+TEST_CASE(
+    "MessageContent skips a version 2 extended header and metadata, and refuses sizes that do not fit") {
   // Extended header: size 12, metadata header 10 bytes, metadata 5 bytes, message id 77.
   std::vector<std::uint8_t> body{0, 12, 0, 10, 0, 0, 0, 5, 0, 0, 0, 77};
   const std::vector<std::uint8_t> content{'h', 'e', 'l', 'l', 'o'};

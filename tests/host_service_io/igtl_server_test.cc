@@ -125,8 +125,8 @@ TEST_CASE("IgtlServer closes a client that sends a bad CRC or an oversize body, 
   TestClient oversize(server.endpoint());
   REQUIRE(WaitFor([&] { return server.client_count() == 3; }));
   const auto message = MakeMessage("STRING", "Command", 0, PackString("abort"));
-  const std::uint64_t crc = UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(message->head.data(),
-                                                                                     kHeaderBytes)).crc;
+  const std::uint64_t crc =
+      UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(message->head.data(), kHeaderBytes)).crc;
   bad_crc.Send(WithCrc(*message, crc ^ 1));
   CHECK(bad_crc.ClosedWithin(3000ms));
   const auto big = MakeMessage("STRING", "Command", 0, PackString(std::string(2000, 'x')));
@@ -167,8 +167,9 @@ TEST_CASE("IgtlServer drops a client that does not read, without blocking the pu
     const auto message = MakeMessage("NDARRAY", "Data", 0, {}, *voxels, voxels);
     const auto start = std::chrono::steady_clock::now();
     server.Publish(message);
-    slowest_publish_ms = std::max(
-        slowest_publish_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    slowest_publish_ms =
+        std::max(slowest_publish_ms,
+                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
     std::this_thread::sleep_for(1ms);
   }
   CHECK(WaitFor([&] { return server.clients_dropped() == 1; }));
@@ -201,7 +202,8 @@ TEST_CASE("IgtlServer gives a slow reader the newest IMAGE rather than a backlog
   auto voxels = std::make_shared<std::vector<std::uint8_t>>(8u << 20, 1);  // 8 MiB: more than a socket holds
   for (std::uint64_t n = 1; n <= 5; ++n) {
     server.Publish(MakeMessage("IMAGE", "Volume", n, {}, *voxels, voxels));
-    server.Publish(MakeMessage("TRANSFORM", "NeedleTipToVolume", n, PackTransform(Eigen::Matrix4d::Identity())));
+    server.Publish(
+        MakeMessage("TRANSFORM", "NeedleTipToVolume", n, PackTransform(Eigen::Matrix4d::Identity())));
   }
   std::vector<std::uint64_t> images, transforms;
   while (auto message = client.Receive(500ms)) {
@@ -227,10 +229,12 @@ TEST_CASE("IgtlServer refuses a client beyond max_clients and validates its opti
   CHECK(log.Has("refused"));
   IgtlServerOptions bad = LocalOptions();
   bad.endpoint = "unix:/tmp/x";
-  CHECK_THROWS_WITH_AS(bad.Validate(), doctest::Contains("accepted: \"tcp:HOST:PORT\""), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(bad.Validate(), doctest::Contains("accepted: \"tcp:HOST:PORT\""),
+                       std::invalid_argument);
   bad = LocalOptions();
   bad.max_clients = 0;
-  CHECK_THROWS_WITH_AS(bad.Validate(), doctest::Contains("max_clients = 0; accepted: [1, 64]"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(bad.Validate(), doctest::Contains("max_clients = 0; accepted: [1, 64]"),
+                       std::invalid_argument);
 }
 
 }  // namespace

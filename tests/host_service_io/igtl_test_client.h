@@ -58,12 +58,14 @@ class TestClient {
     for (;;) {
       if (buffer_.size() >= kHeaderBytes) {
         Message message;
-        message.header = UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(buffer_.data(), kHeaderBytes));
+        message.header =
+            UnpackHeader(std::span<const std::uint8_t, kHeaderBytes>(buffer_.data(), kHeaderBytes));
         if (buffer_.size() >= kHeaderBytes + message.header.body_bytes) {
-          message.body.assign(buffer_.begin() + kHeaderBytes,
-                              buffer_.begin() + static_cast<std::ptrdiff_t>(kHeaderBytes + message.header.body_bytes));
-          buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(kHeaderBytes +
-                                                                                       message.header.body_bytes));
+          message.body.assign(
+              buffer_.begin() + kHeaderBytes,
+              buffer_.begin() + static_cast<std::ptrdiff_t>(kHeaderBytes + message.header.body_bytes));
+          buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(
+                                                               kHeaderBytes + message.header.body_bytes));
           CHECK(Crc64(message.body) == message.header.crc);
           return message;
         }
@@ -85,8 +87,8 @@ class TestClient {
     }
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     while (std::chrono::steady_clock::now() < deadline) {
-      auto message = Receive(std::chrono::duration_cast<std::chrono::milliseconds>(deadline -
-                                                                                  std::chrono::steady_clock::now()));
+      auto message = Receive(
+          std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()));
       if (!message) return std::nullopt;
       if (matches(*message)) return message;
       kept_.push_back(std::move(*message));
@@ -103,7 +105,8 @@ class TestClient {
 
  private:
   bool Fill(std::chrono::steady_clock::time_point deadline) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
     if (left.count() <= 0 || closed_) return false;
     pollfd fd{fd_, POLLIN, 0};
     if (::poll(&fd, 1, static_cast<int>(left.count())) <= 0) return false;

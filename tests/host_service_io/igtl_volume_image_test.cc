@@ -39,7 +39,8 @@ Eigen::Matrix3d NrrdSpaceDirectionsLps(const ioct::host::Volume& volume) {
     if (line.rfind("space directions:", 0) != 0) continue;
     const std::regex vector(R"(\(([^,]+),([^,]+),([^)]+)\))");
     int axis = 0;
-    for (auto it = std::sregex_iterator(line.begin(), line.end(), vector); it != std::sregex_iterator(); ++it, ++axis)
+    for (auto it = std::sregex_iterator(line.begin(), line.end(), vector); it != std::sregex_iterator();
+         ++it, ++axis)
       for (int row = 0; row < 3; ++row) directions(row, axis) = std::stod((*it)[row + 1]);
     REQUIRE(axis == 3);
   }
@@ -86,15 +87,16 @@ TEST_CASE("A downsampled IMAGE holds block means placed at the blocks' centres")
       for (int k = 2; k < 4; ++k) sum += volume->u8()[volume->geometry().ascan_offset(i, j) + k];
   CHECK(image.voxels[(1 * 3 + 2) * 4 + 1] == static_cast<std::uint8_t>(std::lround(sum / 8.0)));
   const Eigen::Vector3d centre_um = volume->geometry().PointFromVoxel({4.5, 2.5, 2.5});
-  CHECK((SlicerFromImageVoxelMm(image.header, Eigen::Vector3d(1, 2, 1)) - SlicerFromVolumeMm(centre_um)).norm() <
-        1e-9);
+  CHECK((SlicerFromImageVoxelMm(image.header, Eigen::Vector3d(1, 2, 1)) - SlicerFromVolumeMm(centre_um))
+            .norm() < 1e-9);
   CHECK_THROWS_WITH_AS(MakeVolumeImage(volume, 5), doctest::Contains("accepted: 1 to 65535 voxels"),
                        std::invalid_argument);
   CHECK_THROWS_WITH_AS(MakeVolumeImage(volume, 0), doctest::Contains("accepted: an integer in [1, 16]"),
                        std::invalid_argument);
 }
 
-TEST_CASE("NeedleTipToVolume maps the tip frame's origin to the tip and x_N to the needle's direction, in RAS") {
+TEST_CASE(
+    "NeedleTipToVolume maps the tip frame's origin to the tip and x_N to the needle's direction, in RAS") {
   const double theta_z = 0.4, theta_y = 0.2;
   const Eigen::Matrix3d R_VN = ioct::host::RotationVNFromAngles(theta_z, theta_y);
   const Eigen::Vector3d p_VN_um(1200.0, 900.0, 1500.0);

@@ -82,11 +82,12 @@ struct ReplayConfig {
 
 /// The 3D Slicer bridge over OpenIGTLink (igtl_bridge.h, docs/slicer.md).
 struct IgtlConfig {
-  std::string listen;            ///< "tcp:HOST:PORT" (port 0: any free port, logged)
-  int max_clients = 4;           ///< connected clients at once, [1, 64]
-  int image_downsample = 1;      ///< IMAGE downsampling factor per axis, [1, 16]
-  int send_queue_mib = 512;      ///< `send_queue_mib`: unsent bytes per client before it is dropped, [1, 16384]
-  std::vector<std::string> string_commands;  ///< STRING commands taken: of "abort", "reject_plan", "approve_plan"
+  std::string listen;        ///< "tcp:HOST:PORT" (port 0: any free port, logged)
+  int max_clients = 4;       ///< connected clients at once, [1, 64]
+  int image_downsample = 1;  ///< IMAGE downsampling factor per axis, [1, 16]
+  int send_queue_mib = 512;  ///< `send_queue_mib`: unsent bytes per client before it is dropped, [1, 16384]
+  std::vector<std::string>
+      string_commands;  ///< STRING commands taken: of "abort", "reject_plan", "approve_plan"
 };
 
 /// Where the log goes besides stderr.

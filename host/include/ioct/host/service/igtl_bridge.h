@@ -114,6 +114,7 @@ class IgtlBridge {
   std::map<std::uint64_t, std::int64_t> volume_unix_ns_;  // the last few volumes' completion times
   std::uint64_t images_sent_ = 0;
   std::uint64_t volumes_skipped_ = 0;
+  bool image_error_logged_ = false;  // the IMAGE thread's: a volume it cannot make an IMAGE of, logged once
 
   // The service loop's view of what was sent.
   std::uint64_t sent_pose_volume_id_ = 0;

@@ -80,8 +80,8 @@ enum class ScalarType : std::uint8_t { kUint8 = 3, kUint16 = 5 };
 /// The IMAGE body's header: one component, the whole image (no sub-volume), RAS.
 struct ImageHeader {
   ScalarType scalar_type = ScalarType::kUint8;
-  bool little_endian = true;             ///< the voxels' byte order (only matters for uint16)
-  std::array<std::uint16_t, 3> size{};   ///< voxels along the image's i (fastest), j, k
+  bool little_endian = true;            ///< the voxels' byte order (only matters for uint16)
+  std::array<std::uint16_t, 3> size{};  ///< voxels along the image's i (fastest), j, k
   Eigen::Matrix3d directions_ras = Eigen::Matrix3d::Identity();  ///< columns: unit i, j, k axes in RAS
   Eigen::Vector3d spacing_mm = Eigen::Vector3d::Ones();          ///< along i, j, k
   Eigen::Vector3d center_ras_mm = Eigen::Vector3d::Zero();       ///< the image's centre (its "origin")
@@ -104,8 +104,8 @@ std::vector<std::uint8_t> PackTransform(const Eigen::Matrix4d& transform);
 
 /// One POINT element.
 struct PointElement {
-  std::string name;                          ///< at most 64 characters
-  std::string group = "Target";              ///< at most 32 characters
+  std::string name;              ///< at most 64 characters
+  std::string group = "Target";  ///< at most 32 characters
   std::array<std::uint8_t, 4> rgba{255, 255, 0, 255};
   Eigen::Vector3d p_ras_mm = Eigen::Vector3d::Zero();
   double radius_mm = 0.0;

@@ -8,8 +8,8 @@
 /// bytes. IMAGEs are coalesced per client: a newer IMAGE replaces one of the same device not yet started
 /// (a client that reads slower than volumes come gets the newest volume, not a backlog). A client whose
 /// queue would pass the bound, or that takes no byte for stall_timeout while messages wait, is dropped
-/// with a log line, and the others go on. Received messages are checked (header version 1 or 2, body size bound,
-/// CRC-64) before anything else; a bad one closes its client with a log line. Good ones are handed out
+/// with a log line, and the others go on. Received messages are checked (header version 1 or 2, body size
+/// bound, CRC-64) before anything else; a bad one closes its client with a log line. Good ones are handed out
 /// by TakeReceived() with their content (a version 2 body's extended header and metadata removed).
 
 #include <chrono>
@@ -27,11 +27,12 @@ namespace ioct::host::service::igtl {
 
 /// Options of IgtlServer. Aggregate with defaults; Validate() throws std::invalid_argument.
 struct IgtlServerOptions {
-  std::string endpoint = "tcp:127.0.0.1:18944";  ///< "tcp:HOST:PORT"; port 0: any free port (endpoint())
+  std::string endpoint = "tcp:127.0.0.1:18944";   ///< "tcp:HOST:PORT"; port 0: any free port (endpoint())
   int max_clients = 4;                            ///< [1, 64]; one more is closed at once (logged)
   std::size_t max_queued_bytes = 512u << 20;      ///< unsent bytes per client, [1 MiB, 16 GiB]
   std::size_t max_receive_body_bytes = 1u << 20;  ///< a received body, [1 KiB, 64 MiB]
-  std::chrono::milliseconds stall_timeout{2000};  ///< no byte taken this long with data waiting: dropped; [100, 60000]
+  std::chrono::milliseconds stall_timeout{
+      2000};  ///< no byte taken this long with data waiting: dropped; [100, 60000]
   void Validate() const;
 };
 
@@ -95,7 +96,8 @@ class IgtlServer {
 
   mutable std::mutex mutex_;  // guards what follows
   bool stopping_ = false;
-  std::vector<std::shared_ptr<const OutgoingMessage>> latest_;  // one per (type, device), first-published order
+  std::vector<std::shared_ptr<const OutgoingMessage>>
+      latest_;  // one per (type, device), first-published order
   std::vector<std::pair<std::uint64_t, std::shared_ptr<const OutgoingMessage>>> pending_;  // 0: every client
   std::vector<Received> received_;
   int client_count_ = 0;
