@@ -15,9 +15,15 @@ if(NOT IOCT_BUILD_TESTS OR NOT TARGET ioct-hostd)
   return()
 endif()
 if(NOT OpenIGTLink_FOUND OR NOT IOCT_OPENIGTLINK_LIBRARY OR NOT EXISTS ${receive_client})
-  message(STATUS "ioct: OpenIGTLink peer tests NOT built: need libopenigtlink-dev (found: ${OpenIGTLink_FOUND}, "
-                 "library: ${IOCT_OPENIGTLINK_LIBRARY}) and openigtlink-examples (${receive_client}); "
-                 "tools/setup.sh installs both. ioct-hostd's bridge itself needs neither.")
+  set(missing "")
+  if(NOT OpenIGTLink_FOUND OR NOT IOCT_OPENIGTLINK_LIBRARY)
+    string(APPEND missing " libopenigtlink-dev (OpenIGTLinkConfig.cmake and its library)")
+  endif()
+  if(NOT EXISTS ${receive_client})
+    string(APPEND missing " openigtlink-examples (${receive_client})")
+  endif()
+  message(STATUS "ioct: OpenIGTLink peer tests NOT built: missing${missing}; tools/setup.sh installs them. "
+                 "ioct-hostd's bridge itself needs neither.")
   return()
 endif()
 message(STATUS "ioct: OpenIGTLink ${OpenIGTLink_VERSION_MAJOR}.${OpenIGTLink_VERSION_MINOR} peer tests "
