@@ -149,7 +149,7 @@ TEST_CASE("IgtlServer drops a client that does not read, without blocking the pu
   Lines log;
   IgtlServerOptions options = LocalOptions();
   options.max_queued_bytes = 1u << 20;
-  options.stall_timeout = 300ms;
+  options.stall_timeout = 500ms;
   IgtlServer server(options, std::ref(log), {});
   TestClient stalled(server.endpoint());  // never reads
   TestClient reader(server.endpoint());
@@ -163,14 +163,16 @@ TEST_CASE("IgtlServer drops a client that does not read, without blocking the pu
   });
   // Messages that are not coalesced (not IMAGE) fill the stalled client's queue past its bound.
   double slowest_publish_ms = 0.0;
-  for (int n = 0; n < 400 && server.clients_dropped() == 0; ++n) {
+  // 256 KiB every 5 ms (51 MB/s): the reader keeps up even under a sanitizer, the stalled client's kernel
+  // buffers fill within a second.
+  for (int n = 0; n < 800 && server.clients_dropped() == 0; ++n) {
     const auto message = MakeMessage("NDARRAY", "Data", 0, {}, *voxels, voxels);
     const auto start = std::chrono::steady_clock::now();
     server.Publish(message);
     slowest_publish_ms =
         std::max(slowest_publish_ms,
                  std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
-    std::this_thread::sleep_for(1ms);
+    std::this_thread::sleep_for(5ms);
   }
   CHECK(WaitFor([&] { return server.clients_dropped() == 1; }));
   CHECK(log.Has("dropped: not reading fast enough"));
@@ -191,7 +193,7 @@ TEST_CASE("IgtlServer drops a client that does not read, without blocking the pu
     std::this_thread::sleep_for(10ms);
   }
   CHECK(WaitFor([&] { return server.clients_dropped() == 2; }));
-  CHECK(log.Has("dropped: stalled: took no byte for 300 ms"));
+  CHECK(log.Has("dropped: stalled: took no byte for 500 ms"));
   CHECK(server.images_coalesced() > 0);
 }
 
