@@ -48,6 +48,14 @@ function(ioct_doctest name)
     set(ARG_LABELS unit)
   endif()
   doctest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # The program's own name becomes a label of each of its tests too, so a stage can run the tests of
+  # the programs it built: ctest -L '^ioct_proto_tests$' (tools/run_sanitizer_tests.sh). doctest's
+  # PROPERTIES take one value per property, so CTest sets both labels after the discovered tests load.
+  set(label_file ${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake)
+  file(WRITE ${label_file} "foreach(test IN LISTS ${name}_TESTS)\n"
+                           "  set_tests_properties(\"\${test}\" PROPERTIES LABELS \"${ARG_LABELS};${name}\")\n"
+                           "endforeach()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${label_file})
 endfunction()
 
 # ioct_benchmark(NAME SOURCES ... [DEPS ...])
