@@ -7,6 +7,9 @@
 #include <memory>
 #include <vector>
 
+#include "sanitizer.h"
+#include "test_skip.h"
+
 namespace ioct::host {
 namespace {
 
@@ -29,6 +32,11 @@ void EightPlanes(std::size_t extra_pages) {
 
 TEST_CASE("TuneAllocatorForLargeBuffers keeps freed buffers of a few MiB for the next ones of another size, "
           "without a page fault per page") {
+  if (test::kAddressSanitizer || test::kThreadSanitizer) {
+    // The sanitizer's allocator replaces glibc's malloc, so mallopt(M_MMAP_THRESHOLD) has nothing to tune.
+    test::Skip("built with a sanitizer whose allocator replaces glibc's malloc; mallopt does not apply");
+    return;
+  }
   const AllocatorTuning tuning = TuneAllocatorForLargeBuffers();
 #if defined(__GLIBC__)
   REQUIRE_MESSAGE(tuning.applied, tuning.message);
