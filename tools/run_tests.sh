@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Runs the whole test suite on an already set-up checkout (tools/setup.sh built the release preset):
 #   1. the libFuzzer targets (clang-14, ASan + UBSan) for a bounded time each,
-#   2. every CTest test of the release build (unit, integration, benchmark smoke runs).
+#   2. every CTest test of the release build (unit, integration, benchmark smoke runs),
+#   3. the sanitizer stages (tools/run_sanitizer_tests.sh): the safety-relevant unit tests under ASan +
+#      UBSan and under TSan, each stage built on its own (docs/safety.md, "Sanitizer stages in CI").
 # Exits non-zero on any failure. IOCT_FUZZ_SECONDS (default 15) sets the time per fuzz target.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -29,3 +31,6 @@ done
 
 echo "== ctest (release build)"
 ctest --preset release
+
+echo "== sanitizer stages (ASan + UBSan, TSan)"
+tools/run_sanitizer_tests.sh asan tsan
