@@ -229,8 +229,16 @@ bool Cia402Drive::OnFrame(const hal::CanFrame& frame) {
     const auto state = NmtStateFromByte(frame.data[0]);
     if (!state) return true;
     heartbeat_.OnHeartbeat(*state, frame.timestamp);
-    if (supervising_ && (*state != NmtState::kOperational || heartbeat_.restarted()))
-      Latch(DriveFault::kNmtState);
+    if (supervising_) {
+      if (heartbeat_.restarted()) {
+        Latch(DriveFault::kNmtState);  // a boot-up message: the node rebooted
+      } else if (*state == NmtState::kOperational) {
+        seen_operational_ = true;
+      } else if (seen_operational_) {
+        Latch(DriveFault::kNmtState);  // it left operational
+      }
+      // Not yet seen operational: the heartbeat was sent before the node took the NMT start.
+    }
     return true;
   }
   return false;
@@ -238,6 +246,7 @@ bool Cia402Drive::OnFrame(const hal::CanFrame& frame) {
 
 void Cia402Drive::StartSupervision(hal::TimePoint now) {
   supervising_ = true;
+  seen_operational_ = false;
   supervision_start_ = now;
   heartbeat_.Arm(now);
   heartbeat_.ClearRestarted();
@@ -252,6 +261,8 @@ void Cia402Drive::Update(hal::TimePoint now) {
     heartbeat_.Arm(now);
   }
   if (heartbeat_.Expired(now)) Latch(DriveFault::kHeartbeatLost);
+  if (!seen_operational_ && now - supervision_start_ > config_.heartbeat_timeout)
+    Latch(DriveFault::kNmtState);
   const hal::TimePoint reference = last_tpdo_ > supervision_start_ ? last_tpdo_ : supervision_start_;
   if (now - reference > config_.tpdo_timeout) Latch(DriveFault::kTpdoLost);
 }

@@ -220,6 +220,37 @@ TEST_CASE("Cia402Drive reports a silent drive as heartbeat lost and TPDO lost") 
   CHECK(heartbeat_only.fault() == DriveFault::kHeartbeatLost);
 }
 
+TEST_CASE("Cia402Drive takes a pre-operational heartbeat that crossed the NMT start for no fault") {
+  // The controller sends NMT start and supervises at once; a heartbeat the drive sent before it took the
+  // start arrives after (seen at start-up in CI: "drive on node 3 reported a fault or left operation").
+  Cia402DriveConfig config = Config(2);
+  config.tpdo_timeout = 10s;  // heartbeats only
+  Cia402Drive drive(config);
+  drive.StartSupervision(kStart);
+  (void)drive.OnFrame(Heartbeat(2, NmtState::kPreOperational, kStart + 1ms));
+  drive.Update(kStart + 2ms);
+  CHECK_FALSE(drive.faulted());
+  (void)drive.OnFrame(Heartbeat(2, NmtState::kOperational, kStart + 21ms));
+  drive.Update(kStart + 22ms);
+  CHECK_FALSE(drive.faulted());
+  // Once it was operational, leaving it is a fault.
+  (void)drive.OnFrame(Heartbeat(2, NmtState::kStopped, kStart + 41ms));
+  CHECK(drive.fault() == DriveFault::kNmtState);
+}
+
+TEST_CASE("Cia402Drive reports a drive that does not become operational after the NMT start") {
+  Cia402DriveConfig config = Config(2);
+  config.tpdo_timeout = 10s;  // heartbeats only
+  Cia402Drive drive(config);
+  drive.StartSupervision(kStart);
+  // Heartbeats keep coming (no heartbeat loss), but all pre-operational: the start did not take.
+  for (int ms = 1; ms <= 200; ms += 20) {
+    (void)drive.OnFrame(Heartbeat(2, NmtState::kPreOperational, kStart + std::chrono::milliseconds(ms)));
+    drive.Update(kStart + std::chrono::milliseconds(ms));
+  }
+  CHECK(drive.fault() == DriveFault::kNmtState);
+}
+
 TEST_CASE("Cia402Drive reports a drive that leaves operational or reboots") {
   Cia402Drive drive(Config(2));
   drive.StartSupervision(kStart);

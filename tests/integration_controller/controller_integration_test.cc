@@ -122,10 +122,11 @@ struct System {
       return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED;
     };
     if (!WaitFor(enabled, milliseconds(10000)) && client->last_state().faults_size() > 0) {
-      // A drive faulted while the processes started (seen a few times in fresh-clone CI runs on the loaded
-      // 2-core VM: "drive on node 3 reported a fault or left operation (no EMCY)"). The controller latched
-      // it, as it must; the operator acknowledges it once, as at a real bench, and the case goes on. The
-      // logs say what happened; a second fault fails the case below.
+      // A drive faulted while the processes started. The one seen in fresh-clone CI runs ("drive on node 3
+      // reported a fault or left operation (no EMCY)": a pre-operational heartbeat that crossed the NMT
+      // start) is fixed in the drive model (docs/safety.md); for any other cause the operator
+      // acknowledges it once, as at a real bench, and the case goes on. The logs say what happened; a
+      // second fault fails the case below.
       MESSAGE("start-up fault, reset once by the operator:\n"
               << controller->Log() << "\ndrive simulator:\n"
               << drives->Log());

@@ -74,7 +74,8 @@ enum class DriveFault : std::uint8_t {
   kEmcy,            ///< an EMCY with a non-zero error code arrived
   kHeartbeatLost,   ///< no heartbeat within heartbeat_timeout
   kTpdoLost,        ///< no TPDO1 within tpdo_timeout while operational
-  kNmtState,        ///< the node left operational, or rebooted (boot-up message)
+  kNmtState,        ///< the node left operational, rebooted (boot-up message), or did not report operational
+                    ///< within heartbeat_timeout of StartSupervision
   kFollowingError,  ///< statusword bit 13
 };
 /// "none", "drive-fault", "emcy", "heartbeat-lost", "tpdo-lost", "nmt-state", "following-error".
@@ -161,6 +162,10 @@ class Cia402Drive {
   std::int32_t target_counts_ = 0;
   bool target_written_ = false;
   bool supervising_ = false;
+  /// The node reported operational since supervision started. Until then a heartbeat with another state
+  /// is the node's state before it took the NMT start (a heartbeat that crossed the command on the bus),
+  /// not a fault; the node must report operational within heartbeat_timeout of the start.
+  bool seen_operational_ = false;
   bool restart_supervision_ = false;  ///< set by RequestFaultReset: the next Update re-arms the timeouts
   bool fault_reset_pending_ = false;
   bool fault_reset_edge_sent_ = false;  ///< the edge of the pending reset went out
