@@ -144,8 +144,7 @@ class NavigationSession::Navigation {
   void PickTarget() {
     const auto layers_through = [this](const Eigen::Vector2d& xy_V_um) {
       PlanningContext context;
-      Log("target view: " + AddLayersThroughTarget(*session_.probe_, session_.volume_, pose_, {xy_V_um.x(), xy_V_um.y(), 0.0},
-                                 session_.estimator_->options().needle_layer_exclusion_um, &context));
+      Log("target view: " + AddLayersThrough(pose_, {xy_V_um.x(), xy_V_um.y(), 0.0}, &context));
       return context.layers;
     };
     const TargetDecision decision =
@@ -389,9 +388,15 @@ class NavigationSession::Navigation {
   }
 
   // The layers through the target (logged) and the request anchored at `pose`'s tip.
+  // The session's layer probe through the lateral point of p_V along the pose's needle (the planner's view
+  // of the layers there) and the pose's own slice, added to `context`; returns the log line.
+  std::string AddLayersThrough(const NeedlePose& pose, const Eigen::Vector3d& p_V, PlanningContext* context) {
+    return AddLayersThroughTarget(*session_.probe_, session_.volume_, pose, p_V,
+                                  session_.estimator_->options().needle_layer_exclusion_um, context);
+  }
+
   void ContextFor(const NeedlePose& pose, std::uint64_t plan_id, PlanningContext* context) {
-    Log(AddLayersThroughTarget(*session_.probe_, session_.volume_, pose, p_VT_,
-                               session_.estimator_->options().needle_layer_exclusion_um, context));
+    Log(AddLayersThrough(pose, p_VT_, context));
     FillPlanningRequest(pose, p_VT_, plan_id, devices_.robot.MeasuredTip_R(), options_.planner.refraction,
                         context);
   }

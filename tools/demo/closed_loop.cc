@@ -137,13 +137,12 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
     target["above_rpe_um"] = *target_above_rpe_um;
   else
     target["z_um"] = OpticalDepthOf(scene, target_true_V_um);
-  const nlohmann::json script = {
-      {"actions",
-       {{{"target", target}},
-        {{"approve", true}},
-        {{"approve", true}},
-        {{"approve", true}},
-        {{"approve", true}}}}};
+  const nlohmann::json script = {{"actions",
+                                  {{{"target", target}},
+                                   {{"approve", true}},
+                                   {{"approve", true}},
+                                   {{"approve", true}},
+                                   {{"approve", true}}}}};
   ioct::host::service::ScriptedOperatorLink surgeon(ioct::host::ParseOperatorScript(script),
                                                     session_.options().planner.refraction);
   TruthScoring scoring(bench);

@@ -233,8 +233,9 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
                    n, ioct::sim::SceneKindName(kind), truth.contact_state.c_str(),
                    ioct::sim::NeedleKindName(scene.needle.kind), e.along_um, e.lateral_um, e.normal_um,
                    pose.summary.tip_fit.c_str(), pose.summary.tip_fit_moved_um,
-                   pose.summary.tissue_in_slice ? 1 : 0, d2, truth.theta_y_optical_rad * 180.0 / std::numbers::pi,
-                   records.back().theta_y_error_deg, scene.needle.bevel_roll_rad, truth.theta_z_rad);
+                   pose.summary.tissue_in_slice ? 1 : 0, d2,
+                   truth.theta_y_optical_rad * 180.0 / std::numbers::pi, records.back().theta_y_error_deg,
+                   scene.needle.bevel_roll_rad, truth.theta_z_rad);
     }
     if (!options.json && n % 20 == 0) {
       std::cerr << "volume " << n << ": tip error " << tip_um.back() << " um, " << pose.timing.total_ms
@@ -436,9 +437,8 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
   const json& drift = out["robot_consistency_depth_drift"];
   std::cerr << "real (" << options.real_split << "): " << statuses["ok"] << " of " << chosen.size()
             << " tips found; robot-consistency RMS " << figure(rc, "rms_um") << " um, leave-one-out RMS "
-            << figure(rc, "leave_one_out_rms_um") << " um; with the depth drift "
-            << figure(drift, "rms_um") << " um, leave-one-out " << figure(drift, "leave_one_out_rms_um")
-            << " um\n";
+            << figure(rc, "leave_one_out_rms_um") << " um; with the depth drift " << figure(drift, "rms_um")
+            << " um, leave-one-out " << figure(drift, "leave_one_out_rms_um") << " um\n";
   return out;
 }
 
