@@ -16,6 +16,9 @@ namespace ioct::host {
 namespace {
 
 constexpr float kNoSurface = std::numeric_limits<float>::quiet_NaN();
+// Fewest pairs of neighbouring footprint A-scans along a grid axis for the surface's coherence to be
+// judged; a footprint with fewer along both axes is no needle's surface (kNoShaft).
+constexpr std::size_t kMinSurfacePairs = 8;
 // Steepest slope (optical depth per horizontal um) of the top surface near the end that the depth line
 // accepts: a bevel face descends at the needle's pitch plus the bevel angle, and the vitreous's optical
 // depth steepens it further (a 46 deg needle under n = 1.34 shows at 54 deg, its 20 deg bevel face at
@@ -267,6 +270,7 @@ void NeedleTipFitOptions::Validate() const {
     fail("below_tissue_level = " + std::to_string(below_tissue_level) + "; expected [0, 1] (1: never)");
   positive(min_contrast_sigma, "min_contrast_sigma");
   positive(covariance_scale, "covariance_scale");
+  positive(max_surface_incoherence, "max_surface_incoherence");
   positive(bevel_length_um, "bevel_length_um");
   positive(elevation_length_um, "elevation_length_um");
   if (!std::isfinite(border_pitches) || border_pitches < 0.0)
@@ -538,6 +542,45 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
         stack.push_back(static_cast<int>(n));
       }
     }
+  }
+  // Surface coherence: a needle's top surface changes little between neighbouring A-scans, by at most its
+  // slope times their distance; a footprint grown through noise or clutter jumps anywhere inside the
+  // tracking window. Median |step| of the top surface between 4-neighbours in the region, per grid axis,
+  // against max_surface_slope x pitch + two depth samples; the better axis counts (along x it is the
+  // A-scan pitch, fine enough to tell a surface from noise whichever way the needle runs).
+  fit.surface_incoherence = std::numeric_limits<double>::infinity();
+  int pairs = 0;
+  for (int axis = 0; axis < 2; ++axis) {
+    values.clear();
+    for (int j = j0; j + axis <= j1; ++j) {
+      for (int i = i0; i + (1 - axis) <= i1; ++i) {
+        const std::size_t a = cell(i, j), b = cell(i + (1 - axis), j + axis);
+        if (region[a] && region[b] && !std::isnan(top[a]) && !std::isnan(top[b]))
+          values.push_back(std::abs(top[a] - top[b]));
+      }
+    }
+    pairs += static_cast<int>(values.size());
+    if (values.size() < kMinSurfacePairs) continue;
+    const double step = Median(&values);
+    (axis == 0 ? fit.surface_step_x_um : fit.surface_step_y_um) = step;
+    const double pitch = axis == 0 ? g.spacing_x_um : g.spacing_y_um;
+    fit.surface_incoherence =
+        std::min(fit.surface_incoherence, step / (options.max_surface_slope * pitch + 2.0 * dz));
+  }
+  if (!std::isfinite(fit.surface_incoherence)) {
+    return Failed(fit, NeedleTipFitCode::kNoShaft,
+                  "the footprint grown from the shaft has " + std::to_string(pairs) +
+                      " pairs of neighbouring A-scans, fewer than " + std::to_string(kMinSurfacePairs) +
+                      " along either grid axis: too small for a needle's surface");
+  }
+  if (fit.surface_incoherence > options.max_surface_incoherence) {
+    return Failed(fit, NeedleTipFitCode::kNoShaft,
+                  "the footprint's top surface jumps by a median " + std::to_string(fit.surface_step_x_um) +
+                      " / " + std::to_string(fit.surface_step_y_um) +
+                      " um between neighbouring A-scans along x / y, " +
+                      std::to_string(fit.surface_incoherence) + " x what a surface can change by (at most " +
+                      std::to_string(options.max_surface_incoherence) +
+                      "): grown through noise or clutter, not a needle");
   }
   // The region's front A-scan, and its principal direction.
   double t_front = -std::numeric_limits<double>::infinity();

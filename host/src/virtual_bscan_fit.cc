@@ -357,6 +357,9 @@ bool NeedlePoseEstimator::MeasureTipInVolume(const Volume& volume, NeedlePose* p
   pose->summary.tip_fit = NeedleTipFitCodeName(tip.code);
   pose->summary.tip_fit_footprint_ascans = tip.footprint_ascans;
   pose->summary.tip_fit_suppressed_rows = tip.suppressed_rows;
+  pose->summary.tip_fit_surface_step_x_um = tip.surface_step_x_um;
+  pose->summary.tip_fit_surface_step_y_um = tip.surface_step_y_um;
+  pose->summary.tip_fit_surface_incoherence = tip.surface_incoherence;
   if (tip.code == NeedleTipFitCode::kTipAtBorder) {
     pose_internal::Fail(pose, PoseCode::kTipHidden, "3-D tip fit: " + tip.message);
     return false;

@@ -8,6 +8,7 @@
 #include <limits>
 #include <numbers>
 #include <random>
+#include <span>
 #include <stdexcept>
 
 namespace ioct::host {
@@ -359,6 +360,50 @@ TEST_CASE("FitNeedleTip reports no shaft when the prior is off the needle") {
   CHECK(!fit.message.empty());
 }
 
+// Fully developed speckle without a needle: exponential intensity of mean `mean` (clipped at 255), one
+// value per three depth samples (a speckle grain longer than a sample, as the axial resolution makes it).
+// Its brightest grains stand many robust sigmas above the median, as a glass pipette's faint wall does.
+void RenderSpeckle(const VolumeGeometry& g, double mean, std::uint64_t seed, Volume* volume) {
+  volume->Reset(g, SampleType::kUint8);
+  std::mt19937_64 rng(seed);
+  std::exponential_distribution<double> intensity(1.0 / mean);
+  std::span<std::uint8_t> data = volume->u8();
+  double grain = 0.0;
+  for (std::size_t n = 0; n < data.size(); ++n) {
+    if (n % 3 == 0) grain = std::min(intensity(rng), 255.0);
+    data[n] = static_cast<std::uint8_t>(grain);
+  }
+}
+
+TEST_CASE("FitNeedleTip finds no needle in speckle without one") {
+  // A footprint grown through speckle fills the corridor with top surfaces at random depths; on the
+  // simulator's grid such a fit once came back ok, 468 um off in depth.
+  for (const VolumeGeometry& g : {FineGeometry(), CoarseGeometry()}) {
+    for (const std::uint64_t seed : {1u, 2u, 3u}) {
+      Volume volume;
+      RenderSpeckle(g, 12.0, seed, &volume);
+      const Eigen::Vector3d d = Axis(0.4, 0.1);
+      const Eigen::Vector3d prior(0.5 * g.ascan_count * g.spacing_x_um, 0.5 * g.bscan_count * g.spacing_y_um,
+                                  0.5 * g.samples_per_ascan * g.spacing_z_um);
+      NeedleTipFitScratch scratch;
+      const NeedleTipFit fit = FitNeedleTip(volume, prior, d, {}, &scratch);
+      INFO("pitch " << g.spacing_x_um << " um, seed " << seed << ": " << NeedleTipFitCodeName(fit.code)
+                    << ", incoherence " << fit.surface_incoherence << ", " << fit.message);
+      CHECK(!fit.ok());
+    }
+  }
+}
+
+TEST_CASE("FitNeedleTip judges a needle's top surface coherent") {
+  for (const VolumeGeometry& g : {FineGeometry(), CoarseGeometry()}) {
+    Case c{.needle = {.radius_um = g.spacing_x_um > 10.0 ? 150.0 : 55.0}, .geometry = g};
+    const NeedleTipFit fit = FitCase(c, 200.0);
+    INFO("pitch " << g.spacing_x_um << " um: " << fit.message);
+    REQUIRE(fit.ok());
+    CHECK(fit.surface_incoherence < 0.5 * NeedleTipFitOptions{}.max_surface_incoherence);
+  }
+}
+
 TEST_CASE("FitNeedleTip's 95 % ellipsoid holds most true tips over random poses and grids") {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
@@ -395,6 +440,10 @@ TEST_CASE("NeedleTipFitOptions::Validate names the field and the range") {
   options = {};
   options.model_sigma_um = -1.0;
   CHECK_THROWS_WITH_AS(options.Validate(), doctest::Contains("model_sigma_um"), std::invalid_argument);
+  options = {};
+  options.max_surface_incoherence = 0.0;
+  CHECK_THROWS_WITH_AS(options.Validate(), doctest::Contains("max_surface_incoherence"),
+                       std::invalid_argument);
 }
 
 }  // namespace

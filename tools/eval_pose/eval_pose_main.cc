@@ -130,6 +130,7 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> MakeEstimator(const Options& op
                                                  {"front_length_um", &fit.front_length_um},
                                                  {"model_sigma_um", &fit.model_sigma_um},
                                                  {"covariance_scale", &fit.covariance_scale},
+                                                 {"max_surface_incoherence", &fit.max_surface_incoherence},
                                                  {"behind_um", &fit.behind_um},
                                                  {"shadow_depth_um", &fit.shadow_depth_um},
                                                  {"max_reflection_um", &fit.max_reflection_um},
@@ -229,13 +230,16 @@ json EvaluateSimulated(const Options& options, double lost_fraction,
       const auto& e = records.back().error;
       std::fprintf(stderr,
                    "volume %3d %-6s %-8s %-5s along %8.1f lateral %7.1f normal %7.1f  tip_fit %-12s moved "
-                   "%7.1f um tissue %d d2 %.2f theta_y %.2f err %+.2f deg roll %+.2f rad theta_z %+.2f rad\n",
+                   "%7.1f um tissue %d d2 %.2f theta_y %.2f err %+.2f deg roll %+.2f rad theta_z %+.2f rad "
+                   "step %.1f %.1f um "
+                   "incoherence %.2f\n",
                    n, ioct::sim::SceneKindName(kind), truth.contact_state.c_str(),
                    ioct::sim::NeedleKindName(scene.needle.kind), e.along_um, e.lateral_um, e.normal_um,
                    pose.summary.tip_fit.c_str(), pose.summary.tip_fit_moved_um,
                    pose.summary.tissue_in_slice ? 1 : 0, d2,
                    truth.theta_y_optical_rad * 180.0 / std::numbers::pi, records.back().theta_y_error_deg,
-                   scene.needle.bevel_roll_rad, truth.theta_z_rad);
+                   scene.needle.bevel_roll_rad, truth.theta_z_rad, pose.summary.tip_fit_surface_step_x_um,
+                   pose.summary.tip_fit_surface_step_y_um, pose.summary.tip_fit_surface_incoherence);
     }
     if (!options.json && n % 20 == 0) {
       std::cerr << "volume " << n << ": tip error " << tip_um.back() << " um, " << pose.timing.total_ms
@@ -403,6 +407,7 @@ json EvaluateReal(const Options& options, ioct::host::NeedlePoseEstimator* estim
       row["orientation"] = pose.summary.orientation;
       row["tip_fit"] = pose.summary.tip_fit;
       row["tip_fit_moved_um"] = pose.summary.tip_fit_moved_um;
+      row["tip_fit_surface_incoherence"] = pose.summary.tip_fit_surface_incoherence;
       if (info.robot_pose.present) {
         const auto& v = info.robot_pose.values;
         const std::optional<double> time_s = AcquisitionTimeFromName(file.stem().string());

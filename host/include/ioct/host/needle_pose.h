@@ -195,6 +195,8 @@ struct PoseSummary {
   double tip_fit_moved_um = 0.0;
   int tip_fit_footprint_ascans = 0;
   int tip_fit_suppressed_rows = 0;
+  /// NeedleTipFit::surface_step_x_um, _y_um, surface_incoherence.
+  double tip_fit_surface_step_x_um = 0.0, tip_fit_surface_step_y_um = 0.0, tip_fit_surface_incoherence = 0.0;
 };
 
 /// The estimate: a pose when code == kOk, otherwise the code and a message (stage fields as far as

@@ -44,6 +44,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -103,6 +104,12 @@ struct NeedleTipFitOptions {
   /// Length of the needle's front part whose level the end is judged against, um; at least three
   /// A-scan pitches along the axis. Finite, > 0.
   double front_length_um = 60.0;
+  /// The footprint's top surface must be one surface: the median change between neighbouring footprint
+  /// A-scans along the better grid axis, over what a surface can change by there (max_surface_slope x
+  /// pitch + 2 depth samples), at most this (NeedleTipFit::surface_incoherence; needles measured 0.2-0.4
+  /// on the simulator's grid and up to 0.86 on the Laves volumes, a footprint grown through a glass
+  /// pipette's speckle 5). Larger, or fewer than 8 neighbouring pairs along both axes: kNoShaft. Finite, > 0.
+  double max_surface_incoherence = 1.5;
   /// Smallest shaft level, in robust standard deviations of the background noise; a needle dimmer than
   /// this is not measured (kLowContrast). Finite, > 0.
   double min_contrast_sigma = 6.0;
@@ -127,7 +134,8 @@ struct NeedleTipFitOptions {
 /// Why FitNeedleTip stopped.
 enum class NeedleTipFitCode {
   kOk,
-  kNoShaft,      ///< no needle surface along the shaft behind the prior tip (the prior is not on a needle)
+  kNoShaft,  ///< no needle surface along the shaft behind the prior tip (the prior is not on a needle), or
+             ///< a footprint too small or too incoherent to be a needle's surface
   kLowContrast,  ///< the shaft's level is not above the background noise
   kTipAtBorder,  ///< the footprint's front touches the volume's XY border: the tip may be outside
   kBadPrior,     ///< the prior tip or axis is not finite or outside the volume
@@ -152,6 +160,12 @@ struct [[nodiscard]] NeedleTipFit {
   int footprint_ascans = 0;     ///< A-scans in the needle's region
   int corridor_ascans = 0;      ///< A-scans examined
   int suppressed_rows = 0;      ///< depths whose background level is above the noise (fixed pattern)
+  /// Median |change| of the top surface between footprint A-scans adjacent along x / y, um (NaN with fewer
+  /// than 8 such pairs), and the smaller over the two axes of that step over what a surface can change by
+  /// (max_surface_slope x pitch + 2 depth samples): below ~0.5 for a needle, ~1 and more for noise.
+  double surface_step_x_um = std::numeric_limits<double>::quiet_NaN();
+  double surface_step_y_um = std::numeric_limits<double>::quiet_NaN();
+  double surface_incoherence = std::numeric_limits<double>::infinity();
   /// The needle's elevation from its shaft's top surface (see bevel_length_um): dz / dt along the prior
   /// axis' horizontal direction (optical depth per horizontal um; theta_y = atan of it) and its standard
   /// deviation from the fit's residuals. elevation_ok is false when the section behind the bevel has too
