@@ -7,12 +7,10 @@
 // Threads: the cyclic (real-time) thread owns the drives; the communication thread serves the host; the
 // I/O thread polls the safety I/O module. They share only lock-free queues (controller_channels.h).
 
-#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
-#include <future>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -23,6 +21,7 @@
 #include "ioct/firmware/bus_load.h"
 #include "ioct/firmware/canopen_joint_bus.h"
 #include "ioct/firmware/controller_config.h"
+#include "ioct/firmware/controller_threads.h"
 #include "ioct/firmware/cyclic_loop.h"
 #include "ioct/firmware/host_link.h"
 #include "ioct/firmware/motion_controller.h"
@@ -31,7 +30,6 @@
 #include "ioct/hal/clock.h"
 #include "ioct/hal/command_line.h"
 #include "ioct/hal/libmodbus_port.h"
-#include "ioct/hal/realtime.h"
 #include "ioct/proto/approval_token.h"
 #include "ioct/proto/connection.h"
 #include "ioct/proto/frame_codec.h"
@@ -213,46 +211,32 @@ int Run(const Options& options) {
       io_module ? firmware::SafetyIoSource::kModule : firmware::SafetyIoSource::kSimulated);
   firmware::HostLink link(std::move(listener.value()), config, std::move(key), *channels);
 
-  // The cyclic thread owns the drives from their start-up to their release: the drives supervise the
-  // controller's heartbeat from their configuration on (0x1016), and only this thread sends it, so
-  // start-up, the cycle and the shutdown follow each other on it without a gap.
+  // The cyclic thread owns the drives from their start-up to their release (controller_threads.h); the
+  // I/O thread starts once they have started.
   firmware::CyclicLoop loop(clock, controller, config.period);
-  std::promise<drivers::DriverStatus> started_promise;
-  std::future<drivers::DriverStatus> started = started_promise.get_future();
-  std::thread cyclic([&] {
-    const hal::RealtimeStatus realtime = hal::EnableRealtime(options.rt_priority);
-    if (!realtime.warning.empty()) Log("warning", "real-time: " + realtime.warning);
-    const drivers::DriverStatus status = joints.Start(clock);
-    started_promise.set_value(status);
-    if (!status.ok()) return;
-    loop.Run(g_stop);
-    if (const drivers::DriverStatus released = joints.Shutdown(clock); !released.ok()) {
-      Log("warning", "drive shutdown: " + released.ToString());
-    } else {
-      Log("info", "drives quick-stopped and released (their supervision of the controller ended)");
-    }
-  });
-  if (const drivers::DriverStatus status = started.get(); !status.ok()) {
+  std::optional<firmware::SafetyIoPoller> poller;
+  if (io_module) poller.emplace(*io_module, *channels, clock);
+  firmware::ControllerThreads threads(
+      loop, poller ? &*poller : nullptr,
+      {.rt_priority = options.rt_priority,
+       .start_drives = [&] { return joints.Start(clock); },
+       .release_drives =
+           [&] {
+             if (const drivers::DriverStatus released = joints.Shutdown(clock); !released.ok()) {
+               Log("warning", "drive shutdown: " + released.ToString());
+             } else {
+               Log("info", "drives quick-stopped and released (their supervision of the controller ended)");
+             }
+           },
+       .log = Log});
+  if (const drivers::DriverStatus status = threads.Start(g_stop); !status.ok()) {
     Log("error", "drive start-up on " + options.can + " failed: " + status.ToString());
-    cyclic.join();
     return 1;
   }
   Log("info", "drives configured and started on " + options.can);
   Log("info", "listening on " + link.endpoint().ToString());
 
   std::thread communication([&] { link.Run(g_stop); });
-  std::optional<firmware::SafetyIoPoller> poller;
-  std::thread io;
-  if (io_module) {
-    poller.emplace(*io_module, *channels, clock);
-    io = std::thread([&] {
-      // Real-time too, just below the cyclic thread: its samples go stale after safety_io_max_age, so
-      // a thread starved by other work would stop the robot with IO_LOST.
-      const hal::RealtimeStatus realtime = hal::EnableRealtime(std::max(1, options.rt_priority - 1));
-      if (!realtime.warning.empty()) Log("warning", "safety I/O thread real-time: " + realtime.warning);
-      poller->Run(g_stop);
-    });
-  }
 
   const auto start = std::chrono::steady_clock::now();
   while (!g_stop.load()) {
@@ -263,9 +247,8 @@ int Run(const Options& options) {
       g_stop.store(true);
     }
   }
-  cyclic.join();
+  threads.Join();
   communication.join();
-  if (io.joinable()) io.join();
 
   Log("info", "timing: " + loop.statistics().ToText());
   if (joints.send_failures() > 0) Log("info", "CAN send failures: " + std::to_string(joints.send_failures()));
