@@ -310,7 +310,7 @@ HostdConfig LoadHostdConfig(const std::string& path) {
   json document;
   try {
     document = json::parse(in);
-  } catch (const json::parse_error& error) {
+  } catch (const json::exception& error) {  // parse_error, and out_of_range for a number like 1e999
     throw std::invalid_argument("config " + path + ": not valid JSON: " + error.what());
   }
   try {

@@ -157,6 +157,11 @@ TEST_CASE("LoadHostdConfig names the file for a missing file, bad JSON and a bad
   const std::string path = (std::filesystem::temp_directory_path() / "ioct_hostd_config_test.json").string();
   { std::ofstream(path) << "{\"replay\": {\"path\": \"x\",}"; }
   CHECK_THROWS_WITH_AS(LoadHostdConfig(path), doctest::Contains("not valid JSON"), std::invalid_argument);
+  // Found by ioct-fuzz-hostd-config: nlohmann's number overflow is an out_of_range, not a parse_error, and
+  // escaped as such (ioct-hostd said "error:" and exited 1, not 2 naming the file).
+  { std::ofstream(path) << "{\"replay\": {\"path\": \"x\", \"rate_hz\": 1e999}}"; }
+  CHECK_THROWS_WITH_AS(LoadHostdConfig(path), doctest::Contains((path + ": not valid JSON").c_str()),
+                       std::invalid_argument);
   { std::ofstream(path) << "{\"replay\": {\"path\": \"x\", \"rate_hz\": 5000}}"; }
   const std::string expected = path + ": replay.rate_hz: 5000";
   CHECK_THROWS_WITH_AS(LoadHostdConfig(path), doctest::Contains(expected.c_str()), std::invalid_argument);
