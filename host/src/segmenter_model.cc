@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -27,6 +29,18 @@ constexpr int kMaxClasses = 16;
 
 int Interpolation(int from, int to) { return to < from ? cv::INTER_AREA : cv::INTER_LINEAR; }
 
+// An input size in pixels: a whole number checked before it becomes an int (nlohmann's get<int>() casts
+// a double such as 1e10 unchecked, undefined behaviour found by ioct-fuzz-segmenter-model).
+int SizePx(const std::string& path, const nlohmann::json& json, const char* key) {
+  constexpr int kMaxSizePx = 1 << 16;
+  const nlohmann::json& value = json.at(key);
+  if (!value.is_number_integer() || value.get<std::int64_t>() < 0 || value.get<std::int64_t>() > kMaxSizePx) {
+    Fail(path, std::string(key) + " = " + value.dump() + "; expected a whole number of pixels, 8.." +
+                   std::to_string(kMaxSizePx) + " and a multiple of 8");
+  }
+  return static_cast<int>(value.get<std::int64_t>());
+}
+
 }  // namespace
 
 std::string SegmenterSidecarPath(const std::string& model_path) {
@@ -44,11 +58,12 @@ SegmenterModelInfo LoadSegmenterModelInfo(const std::string& model_path) {
     Fail(path, std::string("not valid JSON: ") + e.what());
   }
   SegmenterModelInfo info;
+  double std_floor = 0.0;
   try {
     info.name = json.at("name").get<std::string>();
-    info.input_size = {json.at("input_width_px").get<int>(), json.at("input_height_px").get<int>()};
+    info.input_size = {SizePx(path, json, "input_width_px"), SizePx(path, json, "input_height_px")};
     info.class_names = json.at("class_names").get<std::vector<std::string>>();
-    info.std_floor = json.at("std_floor").get<float>();
+    std_floor = json.at("std_floor").get<double>();  // to a float below, once it is known to fit
     const auto resize = json.at("resize").get<std::string>();
     const auto normalisation = json.at("normalisation").get<std::string>();
     const auto output = json.value("output", std::string("logits"));
@@ -69,8 +84,11 @@ SegmenterModelInfo LoadSegmenterModelInfo(const std::string& model_path) {
     Fail(path, "class_names has " + std::to_string(info.class_names.size()) + "; expected 2.." +
                    std::to_string(kMaxClasses));
   }
-  if (!std::isfinite(info.std_floor) || info.std_floor <= 0.0F) {
-    Fail(path, "std_floor = " + std::to_string(info.std_floor) + "; expected a finite value > 0");
+  const bool fits_float =
+      std::isfinite(std_floor) && std_floor > 0.0 && std_floor <= std::numeric_limits<float>::max();
+  if (fits_float) info.std_floor = static_cast<float>(std_floor);
+  if (!fits_float || !(info.std_floor > 0.0F)) {  // 1e-50 becomes 0.0F
+    Fail(path, "std_floor = " + std::to_string(std_floor) + "; expected a finite value > 0 (a float)");
   }
   return info;
 }

@@ -137,6 +137,39 @@ TEST_CASE("LoadSegmenterModelInfo names the file and the key of a bad sidecar") 
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE(
+    "LoadSegmenterModelInfo refuses sizes that are not whole pixel counts and a std_floor beyond a float") {
+  // Found by ioct-fuzz-segmenter-model: "input_width_px": 1e10 went through nlohmann's unchecked cast to
+  // int (undefined behaviour; UBSan: "outside the range of representable values of type 'int'"), and
+  // 128.5 was read as 128.
+  const auto dir = std::filesystem::temp_directory_path() / "ioct_segmenter_sizes_test";
+  std::filesystem::create_directories(dir);
+  const std::string model = (dir / "m.onnx").string();
+  const auto sidecar = [&](const std::string& width, const std::string& std_floor) {
+    std::ofstream(dir / "m.json") << R"({"name": "x", "input_width_px": )" << width
+                                  << R"(, "input_height_px": 64, "class_names": ["a", "b"], "std_floor": )"
+                                  << std_floor << R"(, "resize": "area_when_shrinking_linear_when_growing",
+                                        "normalisation": "per_image_standardisation"})";
+  };
+  for (const char* width : {"1e10", "128.5", "-8", "4294967296", "true"}) {
+    CAPTURE(width);
+    sidecar(width, "0.001");
+    CHECK_THROWS_WITH_AS(LoadSegmenterModelInfo(model), doctest::Contains("input_width_px"),
+                         std::invalid_argument);
+  }
+  for (const char* std_floor : {"1e300", "1e-50", "0", "-1"}) {
+    CAPTURE(std_floor);
+    sidecar("128", std_floor);
+    CHECK_THROWS_WITH_AS(LoadSegmenterModelInfo(model), doctest::Contains("std_floor"),
+                         std::invalid_argument);
+  }
+  sidecar("128", "0.001");
+  const SegmenterModelInfo info = LoadSegmenterModelInfo(model);
+  CHECK(info.input_size == cv::Size(128, 64));
+  CHECK(info.std_floor == doctest::Approx(0.001));
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("SegmenterPreprocessor equals a brute-force block mean and standardisation") {
   // Integer shrink factors (1000 -> 125 columns, 96 -> 48 rows): area averaging is a block mean.
   const cv::Mat image = RandomImage({1000, 96}, 7);
