@@ -52,9 +52,10 @@ pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
 if(IOCT_FUZZ_ONLY)
-  # The host's readers of outside bytes (ioct_host_io) need only OpenCV's core module; the CANopen target
-  # needs the drivers and the drive simulator's library, the configuration target the firmware library.
-  find_package(OpenCV 4 REQUIRED COMPONENTS core)
+  # The host's readers of outside bytes (ioct_host_io) need only OpenCV's core module, the models' sidecar
+  # target imgproc too; the CANopen target needs the drivers and the drive simulator's library, the
+  # configuration target the firmware library.
+  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc)
   find_package(nlohmann_json 3 REQUIRED)
   add_subdirectory(hal)
   add_subdirectory(drivers)
