@@ -208,9 +208,20 @@ hal::LibmodbusPortOptions PortOptions(std::chrono::milliseconds response_timeout
   return options;
 }
 
+// The controller's configuration here: the default, but a sample is trusted for 200 ms (as ioct-demo
+// configures) rather than the robot's 30 ms. On the shared 2-core VM at a load average of 10, 2 runs in 5
+// with 30 ms latched IO_LOST mid-plan: the poller thread, at normal priority beside the builds, was
+// starved for longer (docs/safety.md, "Known gaps"). motion_controller_test.cc checks the 30 ms exactly.
+ControllerConfig ThreadsTestConfig() {
+  ControllerConfig config = DefaultControllerConfig();
+  config.safety_io_max_age = 200ms;
+  config.Validate();
+  return config;
+}
+
 // The controller as ioct-controller assembles it, the drives mocked, both threads started.
 struct ThreadsRig {
-  ControllerConfig config = DefaultControllerConfig();
+  ControllerConfig config = ThreadsTestConfig();
   std::unique_ptr<ControllerChannels> channels = std::make_unique<ControllerChannels>();
   ObservedJointBus bus;
   IoModuleServer server{bus.ticks};
@@ -237,8 +248,9 @@ struct ThreadsRig {
   }
   ~ThreadsRig() { Stop(); }
   void Stop() {
-    stop.store(true);
+    if (stop.exchange(true)) return;
     threads.Join();
+    MESSAGE(bus.ticks.load() << " ticks of the cyclic thread, " << server.answers() << " Modbus answers");
   }
 
   // The communication thread's side: drain what the cyclic thread published.
@@ -413,9 +425,9 @@ TEST_CASE(
 TEST_CASE(
     "With both controller threads running, a safety I/O thread stuck in a Modbus call lets the "
     "samples go stale and the cyclic thread latches IO_LOST within safety_io_max_age") {
-  // One Modbus call may block 500 ms here: far beyond the 30 ms a sample is trusted.
-  ThreadsRig rig(500ms);
-  REQUIRE(rig.config.safety_io_max_age == 30ms);  // the default, the robot's
+  // One Modbus call may block 1 s here: far beyond the 200 ms a sample is trusted.
+  ThreadsRig rig(1000ms);
+  REQUIRE(rig.config.safety_io_max_age == 200ms);
   rig.StartPlanAndRun(3, 3000.0, 500.0, 300);
   rig.server.Stall(true);
   REQUIRE(rig.WaitFor([&] { return rig.server.stall_seen(); }));
@@ -430,17 +442,17 @@ TEST_CASE(
     if (rig.state.faults[i].code == FaultCode::kIoLost) record = &rig.state.faults[i];
   }
   REQUIRE(record != nullptr);
-  // Latched for the sample's age (a failed read would say 0: none can fail before 500 ms).
-  CHECK(record->limit == doctest::Approx(30.0));
-  CHECK(record->value > 30.0);
-  CHECK(record->value < 500.0);
+  // Latched for the sample's age (a failed read would say 0: none can fail before 1 s).
+  CHECK(record->limit == doctest::Approx(200.0));
+  CHECK(record->value > 200.0);
+  CHECK(record->value < 1000.0);
   const ControllerEvent* aborted = rig.Last(ControllerEvent::Kind::kPlanAborted);
   REQUIRE(aborted != nullptr);
   CHECK(aborted->fault.code == FaultCode::kIoLost);
   CHECK(rig.state.operating_state == OperatingState::kDisabled);
-  // Stalled past the poller's 500 ms response timeout (a failed read, a reconnect that waits too), then
+  // Stalled past the poller's 1 s response timeout (a failed read, a reconnect that waits too), then
   // the module answers again: still latched.
-  REQUIRE(rig.WaitTicks(350));
+  REQUIRE(rig.WaitTicks(600));
   const std::uint64_t answers = rig.server.answers();
   rig.server.Stall(false);
   REQUIRE(rig.WaitFor([&] { return rig.server.answers() > answers + 20; }));
