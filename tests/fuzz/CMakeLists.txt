@@ -38,7 +38,9 @@ target_include_directories(ioct-fuzz-needle-mount PRIVATE ${PROJECT_SOURCE_DIR}/
 # ioct-hostd's config (host/service/hostd_config.cc, its source compiled in). That file also defines
 # ModelsConfig::MakePoseEstimator, which needs the whole vision library the fuzz build does not have:
 # the target never reaches it, so it is linked with --gc-sections, which drops the function and its
-# references (were it reachable, the link would fail, not the run).
+# references (were it reachable, the link would fail, not the run). -z start-stop-gc: libFuzzer's and
+# the sanitizers' per-function sections are found through __start_/__stop_ symbols, which would otherwise
+# keep every function alive.
 ioct_fuzzer(ioct-fuzz-hostd-config hostd_config_fuzzer.cc ioct_host_io nlohmann_json::nlohmann_json)
 target_sources(ioct-fuzz-hostd-config PRIVATE ${PROJECT_SOURCE_DIR}/host/service/hostd_config.cc)
 target_compile_definitions(ioct-fuzz-hostd-config PRIVATE IOCT_HOST_MODELS_DIR="${PROJECT_SOURCE_DIR}/host/models")
