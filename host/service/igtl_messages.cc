@@ -335,4 +335,31 @@ bool UnpackStatus(std::span<const std::uint8_t> content, Status* status, std::st
   return true;
 }
 
+std::vector<std::uint8_t> PackPolyData(const PolyData& poly) {
+  std::size_t line_bytes = 0;
+  for (const auto& line : poly.lines) {
+    for (std::uint32_t index : line)
+      IOCT_CHECK(index < poly.points_ras_mm.size(), "POLYDATA line index " + std::to_string(index) + " of " +
+                                                        std::to_string(poly.points_ras_mm.size()) +
+                                                        " points");
+    line_bytes += 4 * (1 + line.size());
+  }
+  std::vector<std::uint8_t> bytes;
+  bytes.reserve(kPolyDataHeaderBytes + 12 * poly.points_ras_mm.size() + line_bytes);
+  Writer out(&bytes);
+  out.Unsigned(static_cast<std::uint32_t>(poly.points_ras_mm.size()));
+  out.Unsigned<std::uint32_t>(0);  // vertices
+  out.Unsigned<std::uint32_t>(0);
+  out.Unsigned(static_cast<std::uint32_t>(poly.lines.size()));
+  out.Unsigned(static_cast<std::uint32_t>(line_bytes));
+  for (int n = 0; n < 5; ++n) out.Unsigned<std::uint32_t>(0);  // polygons, triangle strips, attributes
+  for (const Eigen::Vector3d& p : poly.points_ras_mm)
+    for (int axis = 0; axis < 3; ++axis) out.Float(p[axis]);
+  for (const auto& line : poly.lines) {
+    out.Unsigned(static_cast<std::uint32_t>(line.size()));
+    for (std::uint32_t index : line) out.Unsigned(index);
+  }
+  return bytes;
+}
+
 }  // namespace ioct::host::service::igtl

@@ -2,6 +2,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -161,6 +162,49 @@ TEST_CASE("IMAGE, TRANSFORM, POINT, STRING and STATUS bodies read back as writte
   CHECK(status_back.subcode == 42);
   CHECK(status_back.error_name == "REFUSED");
   CHECK(status_back.message == "no target can be picked");
+}
+
+std::vector<std::uint8_t> BigEndianWords(const std::vector<std::uint32_t>& words) {
+  std::vector<std::uint8_t> bytes;
+  for (std::uint32_t word : words)
+    for (int shift = 24; shift >= 0; shift -= 8) bytes.push_back(static_cast<std::uint8_t>(word >> shift));
+  return bytes;
+}
+
+TEST_CASE("PackPolyData writes the 40-byte header, float32 points and the line cells as hand-computed") {
+  PolyData poly;
+  poly.points_ras_mm = {{1.0, 2.0, -0.5}, {0.0, 0.25, 3.0}};
+  poly.lines = {{0, 1}};
+  const std::vector<std::uint8_t> body = PackPolyData(poly);
+  // NPOINTS 2; NVERTICES, SIZE_VERTICES 0; NLINES 1, SIZE_LINES 12 (4 * (1 + 2)); NPOLYGONS, SIZE_POLYGONS,
+  // NTRIANGLE_STRIPS, SIZE_TRIANGLE_STRIPS, NATTRIBUTES 0; the points (IEEE 754 single, big-endian); the
+  // line: N = 2, indices 0 and 1.
+  const std::vector<std::uint8_t> expected =
+      BigEndianWords({0x00000002, 0x00000000, 0x00000000, 0x00000001, 0x0000000C,  // header (1)
+                      0x00000000, 0x00000000, 0x00000000, 0x00000000, 0x00000000,  // header (2)
+                      0x3F800000, 0x40000000, 0xBF000000,                          // (1, 2, -0.5)
+                      0x00000000, 0x3E800000, 0x40400000,                          // (0, 0.25, 3)
+                      0x00000002, 0x00000000, 0x00000001});                        // the line
+  CHECK(body == expected);
+  CHECK(body.size() == kPolyDataHeaderBytes + 2 * 12 + 12);
+  // The message: header fields, and the CRC-64 of the body as tests/igtl_peer/igtl_client.py (written
+  // from the protocol description, bit-serial table) computes it.
+  const auto message = MakeMessage("POLYDATA", "Plan", 0x0102030405060708ULL, body);
+  REQUIRE(message->head.size() == kHeaderBytes + body.size());
+  CHECK(BigEndian(&message->head[0], 2) == 1);
+  CHECK(std::string(reinterpret_cast<const char*>(&message->head[2]), 8) == "POLYDATA");
+  CHECK(std::all_of(&message->head[10], &message->head[14], [](std::uint8_t b) { return b == 0; }));
+  CHECK(std::string(reinterpret_cast<const char*>(&message->head[14])) == "Plan");
+  CHECK(BigEndian(&message->head[34], 8) == 0x0102030405060708ULL);
+  CHECK(BigEndian(&message->head[42], 8) == 76);
+  CHECK(BigEndian(&message->head[50], 8) == 0xF2F10093F2415ECEULL);
+  CHECK(Crc64(body) == 0xF2F10093F2415ECEULL);
+  CHECK(std::equal(body.begin(), body.end(), message->head.begin() + kHeaderBytes));
+}
+
+TEST_CASE("PackPolyData of nothing is the header alone, all counts zero") {
+  const std::vector<std::uint8_t> body = PackPolyData({});
+  CHECK(body == std::vector<std::uint8_t>(kPolyDataHeaderBytes, 0));
 }
 
 }  // namespace

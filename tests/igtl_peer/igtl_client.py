@@ -1,6 +1,6 @@
 """An OpenIGTLink client written from the protocol description (openigtlink.org, "OpenIGTLink Protocol
 Description", version 1 and 2 headers), independent of ioct-hostd's C++ code: the 58-byte header, CRC-64
-ECMA-182, and the IMAGE, TRANSFORM, POINT, STRING and STATUS bodies. numpy for the volume and for a CRC over
+ECMA-182, and the IMAGE, TRANSFORM, POINT, STRING, STATUS and POLYDATA bodies. numpy for the volume and for a CRC over
 100 MB that takes seconds, not minutes."""
 import socket
 import struct
@@ -137,6 +137,26 @@ class Message:
     def string(self):
         encoding, length = struct.unpack_from(">HH", self.body)
         return self.body[4:4 + length].decode()
+
+    def polydata(self):
+        """(points as an n x 3 array, RAS mm; the line cells as lists of point indices). Only points and lines:
+        vertices, polygons, triangle strips and attributes must be absent (what ioct sends)."""
+        counts = struct.unpack_from(">10I", self.body)
+        npoints, nvertices, size_vertices, nlines, size_lines = counts[0:5]
+        if nvertices or size_vertices or any(counts[5:10]):
+            raise ValueError(f"POLYDATA with more than points and lines: {counts}")
+        points = np.array(struct.unpack_from(f">{3 * npoints}f", self.body, 40), dtype=np.float64).reshape(npoints, 3)
+        at = 40 + 12 * npoints
+        cells = struct.unpack_from(f">{size_lines // 4}I", self.body, at)
+        if 40 + 12 * npoints + size_lines != len(self.body):
+            raise ValueError(f"POLYDATA body of {len(self.body)} bytes; its counts need {at + size_lines}")
+        lines, n = [], 0
+        while n < len(cells):
+            lines.append(list(cells[n + 1:n + 1 + cells[n]]))
+            n += 1 + cells[n]
+        if len(lines) != nlines:
+            raise ValueError(f"POLYDATA NLINES {nlines} but {len(lines)} line cells")
+        return points, lines
 
     def status(self):
         code, subcode, name = struct.unpack_from(">HQ20s", self.body)

@@ -6,6 +6,7 @@
 #include <igtlImageMessage.h>
 #include <igtlMessageHeader.h>
 #include <igtlPointMessage.h>
+#include <igtlPolyDataMessage.h>
 #include <igtlStatusMessage.h>
 #include <igtlStringMessage.h>
 #include <igtlTransformMessage.h>
@@ -161,6 +162,34 @@ TEST_CASE("Our decoder reads libOpenIGTLink's POINT (a Slicer Markups point) and
   std::string decoded_text;
   REQUIRE(UnpackString(string_body, &decoded_text, &why));
   CHECK(decoded_text == "abort from Slicer");
+}
+
+TEST_CASE("libOpenIGTLink reads our POLYDATA polyline (the Plan) with its CRC check, and an empty one") {
+  PolyData poly;
+  poly.points_ras_mm = {{-1.0, 1.0, -0.5}, {-1.1, 1.2, -0.6}, {-1.15, 1.4, -0.9}};
+  poly.lines = {{0, 1, 2}};
+  ::igtl::PolyDataMessage::Pointer received = ::igtl::PolyDataMessage::New();
+  REQUIRE(LibraryUnpacks(*MakeMessage("POLYDATA", "Plan", 0, PackPolyData(poly)), received));
+  CHECK(std::string(received->GetDeviceName()) == "Plan");
+  REQUIRE(received->GetPoints() != nullptr);
+  REQUIRE(received->GetPoints()->GetNumberOfPoints() == 3);
+  for (unsigned int n = 0; n < 3; ++n) {
+    float p[3];
+    received->GetPoints()->GetPoint(n, p);
+    for (int axis = 0; axis < 3; ++axis) CHECK(p[axis] == doctest::Approx(poly.points_ras_mm[n][axis]));
+  }
+  REQUIRE(received->GetLines() != nullptr);
+  REQUIRE(received->GetLines()->GetNumberOfCells() == 1);
+  std::list<igtlUint32> line;
+  received->GetLines()->GetCell(0, line);
+  CHECK(std::vector<igtlUint32>(line.begin(), line.end()) == std::vector<igtlUint32>{0, 1, 2});
+  CHECK((received->GetVertices() == nullptr || received->GetVertices()->GetNumberOfCells() == 0));
+  CHECK((received->GetPolygons() == nullptr || received->GetPolygons()->GetNumberOfCells() == 0));
+  CHECK(received->GetNumberOfAttributes() == 0);
+
+  ::igtl::PolyDataMessage::Pointer empty = ::igtl::PolyDataMessage::New();
+  REQUIRE(LibraryUnpacks(*MakeMessage("POLYDATA", "Plan", 0, PackPolyData({})), empty));
+  CHECK((empty->GetPoints() == nullptr || empty->GetPoints()->GetNumberOfPoints() == 0));
 }
 
 }  // namespace

@@ -1,7 +1,8 @@
 #pragma once
 /// @file OpenIGTLink messages as ioct-hostd sends and receives them (docs/slicer.md; the protocol as
 /// published at openigtlink.org, "OpenIGTLink Protocol Description", versions 1 and 2): the 58-byte header,
-/// and the bodies of IMAGE, TRANSFORM, POINT, STRING and STATUS. Everything on the wire is big-endian.
+/// and the bodies of IMAGE, TRANSFORM, POINT, STRING, STATUS and POLYDATA (sent only). Everything on the wire
+/// is big-endian.
 ///
 /// Sent: header version 1 only. Received: versions 1 and 2; of a version 2 body only the content counts
 /// (its extended header and its metadata are skipped, MessageContent()).
@@ -147,5 +148,23 @@ struct Status {
 std::vector<std::uint8_t> PackStatus(const Status& status);
 /// Reads a STATUS body; false with `why` when it is shorter than 31 bytes.
 [[nodiscard]] bool UnpackStatus(std::span<const std::uint8_t> content, Status* status, std::string* why);
+
+/// Bytes of the POLYDATA body's own header: ten uint32 (points; vertices, lines, polygons and triangle
+/// strips, each as a count and a size in bytes; attributes).
+constexpr std::size_t kPolyDataHeaderBytes = 40;
+
+/// A POLYDATA body of points and line cells (OpenIGTLink 2.0 POLYDATA, as libOpenIGTLink's
+/// igtl_polydata.h lays it out): no vertices, polygons, triangle strips or attributes.
+struct PolyData {
+  std::vector<Eigen::Vector3d> points_ras_mm;
+  /// Each line (a polyline): the indices of its points in points_ras_mm.
+  std::vector<std::vector<std::uint32_t>> lines;
+};
+
+/// The POLYDATA body: the 40-byte header (NPOINTS, NVERTICES 0, SIZE_VERTICES 0, NLINES, SIZE_LINES,
+/// NPOLYGONS 0, SIZE_POLYGONS 0, NTRIANGLE_STRIPS 0, SIZE_TRIANGLE_STRIPS 0, NATTRIBUTES 0), the points as
+/// float32 x, y, z, then each line as uint32 N and its N point indices (SIZE_LINES = 4 * sum(1 + N)).
+/// Precondition: every index names a point (checked, aborts).
+std::vector<std::uint8_t> PackPolyData(const PolyData& poly);
 
 }  // namespace ioct::host::service::igtl
