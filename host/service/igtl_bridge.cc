@@ -124,6 +124,7 @@ void IgtlBridge::EncodeImages() {
       if (stopping_) return;
       next = std::move(*pending_);
       pending_.reset();
+      encoding_ = true;
     }
     try {
       VolumeImage image = MakeVolumeImage(std::move(next.volume), options_.image_downsample);
@@ -134,10 +135,15 @@ void IgtlBridge::EncodeImages() {
       if (!image_error_logged_)
         Log("igtl: no IMAGE of volume " + std::to_string(next.volume_id) + ": " + error.what());
       image_error_logged_ = true;
+      const std::lock_guard<std::mutex> lock(mutex_);
+      encoding_ = false;
+      image_done_.notify_all();
       continue;
     }
     const std::lock_guard<std::mutex> lock(mutex_);
     ++images_sent_;
+    encoding_ = false;
+    image_done_.notify_all();
   }
 }
 
@@ -205,6 +211,41 @@ void IgtlBridge::PublishState(const ioct::v1::ServiceState& state) {
     sent_fault_host_ns_ = fault.host_ns();
     server_->Publish(StringMessage("ServiceFault", now, fault.code() + ": " + fault.message()));
   }
+}
+
+void IgtlBridge::PublishPlan(const std::vector<Eigen::Vector3d>& path_V_um) {
+  PolyData poly;
+  poly.points_ras_mm.reserve(path_V_um.size());
+  for (const Eigen::Vector3d& p_V : path_V_um) poly.points_ras_mm.push_back(SlicerFromVolumeMm(p_V));
+  if (!path_V_um.empty()) {
+    poly.lines.emplace_back(path_V_um.size());
+    for (std::size_t n = 0; n < path_V_um.size(); ++n) poly.lines[0][n] = static_cast<std::uint32_t>(n);
+  }
+  server_->Publish(MakeMessage("POLYDATA", "Plan", TimestampFromUnixNs(UnixNsNow()), PackPolyData(poly)));
+}
+
+void IgtlBridge::PublishRobotToVolume(const Eigen::Isometry3d& X_GR) {
+  server_->Publish(MakeMessage("TRANSFORM", "RobotToVolume", TimestampFromUnixNs(UnixNsNow()),
+                               PackTransform(RobotToVolume(X_GR))));
+}
+
+void IgtlBridge::PublishSafetyVerdict(const std::string& text) {
+  server_->Publish(StringMessage("SafetyVerdict", TimestampFromUnixNs(UnixNsNow()), text));
+}
+
+void IgtlBridge::PublishNavigationResult(const std::string& text) {
+  server_->Publish(StringMessage("NavigationResult", TimestampFromUnixNs(UnixNsNow()), text));
+}
+
+bool IgtlBridge::Drain(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  {
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (!image_done_.wait_until(lock, deadline, [this] { return !pending_ && !encoding_; })) return false;
+  }
+  const auto left =
+      std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+  return server_->Drain(std::max(left, std::chrono::milliseconds(0)));
 }
 
 void IgtlBridge::Refuse(std::uint64_t client_id, const std::string& peer, std::uint16_t code,

@@ -120,6 +120,12 @@ void IgtlServer::Publish(std::shared_ptr<const OutgoingMessage> message) {
   sockets_->Wake();
 }
 
+bool IgtlServer::Drain(std::chrono::milliseconds timeout) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  return drained_.wait_for(lock, timeout,
+                           [this] { return stopping_ || (queues_empty_ && pending_.empty()); });
+}
+
 void IgtlServer::SendTo(std::uint64_t client_id, std::shared_ptr<const OutgoingMessage> message) {
   {
     const std::lock_guard<std::mutex> lock(mutex_);
@@ -340,6 +346,7 @@ void IgtlServer::Run() {
       if (stopping_) break;
       pending.swap(pending_);
       if (!accepted.empty()) latest = latest_;  // taken with the same lock: no message missed or doubled
+      if (!pending.empty() || !accepted.empty()) queues_empty_ = false;
     }
     for (auto& client : accepted) {
       for (const auto& message : latest) {
@@ -380,6 +387,13 @@ void IgtlServer::Run() {
       }
       ++n;
     }
+    const bool all_sent =
+        std::all_of(clients.begin(), clients.end(), [](const auto& client) { return client->queue.empty(); });
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      queues_empty_ = all_sent && pending_.empty();
+    }
+    if (all_sent) drained_.notify_all();
   }
   const std::lock_guard<std::mutex> lock(mutex_);
   client_count_ = 0;

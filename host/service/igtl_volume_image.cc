@@ -49,6 +49,13 @@ Eigen::Matrix4d NeedleTipToVolume(const Eigen::Matrix3d& R_VN, const Eigen::Vect
   return X_SN;
 }
 
+Eigen::Matrix4d RobotToVolume(const Eigen::Isometry3d& X_GR) {
+  Eigen::Matrix4d X_SR = Eigen::Matrix4d::Identity();
+  X_SR.topLeftCorner<3, 3>() = kR_SV * X_GR.linear();
+  X_SR.topRightCorner<3, 1>() = SlicerFromVolumeMm(X_GR.translation());  // p_R = 0 -> um -> mm
+  return X_SR;
+}
+
 VolumeImage MakeVolumeImage(std::shared_ptr<const ioct::host::Volume> volume, int factor) {
   const ioct::host::VolumeGeometry& g = volume->geometry();
   // IMAGE axes in memory order: k (depth), i (A-scan), j (B-scan).

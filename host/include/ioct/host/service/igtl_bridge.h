@@ -11,7 +11,11 @@
 ///   STRING    `WorkflowState`     the workflow state's name, on every change
 ///   STRING    `ServiceFault`      each fault of the service, "CODE: message"
 ///   STATUS    `CommandReply`      to the sender only: the outcome of its command (subcode = command id)
-/// Nothing else: a replay has no registration (no `RobotToVolume`), no plan and no safety verdict.
+/// and, from a navigation (igtl_navigation_publisher.h; ioct-hostd's replay has none of them):
+///   POLYDATA  `Plan`              the plan shown for approval, one polyline in RAS mm (none: no points)
+///   TRANSFORM `RobotToVolume`     X_SR of the registration that plan was made with
+///   STRING    `SafetyVerdict`     the safety checks' verdict on it, "plan ID (STAGE): accepted" or why not
+///   STRING    `NavigationResult`  how a navigation ended, "done: ..." or "aborted: ..."
 ///
 /// Received: a POINT named `Target` (device name, or an element's name; RAS mm) becomes a select_target
 /// command, as if the operator had picked that point; a STRING on device `Command` becomes the command it
@@ -24,6 +28,9 @@
 ///
 /// Frames and units: V (um) in the service, S (RAS, mm) on the wire; igtl_volume_image.h.
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -80,6 +87,20 @@ class IgtlBridge {
                      std::int64_t unix_ns);
   /// The service's state: sends what changed since the last call.
   void PublishState(const ioct::v1::ServiceState& state);
+  /// The plan shown for approval: POLYDATA `Plan`, one polyline through `path_V_um` (V, um); no points
+  /// (an empty plan) clears it.
+  void PublishPlan(const std::vector<Eigen::Vector3d>& path_V_um);
+  /// The online registration X_GR (p_G = X_GR * p_R, um): TRANSFORM `RobotToVolume` (igtl_volume_image.h).
+  void PublishRobotToVolume(const Eigen::Isometry3d& X_GR);
+  /// STRING `SafetyVerdict`: `text`, e.g. "plan 3 (t_A): accepted".
+  void PublishSafetyVerdict(const std::string& text);
+  /// STRING `NavigationResult`: `text`, e.g. "done: ..." or "aborted: plan refused: ...".
+  void PublishNavigationResult(const std::string& text);
+  /// Waits until the IMAGE of the last volume is made and everything published so far is written to the
+  /// clients connected, at most `timeout`; true when it was (IgtlServer::Drain). For a process about to
+  /// exit. Thread-safe.
+  [[nodiscard]] bool Drain(std::chrono::milliseconds timeout);
+
   /// Moves the commands received since the last call into `commands` (appended); answers the messages
   /// that cannot become one (a STRING command not allowed or not understood) itself.
   void TakeCommands(std::vector<IgtlCommand>* commands);
@@ -111,6 +132,8 @@ class IgtlBridge {
   std::condition_variable volume_ready_;
   std::optional<PendingVolume> pending_;
   bool stopping_ = false;
+  bool encoding_ = false;  // the IMAGE thread is making an IMAGE
+  std::condition_variable image_done_;
   std::map<std::uint64_t, std::int64_t> volume_unix_ns_;  // the last few volumes' completion times
   std::uint64_t images_sent_ = 0;
   std::uint64_t volumes_skipped_ = 0;

@@ -13,6 +13,7 @@
 /// by TakeReceived() with their content (a version 2 body's extended header and metadata removed).
 
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -70,6 +71,10 @@ class IgtlServer {
   /// Thread-safe.
   void TakeReceived(std::vector<Received>* received);
 
+  /// Waits until every message published or sent so far has been written to the clients connected (their
+  /// sockets took it), at most `timeout`; true when it was. For a process about to exit. Thread-safe.
+  [[nodiscard]] bool Drain(std::chrono::milliseconds timeout);
+
   /// Clients connected now. Thread-safe.
   int client_count() const;
   /// IMAGEs replaced by a newer one before they were sent, over all clients. Thread-safe.
@@ -103,6 +108,8 @@ class IgtlServer {
   int client_count_ = 0;
   std::uint64_t clients_dropped_ = 0;
   std::uint64_t images_coalesced_ = 0;
+  bool queues_empty_ = true;  // as of the server thread's last pass, with nothing pending since
+  std::condition_variable drained_;
 
   std::thread thread_;
 };

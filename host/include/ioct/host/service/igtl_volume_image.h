@@ -10,6 +10,7 @@
 /// i, then j), so a volume goes out without reordering; its origin field is the image's centre.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -28,6 +29,12 @@ Eigen::Vector3d VolumeFromSlicerUm(const Eigen::Vector3d& p_S_mm);
 /// NeedleTipToVolume (PLUS naming) = X_SN in mm: the needle tip frame N (x_N along the needle) in S,
 /// from R_VN and p_VN_um (needle_pose.h).
 Eigen::Matrix4d NeedleTipToVolume(const Eigen::Matrix3d& R_VN, const Eigen::Vector3d& p_VN_um);
+
+/// RobotToVolume (PLUS naming) = X_SR in mm (robot points in mm to S in mm), from the online registration
+/// X_GR (p_G = X_GR * p_R, um; G = V's axes with geometric depth, refraction.h). Rigid. A robot point lands
+/// on the IMAGE's voxel where optical and geometric depth agree: above the ILM in an open-sky eye (air, n =
+/// 1); deeper points are shown at their geometric depth, above the optical image of them.
+Eigen::Matrix4d RobotToVolume(const Eigen::Isometry3d& X_GR);
 
 /// The IMAGE of a volume: its body's header, and the voxels (owned by `keep_alive`).
 struct VolumeImage {
