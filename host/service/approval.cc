@@ -13,7 +13,8 @@ Approver::Approver(const ioct::proto::ApprovalKey& key, std::chrono::nanoseconds
 }
 
 ApprovalResult Approver::Seek(OperatorLink& operator_link, RobotLink& robot, PlanStage stage,
-                              const ioct::host::SafetyVerdict& verdict, ioct::v1::Plan* plan) {
+                              const ioct::host::SafetyVerdict& verdict, ioct::v1::Plan* plan,
+                              const PlanBasis* basis) {
   ApprovalResult result;
   const std::uint64_t id = plan->plan_id();
   const std::string name = std::string("plan ") + std::to_string(id) + " (" + PlanStageName(stage) + ")";
@@ -34,7 +35,7 @@ ApprovalResult Approver::Seek(OperatorLink& operator_link, RobotLink& robot, Pla
     result.reason = "approval refused: " + name + " was refused by the safety checks: " + verdict.Summary();
     return result;
   }
-  const OperatorDecision decision = operator_link.Decide(PlanPreview{*plan, verdict, stage});
+  const OperatorDecision decision = operator_link.Decide(PlanPreview{*plan, verdict, stage, basis});
   switch (decision.kind) {
     case OperatorDecision::Kind::kAbort:
       result.kind = ApprovalResult::Kind::kAborted;

@@ -2,6 +2,7 @@
 // and one handler per state.
 #include <Eigen/Geometry>
 #include <chrono>
+#include <deque>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -165,7 +166,7 @@ class NavigationSession::Navigation {
   // plan: layers through the target, registration, the two-part plan, the safety checks.
   void Plan() {
     const auto planning_start = Clock::now();
-    PlanningContext context;
+    PlanningContext& context = contexts_.emplace_back();  // kept: the previews show what it was made from
     ContextFor(pose_, plan_id_, &context);
     record_.timing.planning_layers_ms = MsSince(planning_start);
     const auto plan_start = Clock::now();
@@ -186,6 +187,7 @@ class NavigationSession::Navigation {
     record_.retract_R_um.push_back(ioct::host::FromPoint3Um(planned_.plan.segments(0).end_r_um()));
     current_ = planned_.plan;
     current_verdict_ = verdict;
+    current_request_ = &context.request;
     current_stage_ = PlanStage::kPlan;
     ProposeNextPart();
   }
@@ -205,12 +207,16 @@ class NavigationSession::Navigation {
       pending_done_ = WorkflowEvent::kExecutionDone;
     }
     pending_verdict_ = current_verdict_;
+    pending_request_ = current_request_;
   }
 
   // wait for approval: the Approver shows the plan to the operator and signs it on their approval.
   void Approve() {
-    const ApprovalResult approval = devices_.approver.Seek(devices_.operator_link, devices_.robot,
-                                                           pending_stage_, pending_verdict_, &pending_);
+    std::optional<PlanBasis> basis;
+    if (pending_request_ != nullptr) basis.emplace(*pending_request_, options_.planner.refraction);
+    const ApprovalResult approval =
+        devices_.approver.Seek(devices_.operator_link, devices_.robot, pending_stage_, pending_verdict_,
+                               &pending_, basis ? &*basis : nullptr);
     switch (approval.kind) {
       case ApprovalResult::Kind::kAborted:
         OperatorAbort(approval.reason);
@@ -267,8 +273,9 @@ class NavigationSession::Navigation {
     bool replanned = false;
     ioct::v1::Plan next;
     ioct::host::SafetyVerdict next_verdict = current_verdict_;
+    const ioct::host::PlanningRequest* next_request = current_request_;
     if (AcquireAtRest(&stop_pose, &stop_timing, options_.volumes_at_rest)) {
-      PlanningContext stop_context;
+      PlanningContext& stop_context = contexts_.emplace_back();
       ContextFor(stop_pose, replan_id, &stop_context);
       last_stop_ = CarriedEstimate{stop_context.request.T_RG, stop_pose.tip_covariance_um2};
       const ioct::host::PlanningResult again =
@@ -279,6 +286,7 @@ class NavigationSession::Navigation {
       if (stop_verdict.accepted()) {
         next = again.plan;
         next_verdict = stop_verdict;
+        next_request = &stop_context.request;
         replanned = true;
         outcome = std::string(at_j ? "t_B" : "the insertion") + " planned again from the tip " + where + " " +
                   Format(stop_pose.p_VN_um) + " optical";
@@ -300,6 +308,7 @@ class NavigationSession::Navigation {
     if (at_j) record_.retract_R_um.back() = ioct::host::FromPoint3Um(next.segments(0).start_r_um());
     current_ = std::move(next);
     current_verdict_ = std::move(next_verdict);
+    current_request_ = next_request;
     current_stage_ = at_j ? PlanStage::kApproachAtJ : PlanStage::kInsertionBeforeContact;
     ProposeNextPart();
   }
@@ -362,6 +371,7 @@ class NavigationSession::Navigation {
     correcting_ = true;
     pending_ = step.plan;
     pending_verdict_ = step_verdict;
+    pending_request_ = &verify_context_.request;
     pending_stage_ = PlanStage::kCorrectiveStep;
     pending_done_ = WorkflowEvent::kExecutionDone;
   }
@@ -459,9 +469,11 @@ class NavigationSession::Navigation {
   // the plan in force (the first plan, or what a stop planned again) and the part of it up for approval
   ioct::v1::Plan current_;
   ioct::host::SafetyVerdict current_verdict_;
+  const ioct::host::PlanningRequest* current_request_ = nullptr;  // what current_ was planned from
   PlanStage current_stage_ = PlanStage::kPlan;
   ioct::v1::Plan pending_;
   ioct::host::SafetyVerdict pending_verdict_;
+  const ioct::host::PlanningRequest* pending_request_ = nullptr;
   PlanStage pending_stage_ = PlanStage::kPlan;
   WorkflowEvent pending_done_ = WorkflowEvent::kExecutionDone;
   int stop_index_ = 0;
@@ -469,6 +481,9 @@ class NavigationSession::Navigation {
   // The registration of the last stop, anchored at the tip measured there: with the robot's measured
   // position it predicts where the tip is after the next part (the robot moves to ~5 um).
   std::optional<CarriedEstimate> last_stop_;
+  // The contexts the plans were made from (the first plan's and each re-plan's), kept for the previews
+  // (PlanBasis); a deque, so that the requests' pointers to their layers stay valid.
+  std::deque<PlanningContext> contexts_;
   // verify -> correct
   bool verify_started_ = false;
   Clock::time_point verify_start_;

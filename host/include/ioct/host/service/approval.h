@@ -41,10 +41,12 @@ class Approver {
   /// more than its max_approval_validity_ms). Throws std::invalid_argument otherwise.
   Approver(const ioct::proto::ApprovalKey& key, std::chrono::nanoseconds validity);
 
-  /// Shows `plan` (unsigned) with `verdict` and `stage` to `operator_link`; when the decision approves
-  /// plan->plan_id(), signs `plan` for `robot`'s current scope. `plan` is left unsigned otherwise.
+  /// Shows `plan` (unsigned) with `verdict`, `stage` and `basis` (may be null: PlanPreview::basis) to
+  /// `operator_link`; when the decision approves plan->plan_id(), signs `plan` for `robot`'s current scope.
+  /// `plan` is left unsigned otherwise.
   ApprovalResult Seek(OperatorLink& operator_link, RobotLink& robot, PlanStage stage,
-                      const ioct::host::SafetyVerdict& verdict, ioct::v1::Plan* plan);
+                      const ioct::host::SafetyVerdict& verdict, ioct::v1::Plan* plan,
+                      const PlanBasis* basis = nullptr);
 
   /// Plan ids signed so far.
   const std::set<std::uint64_t>& signed_plan_ids() const { return signed_; }

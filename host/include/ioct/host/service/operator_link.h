@@ -21,6 +21,7 @@
 #include "ioct/host/operator_script.h"
 #include "ioct/host/plan_safety.h"
 #include "ioct/host/refraction.h"
+#include "ioct/host/trajectory_planner.h"
 #include "ioct/host/volume.h"
 #include "ioct/host/workflow.h"
 #include "ioct/v1/motion.pb.h"
@@ -61,12 +62,24 @@ struct TargetDecision {
   std::string reason;                                 ///< kAbort
 };
 
+/// What a plan was made from, for showing it (e.g. in 3D Slicer, igtl_navigation_publisher.h) and for
+/// logs: the planning request (its online registration T_RG, p_R = T_RG * p_G; the layers its refraction
+/// correction used; the needle and the target) and the refraction options. References valid for the call
+/// only.
+struct PlanBasis {
+  const ioct::host::PlanningRequest& request;
+  const ioct::host::RefractionOptions& refraction;
+};
+
 /// What the service shows when it asks for approval. References valid for the call only.
 struct PlanPreview {
   const ioct::v1::Plan& plan;  ///< unsigned; its plan_id is what an approval binds to
   const ioct::host::SafetyVerdict&
       verdict;  ///< the safety checks' verdict on it (or on the plan it is part of)
   PlanStage stage;
+  /// What the plan (or the plan it is part of) was made from; nullptr where there is none (a jog, a
+  /// retraction: straight moves in R).
+  const PlanBasis* basis = nullptr;
 };
 
 /// The surgeon's answer to a PlanPreview.
