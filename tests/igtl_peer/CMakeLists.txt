@@ -1,5 +1,6 @@
 # tests/igtl_peer/: ioct-hostd's 3D Slicer bridge (issue 15, docs/slicer.md) against independent peers over
-# real sockets: OpenIGTLink's own ReceiveClient example, built here from the sources Debian's
+# real sockets (and ioct-demo --igtl's navigations against the Python client): OpenIGTLink's own
+# ReceiveClient example, built here from the sources Debian's
 # openigtlink-examples installs (not copied into this repository), linked to libopenigtlink-dev's library
 # directly (not through UseOpenIGTLink.cmake); and a Python client written from the protocol description
 # (run_igtl_peers.py, /usr/bin/python3 with numpy). Both packages are in tools/debian-packages.txt; without
@@ -13,6 +14,14 @@ endif()
 set(receive_client ${IOCT_IGTL_EXAMPLES_DIR}/Receiver/ReceiveClient.cxx)
 if(NOT IOCT_BUILD_TESTS OR NOT TARGET ioct-hostd)
   return()
+endif()
+# The demo's navigations as 3D Slicer sees them (ioct-demo --igtl; one navigation in air, the separate
+# processes), against the Python client alone: it needs neither libOpenIGTLink nor its examples.
+if(TARGET ioct-demo)
+  add_test(NAME igtl_peer.demo
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/run_demo_igtl.py $<TARGET_FILE:ioct-demo>
+                   ${CMAKE_CURRENT_BINARY_DIR}/demo_work)
+  set_tests_properties(igtl_peer.demo PROPERTIES LABELS "integration" TIMEOUT 900)
 endif()
 if(NOT OpenIGTLink_FOUND OR NOT IOCT_OPENIGTLINK_LIBRARY OR NOT EXISTS ${receive_client})
   set(missing "")

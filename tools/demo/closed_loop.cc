@@ -150,12 +150,24 @@ TrialRecord ClosedLoop::Navigate(const ioct::sim::SceneParameters& scene, Bench*
   record.scene = ioct::sim::SceneKindName(scene.kind);
   record.seed = scene.seed;
   record.target_true_V_um = target_true_V_um;
-  static_cast<ioct::host::service::NavigationRecord&>(record) = session_.Navigate({.microscope = *bench,
-                                                                                   .robot = *bench,
-                                                                                   .operator_link = surgeon,
-                                                                                   .approver = approver_,
-                                                                                   .observer = &scoring},
-                                                                                  "scene " + record.scene);
+  std::optional<ioct::host::service::igtl::IgtlPublishingMicroscope> shown_microscope;
+  std::optional<ioct::host::service::igtl::IgtlPublishingOperatorLink> shown_surgeon;
+  if (igtl_ != nullptr) {
+    shown_microscope.emplace(*bench, *igtl_);
+    shown_surgeon.emplace(surgeon, *igtl_);
+  }
+  ioct::host::service::MicroscopeSource& microscope =
+      shown_microscope ? static_cast<ioct::host::service::MicroscopeSource&>(*shown_microscope) : *bench;
+  ioct::host::service::OperatorLink& operator_link =
+      shown_surgeon ? static_cast<ioct::host::service::OperatorLink&>(*shown_surgeon) : surgeon;
+  static_cast<ioct::host::service::NavigationRecord&>(record) =
+      session_.Navigate({.microscope = microscope,
+                         .robot = *bench,
+                         .operator_link = operator_link,
+                         .approver = approver_,
+                         .observer = &scoring},
+                        "scene " + record.scene);
+  if (igtl_ != nullptr) igtl_->Finish(record);  // reads what the session knew only, never the truth
   if (record.verified && scoring.after_plan_V()) {
     const Eigen::Vector3d& tip_after_plan = *scoring.after_plan_V();
     record.error_um = (tip_after_plan - target_true_V_um).norm();

@@ -26,6 +26,7 @@
 #include "ioct/host/layer_probe.h"
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/service/approval.h"
+#include "ioct/host/service/igtl_navigation_publisher.h"
 #include "ioct/host/service/navigation_options.h"
 #include "ioct/host/service/navigation_record.h"
 #include "ioct/host/service/navigation_session.h"
@@ -120,12 +121,18 @@ class ClosedLoop {
   TipOffsetCalibration CalibrateTipOffset(int volumes, std::uint64_t seed);
   void set_tip_offset_N_um(const Eigen::Vector3d& offset) { session_.set_tip_offset_N_um(offset); }
 
+  /// Shows every navigation in 3D Slicer (ioct-demo --igtl): Navigate() passes the session the bench's
+  /// microscope and the surgeon through `publisher`'s decorators (igtl_navigation_publisher.h), and tells it
+  /// the end. Never the scoring's truth. nullptr: off. `publisher` must outlive the navigations.
+  void set_igtl(ioct::host::service::igtl::IgtlNavigationPublisher* publisher) { igtl_ = publisher; }
+
   const ioct::host::Volume& volume() const { return session_.volume(); }
   const ioct::host::NeedlePoseEstimator& estimator() const { return session_.estimator(); }
 
  private:
   ioct::host::service::NavigationSession session_;
   ioct::host::service::Approver approver_;
+  ioct::host::service::igtl::IgtlNavigationPublisher* igtl_ = nullptr;
 };
 
 /// A straight plan for the operator to approve (host/service/plan_stages.h).

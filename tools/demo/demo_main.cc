@@ -3,11 +3,14 @@
 // (process_bench.h), acts as the host service (pose, planning, the scripted surgeon's approvals), runs the
 // paper's three experiments in simulation and prints their table: robot accuracy (each axis ~500 um, ten
 // times), navigations in air, insertions near the RPE in tissue; with and without one corrective step.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <optional>
@@ -22,6 +25,9 @@
 #include "ioct/hal/command_line.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/registration.h"
+#include "ioct/host/service/igtl_bridge.h"
+#include "ioct/host/service/igtl_navigation_publisher.h"
+#include "ioct/proto/connection.h"
 #include "ioct/sim/tissue_model.h"
 #include "process_bench.h"
 
@@ -58,6 +64,9 @@ constexpr const char* kUsage = R"(usage: ioct-demo [options]
   --run-dir DIR     configurations, truth file and the processes' logs (default ioct-demo-run)
   --render-threads T  threads of the simulated microscope (default 1; the host and controller share the
                     machine)
+  --igtl tcp:HOST:PORT  show the navigations in 3D Slicer: serve OpenIGTLink there (port 0: any free port,
+                    printed) with each volume, pose, target, plan, registration, workflow state and safety
+                    verdict (docs/slicer.md); the simulator's truth is never sent
   --verbose         print every workflow transition
 )";
 
@@ -79,6 +88,7 @@ struct Arguments {
   std::string run_dir = "ioct-demo-run";
   int render_threads = 1;
   bool verbose = false;
+  std::string igtl;  // empty: no OpenIGTLink
 };
 
 Arguments Parse(int argc, char** argv) {
@@ -125,6 +135,11 @@ Arguments Parse(int argc, char** argv) {
       arguments.stop_before_contact = false;
     } else if (flag == "--single-plan") {
       arguments.staged = false;
+    } else if (flag == "--igtl") {
+      arguments.igtl = value();
+      const auto endpoint = ioct::proto::Endpoint::Parse(arguments.igtl);
+      if (!endpoint.ok() || endpoint.value().kind != ioct::proto::Endpoint::Kind::kTcp)
+        throw std::invalid_argument("--igtl " + arguments.igtl + ": expected tcp:HOST:PORT");
     } else if (flag == "--verbose") {
       arguments.verbose = true;
     } else {
@@ -240,6 +255,20 @@ int main(int argc, char** argv) {
     auto uniform = [&](double low, double high) { return low + (high - low) * unit(rng); };
     const auto key = ioct::proto::ApprovalKey::Generate();  // this run's: host and controller share it
 
+    // 3D Slicer (--igtl): the bridge serves from before the bench starts, so a client can connect first.
+    std::unique_ptr<ioct::host::service::igtl::IgtlBridge> igtl_bridge;
+    std::unique_ptr<ioct::host::service::igtl::IgtlNavigationPublisher> igtl;
+    if (!arguments.igtl.empty()) {
+      ioct::host::service::igtl::IgtlBridgeOptions igtl_options;
+      igtl_options.server.endpoint = arguments.igtl;
+      igtl_bridge = std::make_unique<ioct::host::service::igtl::IgtlBridge>(
+          igtl_options, [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); },
+          std::function<void()>{});
+      igtl = std::make_unique<ioct::host::service::igtl::IgtlNavigationPublisher>(igtl_bridge.get());
+      std::printf("OpenIGTLink (3D Slicer) listening on %s\n", igtl_bridge->endpoint().c_str());
+      std::fflush(stdout);
+    }
+
     Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
     std::uint64_t next_plan_id = 1;  // unique over the controller session: it refuses replays
     auto make_loop = [&](bool tissue) {
@@ -262,6 +291,7 @@ int main(int argc, char** argv) {
       options.tip_offset_N_um = tip_offset_N_um;
       ioct::demo::ClosedLoop loop(std::move(estimator), std::move(probe), key, options);
       loop.set_next_plan_id(next_plan_id);
+      loop.set_igtl(igtl.get());
       return loop;
     };
     if (arguments.tip_calibration > 0) {
@@ -486,6 +516,24 @@ int main(int argc, char** argv) {
                   attempts_retried);
     }
     std::printf("Paper timing (RTX 2080Ti): pose 232 ms, planning 188 ms.\n");
+    if (igtl) {
+      std::vector<double> copy_ms = igtl->volume_copy_ms();
+      std::sort(copy_ms.begin(), copy_ms.end());
+      std::printf(
+          "OpenIGTLink: %llu volumes published (volume copy median %.1f ms, max %.1f ms), %llu IMAGEs "
+          "made, %llu replaced before theirs was made, %llu coalesced for slow clients, %llu clients "
+          "dropped\n",
+          static_cast<unsigned long long>(igtl->volumes_published()),
+          copy_ms.empty() ? 0.0 : copy_ms[copy_ms.size() / 2], copy_ms.empty() ? 0.0 : copy_ms.back(),
+          static_cast<unsigned long long>(igtl_bridge->images_sent()),
+          static_cast<unsigned long long>(igtl_bridge->volumes_skipped()),
+          static_cast<unsigned long long>(igtl_bridge->server().images_coalesced()),
+          static_cast<unsigned long long>(igtl_bridge->server().clients_dropped()));
+      std::fflush(stdout);
+      // The last messages reach the clients before the process ends (a slow client: at most 10 s).
+      if (!igtl_bridge->Drain(std::chrono::seconds(10)))
+        std::fprintf(stderr, "ioct-demo: OpenIGTLink: not everything reached the clients within 10 s\n");
+    }
 
     if (!groups.empty() && !arguments.plot.empty()) {
       if (ioct::demo::WriteErrorPlot(groups, "ioct-demo: tip-to-target error (truth, geometric)",
