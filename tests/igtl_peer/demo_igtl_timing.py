@@ -4,7 +4,8 @@
 (igtl_client.py, without checking CRCs), and prints per run the medians of the trials' timing_ms (pose, the
 first volume's estimate; acquire, waiting for the volumes; replan and verify, which acquire and estimate 3
 volumes at rest each) and the demo's OpenIGTLink summary (its volume copies). Not a test: a measurement.
-Usage: demo_igtl_timing.py IOCT_DEMO WORK_DIR [TRIALS]"""
+Usage: demo_igtl_timing.py IOCT_DEMO WORK_DIR [TRIALS [igtl-first]] (igtl-first: the run with --igtl first, to
+tell the order's effect on a shared machine from the bridge's)"""
 import json
 import os
 import re
@@ -60,7 +61,8 @@ def run(demo, work, trials, igtl):
 def main():
     demo, work = os.path.abspath(sys.argv[1]), sys.argv[2]
     trials = int(sys.argv[3]) if len(sys.argv) > 3 else 3
-    for igtl in (False, True):
+    order = (True, False) if len(sys.argv) > 4 and sys.argv[4] == "igtl-first" else (False, True)
+    for igtl in order:
         ok, summary, igtl_line, received = run(demo, os.path.join(work, "igtl" if igtl else "plain"), trials, igtl)
         print(f"{'with --igtl' if igtl else 'without --igtl'}: {ok}/{trials} navigations ok; median ms: " +
               ", ".join(f"{k} {v:.1f}" for k, v in summary.items()))
