@@ -116,8 +116,12 @@ def main():
     sys.stderr.write("".join(stderr_text))
     if demo_process.returncode not in (0, 3):
         failures.append(f"ioct-demo exited with {demo_process.returncode}")
-    if "OpenIGTLink:" not in output or "volumes published" not in output:
+    summary = re.search(r"OpenIGTLink: .* (\d+) clients dropped", output)
+    if not summary:
         failures.append("ioct-demo printed no OpenIGTLink summary")
+    elif int(summary.group(1)) != 0:
+        failures.append(f"ioct-demo dropped {summary.group(1)} client(s) (its log says why: 'igtl: client ... "
+                        "dropped'); the checks below saw only what came before")
 
     # Headers, CRCs and devices.
     for type_name, device, version, _, crc_ok, _ in messages:
@@ -202,7 +206,17 @@ def main():
     results = [m.string() for *_, m in by_device.get(("STRING", "NavigationResult"), [])]
     print("NavigationResult:", results)
     with open(json_path) as f:
-        trial = json.load(f)["trials"][0]
+        attempts = json.load(f)["trials"]
+    # A navigation stopped by a controller fault (a loaded machine) runs again (--fault-retries): each attempt
+    # is a navigation of its own on the wire, from idle; the last one is checked.
+    trial = attempts[-1]
+    if len(attempts) > 1:
+        print(f"note: {len(attempts)} attempts (the earlier ones stopped: "
+              f"{'; '.join(a['failure'] for a in attempts[:-1])}); the last is checked")
+    if "idle" in states:
+        states = states[len(states) - 1 - states[::-1].index("idle"):]
+    if len([s for s in results]) != len(attempts):
+        failures.append(f"{len(results)} NavigationResults for {len(attempts)} navigations")
     if trial["ok"]:
         if not in_order(states, ORDER + ["done"]) or states[-1] != "done":
             failures.append(f"WorkflowState order {states}; expected {ORDER} ... done")

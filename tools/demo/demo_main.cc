@@ -261,6 +261,10 @@ int main(int argc, char** argv) {
     if (!arguments.igtl.empty()) {
       ioct::host::service::igtl::IgtlBridgeOptions igtl_options;
       igtl_options.server.endpoint = arguments.igtl;
+      // A client that takes no byte for this long with data waiting is dropped. The demo shares its machine
+      // with the simulators and the controller (and in CI with other builds): a Slicer or test client on
+      // the same loaded cores can go seconds without being scheduled, so more patience than ioct-hostd's.
+      igtl_options.server.stall_timeout = std::chrono::seconds(10);
       igtl_bridge = std::make_unique<ioct::host::service::igtl::IgtlBridge>(
           igtl_options, [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); },
           std::function<void()>{});
