@@ -171,6 +171,14 @@ TEST_CASE(
   CHECK(commands[1].command.reject_plan().plan_id() == 12);
   CHECK(commands[1].command.reject_plan().reason() == "too deep");
   CHECK(commands[0].command.command_id() != commands[1].command.command_id());
+  // Refused commands are answered as the service loop takes commands: a refused one that arrived after the
+  // two accepted ones is answered by the next TakeCommands, so take for a while more (nothing is accepted).
+  std::vector<IgtlCommand> late;
+  for (int n = 0; n < 200; ++n) {
+    open.TakeCommands(&late);
+    std::this_thread::sleep_for(5ms);
+  }
+  CHECK(late.empty());
   const auto no_id = other.ReceiveFrom("STATUS", "CommandReply");
   REQUIRE(no_id);
   CHECK(StatusOf(*no_id).message.find("needs a plan id") != std::string::npos);
@@ -206,9 +214,12 @@ TEST_CASE("IgtlBridge logs a volume it cannot make an IMAGE of, once, and goes o
   CHECK_FALSE(client.ReceiveFrom("IMAGE", "Volume", 300ms));
   CHECK(bridge.images_sent() == 0);
   const std::lock_guard<std::mutex> lock(mutex);
+  // Volume 2 may replace volume 1 before the IMAGE thread takes it (a volume still waiting is replaced by a
+  // newer one): the one line names whichever came first to that thread.
   int errors = 0;
   for (const std::string& line : lines)
-    if (line.find("igtl: no IMAGE of volume 1: MakeVolumeImage") != std::string::npos &&
+    if ((line.find("igtl: no IMAGE of volume 1: MakeVolumeImage") != std::string::npos ||
+         line.find("igtl: no IMAGE of volume 2: MakeVolumeImage") != std::string::npos) &&
         line.find("accepted: 1 to 65535 voxels") != std::string::npos)
       ++errors;
   CHECK(errors == 1);
