@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -10,7 +11,6 @@
 #include <thread>
 
 #include "demo_setup.h"
-#include "ioct/host/trajectory_planner.h"
 #include "ioct/sim/scene_json.h"
 
 namespace ioct::demo {
@@ -28,15 +28,6 @@ void WriteFile(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::trunc);
   out << text;
   if (!out) throw std::runtime_error("ProcessBench: cannot write " + path);
-}
-
-std::string Faults(const ioct::v1::ControllerState& state) {
-  std::string text;
-  for (const auto& fault : state.faults()) {
-    text += (text.empty() ? "" : "; ") + fault.code() + " (node " + std::to_string(fault.node_id()) +
-            "): " + fault.message();
-  }
-  return text;
 }
 
 }  // namespace
@@ -158,7 +149,14 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options, const ioct::proto
   if (!controller_->WaitForLog("listening on", milliseconds(20000))) {
     throw std::runtime_error("ProcessBench: ioct-controller did not start" + Tail(*controller_));
   }
-  controller_endpoint_ = "tcp:127.0.0.1:" + std::to_string(controller_port);
+  ioct::host::service::ControllerRobotLinkOptions robot_options;
+  robot_options.client.endpoint = "tcp:127.0.0.1:" + std::to_string(controller_port);
+  robot_options.client.name = "ioct-demo host service";
+  robot_options.client.connect_timeout = milliseconds(5000);
+  robot_options.motion_timeout = options_.motion_timeout;
+  // The drives redraw their unseen error once at rest; the truth file is rewritten at 100 Hz.
+  robot_options.settle = milliseconds(100);
+  robot_ = std::make_unique<ioct::host::service::ControllerRobotLink>(robot_options);
   ConnectToController();
   WaitUntilEnabled();
   ioct::host::MicroscopeReceiverOptions receiver_options;
@@ -169,36 +167,32 @@ ProcessBench::ProcessBench(const ProcessBenchOptions& options, const ioct::proto
     throw std::runtime_error("ProcessBench: cannot listen for the microscope: " +
                              listening.status().ToString());
   }
-  receiver_ = std::move(listening.value());
+  microscope_source_ = std::make_unique<ioct::host::service::ReceiverMicroscopeSource>(
+      std::move(listening.value()), options_.acquire_timeout,
+      [this] { return std::max(scene_start_, robot_->last_motion_end()); });
   // The truth file appears with the drive simulator's first write.
   for (int n = 0; n < 200 && ::access(truth_file_.c_str(), R_OK) != 0; ++n)
     std::this_thread::sleep_for(milliseconds(10));
 }
 
 void ProcessBench::ConnectToController() {
-  if (client_) {
+  if (robot_->client()) {
     // The controller serves one host at a time: wait until it has seen the old session end.
     const std::size_t mark = controller_->log_size();
-    client_.reset();
+    robot_->Disconnect();
     if (!controller_->WaitForLog("disconnected", milliseconds(5000), mark)) {
       throw std::runtime_error("ProcessBench: the controller did not end the old host session" +
                                Tail(*controller_));
     }
   }
-  ioct::host::ControllerClientOptions client_options;
-  client_options.endpoint = controller_endpoint_;
-  client_options.name = "ioct-demo host service";
-  client_options.connect_timeout = milliseconds(5000);
-  auto connected = ioct::host::ControllerClient::Connect(client_options);
-  if (!connected.ok()) {
-    throw std::runtime_error("ProcessBench: cannot connect to ioct-controller: " +
-                             connected.status().ToString() + Tail(*controller_));
+  if (const ioct::proto::LinkStatus connected = robot_->Connect(); !connected.ok()) {
+    throw std::runtime_error("ProcessBench: cannot connect to ioct-controller: " + connected.ToString() +
+                             Tail(*controller_));
   }
-  client_ = std::move(connected.value());
 }
 
 void ProcessBench::WaitUntilEnabled() {
-  const ioct::proto::LinkStatus enabled = client_->WaitForState(
+  const ioct::proto::LinkStatus enabled = robot_->client()->WaitForState(
       [](const ioct::v1::ControllerState& s) {
         return s.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && s.faults_size() == 0;
       },
@@ -212,19 +206,21 @@ void ProcessBench::WaitUntilEnabled() {
 std::string ProcessBench::AcknowledgeFaults() {
   const ioct::v1::ControllerState state = LatestState();
   if (state.operating_state() == ioct::v1::OPERATING_STATE_ENABLED && state.faults_size() == 0) return "";
-  const std::string faults = state.faults_size() > 0 ? Faults(state) : "controller not enabled";
+  const std::string faults =
+      state.faults_size() > 0 ? ioct::host::service::DescribeFaults(state) : "controller not enabled";
   // A new session resets nothing (docs/safety.md): reconnect only when the link itself is gone, then
   // reset deliberately, signed with the approval key.
-  if (!client_->link_status().ok()) ConnectToController();
-  if (!client_->latest_state()) {
-    (void)client_->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 0, milliseconds(5000));
+  if (!robot_->link_status().ok()) ConnectToController();
+  const auto client = robot_->client();
+  if (!client->latest_state()) {
+    (void)client->WaitForState([](const ioct::v1::ControllerState&) { return true; }, 0, milliseconds(5000));
   }
   // The controller refuses a reset while the cause persists (e.g. the safety I/O still silent): the
   // operator waits and tries again, for up to 10 s.
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
   for (;;) {
-    const ioct::proto::LinkStatus reset = client_->ResetFaults(
-        key_, "demo operator acknowledged: " + faults, milliseconds(5000));
+    const ioct::proto::LinkStatus reset =
+        client->ResetFaults(key_, "demo operator acknowledged: " + faults, milliseconds(5000));
     if (reset.ok()) break;
     if (std::chrono::steady_clock::now() > give_up) {
       throw std::runtime_error("ProcessBench: the fault reset failed for 10 s: " + reset.ToString() +
@@ -238,7 +234,7 @@ std::string ProcessBench::AcknowledgeFaults() {
 
 ProcessBench::~ProcessBench() {
   if (microscope_) (void)microscope_->Stop();
-  client_.reset();
+  robot_.reset();
   if (controller_) (void)controller_->Stop();
   if (drives_) (void)drives_->Stop();
   if (io_) (void)io_->Stop();
@@ -258,12 +254,13 @@ void ProcessBench::ShowScene(const ioct::sim::SceneParameters& scene, const ioct
   // Niced: the renderer must not starve the drives and the controller of the CPU.
   microscope_ = std::make_unique<ioct::tools::ChildProcess>(
       "/usr/bin/nice",
-      std::vector<std::string>{
-          "-n", "10", options_.bin_dir + "/ioct-sim", "microscope", "--endpoint", receiver_->endpoint(),
-          "--scene-file", scene_file, "--mount-file", mount_file, "--truth-file", truth_file_, "--threads",
-          std::to_string(options_.render_threads), "--rate-hz", std::to_string(options_.bscan_rate_hz)},
+      std::vector<std::string>{"-n", "10", options_.bin_dir + "/ioct-sim", "microscope", "--endpoint",
+                               microscope_source_->receiver().endpoint(), "--scene-file", scene_file,
+                               "--mount-file", mount_file, "--truth-file", truth_file_, "--threads",
+                               std::to_string(options_.render_threads), "--rate-hz",
+                               std::to_string(options_.bscan_rate_hz)},
       dir + "/microscope_" + std::to_string(scenes_) + ".log");
-  last_motion_end_ = Clock::now();  // volumes of an earlier scene are not this one's
+  scene_start_ = Clock::now();  // volumes of an earlier scene are not this one's
 }
 
 bool ProcessBench::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
@@ -272,68 +269,30 @@ bool ProcessBench::Acquire(ioct::host::Volume* volume, ioct::host::AxialProjecti
     *why = "no scene shown (ShowScene first)";
     return false;
   }
-  ioct::host::AssembledVolumeInfo info;
-  const ioct::proto::LinkStatus got =
-      receiver_->WaitForVolume(last_motion_end_, options_.acquire_timeout, volume, projection, &info);
-  if (!got.ok()) {
-    *why = "microscope: " + got.ToString() + (microscope_->running() ? "" : " (ioct-sim exited)") +
-           Tail(*microscope_);
+  if (!microscope_source_->Acquire(volume, projection, why)) {
+    *why += (microscope_->running() ? "" : " (ioct-sim exited)") + Tail(*microscope_);
     return false;
   }
   return true;
 }
 
-const ioct::v1::ControllerState ProcessBench::LatestState() const {
-  return client_->latest_state().value_or(ioct::v1::ControllerState());
-}
+const ioct::v1::ControllerState ProcessBench::LatestState() const { return robot_->LatestState(); }
 
-Eigen::Vector3d ProcessBench::MeasuredTip_R() {
-  return ioct::host::FromPoint3Um(LatestState().measured_cp_r_um());
-}
+Eigen::Vector3d ProcessBench::MeasuredTip_R() { return robot_->MeasuredTip_R(); }
 
 ioct::proto::ApprovalScope ProcessBench::ApprovalScopeFor(std::chrono::nanoseconds validity) {
-  return ioct::proto::ScopeFromState(LatestState(), validity);
+  return robot_->ApprovalScopeFor(validity);
 }
 
 ExecutionResult ProcessBench::Execute(const ioct::v1::Plan& plan) {
-  ExecutionResult result;
-  const std::uint64_t completed_before = LatestState().plans_completed();
-  const auto start = Clock::now();
-  if (const ioct::proto::LinkStatus sent = client_->SendPlan(plan); !sent.ok()) {
-    result.message = "sending the plan: " + sent.ToString();
-    return result;
-  }
-  const ioct::proto::LinkStatus done = client_->WaitForState(
-      [&](const ioct::v1::ControllerState& s) {
-        return (s.plans_completed() > completed_before && !s.is_busy()) ||
-               s.operating_state() == ioct::v1::OPERATING_STATE_FAULT || s.faults_size() > 0;
-      },
-      plan.plan_id(), options_.motion_timeout);
-  result.motion_time_s = std::chrono::duration<double>(Clock::now() - start).count();
-  const ioct::v1::ControllerState state = LatestState();
-  if (!done.ok()) {
-    result.message = "controller: " + done.ToString();
-    // A Reject (kInvalid) means the plan never ran; a timeout or a lost link leaves it perhaps running.
-    result.may_be_moving = done.code() != ioct::proto::LinkCode::kInvalid;
-    return result;
-  }
-  if (state.faults_size() > 0 || state.plans_completed() <= completed_before) {
-    result.message = "controller stopped the motion: " + Faults(state) + Tail(*controller_);
-    return result;
-  }
-  // The drives redraw their unseen error once at rest; the truth file is rewritten at 100 Hz.
-  std::this_thread::sleep_for(milliseconds(100));
-  last_motion_end_ = Clock::now();
-  result.ok = true;
+  ExecutionResult result = robot_->Execute(plan);
+  if (!result.ok && result.message.rfind("controller stopped the motion", 0) == 0)
+    result.message += Tail(*controller_);
   return result;
 }
 
 ioct::host::service::AbortStatus ProcessBench::Abort(const std::string& reason) {
-  ioct::host::service::AbortStatus status;
-  const ioct::proto::LinkStatus sent = client_->SendAbort(reason);
-  status.sent = sent.ok();
-  if (!sent.ok()) status.message = "sending the Abort to the controller: " + sent.ToString();
-  return status;
+  return robot_->Abort(reason);
 }
 
 Eigen::Vector3d ProcessBench::TrueTip_R() {

@@ -4,8 +4,9 @@
 /// file of the true joint positions), ioct-modbus-sim (foot pedal and dead-man switch), ioct-controller
 /// (CAN master, plan acceptance with the approval token, trajectory execution) and, per scene, ioct-sim
 /// microscope (images the needle where the truth file says the robot is and streams the B-scans). The host
-/// side here is the service's: a ControllerClient over TCP and a MicroscopeReceiver that assembles the
-/// B-scan stream. Only the scoring reads the truth file.
+/// side here is the service's real devices: a ControllerRobotLink (the controller client over TCP) and a
+/// ReceiverMicroscopeSource (the receiver that assembles the B-scan stream), as ioct-hostd uses them.
+/// Only the scoring reads the truth file.
 ///
 /// Frames and units: R = robot base = the joints' axes (x, y, z; um); V = the simulator's volume frame.
 
@@ -16,8 +17,8 @@
 #include <string>
 
 #include "bench.h"
-#include "ioct/host/controller_client.h"
-#include "ioct/host/microscope_receiver.h"
+#include "ioct/host/service/controller_robot_link.h"
+#include "ioct/host/service/receiver_microscope_source.h"
 #include "ioct/sim/robot_microscope.h"
 #include "ioct/sim/scene_parameters.h"
 #include "ioct/tools/child_process.h"
@@ -58,12 +59,11 @@ class ProcessBench : public Bench {
   bool Acquire(ioct::host::Volume* volume, ioct::host::AxialProjection* projection,
                std::string* why) override;
   Eigen::Vector3d MeasuredTip_R() override;
-  /// From the controller's latest ControllerState (its approval_nonce and controller_time_ns).
+  /// ControllerRobotLink::ApprovalScopeFor.
   ioct::proto::ApprovalScope ApprovalScopeFor(std::chrono::nanoseconds validity) override;
-  /// Sends the plan and waits for its end (or a fault, a Reject, the motion timeout). may_be_moving on a
-  /// timeout or a lost link after the plan was sent.
+  /// ControllerRobotLink::Execute (a stop by the controller adds the tail of its log).
   ExecutionResult Execute(const ioct::v1::Plan& plan) override;
-  /// ControllerClient::SendAbort.
+  /// ControllerRobotLink::Abort.
   ioct::host::service::AbortStatus Abort(const std::string& reason) override;
   Eigen::Vector3d TrueTip_R() override;
   Eigen::Vector3d TrueTip_V() override { return mount_.X_VR * TrueTip_R(); }
@@ -92,11 +92,10 @@ class ProcessBench : public Bench {
   std::unique_ptr<ioct::tools::ChildProcess> io_;
   std::unique_ptr<ioct::tools::ChildProcess> controller_;
   std::unique_ptr<ioct::tools::ChildProcess> microscope_;
-  std::unique_ptr<ioct::host::ControllerClient> client_;
-  std::unique_ptr<ioct::host::MicroscopeReceiver> receiver_;
+  std::unique_ptr<ioct::host::service::ControllerRobotLink> robot_;
+  std::unique_ptr<ioct::host::service::ReceiverMicroscopeSource> microscope_source_;
   ioct::sim::NeedleMount mount_;
-  std::string controller_endpoint_;
-  std::chrono::steady_clock::time_point last_motion_end_{};
+  std::chrono::steady_clock::time_point scene_start_{};  ///< volumes of an earlier scene are not this one's
   int scenes_ = 0;
 };
 
