@@ -5,7 +5,10 @@
 #include <exception>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 #include <vector>
+
+#include "ioct/host/service/operator_server.h"
 
 namespace ioct::host::service {
 namespace {
@@ -161,6 +164,53 @@ bool VolumePointFromBScanPixel(const ImageSnapshot& snapshot, const ioct::v1::BS
       snapshot.bscan_start_xy_um + full_column * snapshot.bscan_column_pitch_um * snapshot.bscan_direction_xy;
   *p_V_um = {xy.x(), xy.y(), full_row * snapshot.bscan_row_pitch_um};
   return true;
+}
+
+bool TargetFromSelection(const ioct::v1::SelectTarget& select, const ioct::host::VolumeGeometry& geometry,
+                         const ImageSnapshot* snapshot, Eigen::Vector3d* p_V_um, std::string* why) {
+  if (select.has_target_v_um()) {
+    *p_V_um = {select.target_v_um().x_um(), select.target_v_um().y_um(), select.target_v_um().z_um()};
+    const Eigen::Vector3d extent_um((geometry.ascan_count - 1) * geometry.spacing_x_um,
+                                    (geometry.bscan_count - 1) * geometry.spacing_y_um,
+                                    (geometry.samples_per_ascan - 1) * geometry.spacing_z_um);
+    if (!p_V_um->allFinite() || (p_V_um->array() < 0.0).any() ||
+        (p_V_um->array() > extent_um.array()).any()) {
+      std::ostringstream out;
+      out << "target (" << p_V_um->x() << ", " << p_V_um->y() << ", " << p_V_um->z()
+          << ") um is outside the volume; accepted: [0, " << extent_um.x() << "] x [0, " << extent_um.y()
+          << "] x [0, " << extent_um.z() << "] um in V";
+      *why = out.str();
+      return false;
+    }
+    return true;
+  }
+  if (select.has_bscan_pixel()) {
+    if (snapshot == nullptr) {
+      *why = "no virtual B-scan has been shown yet; accepted: target_V_um";
+      return false;
+    }
+    return VolumePointFromBScanPixel(*snapshot, select.bscan_pixel(), p_V_um, why);
+  }
+  *why = "select_target without target_V_um or bscan_pixel";
+  return false;
+}
+
+ioct::v1::CommandReply ImageReply(std::uint64_t id, const ImageSnapshot* snapshot,
+                                  const ioct::v1::ImageRequest& request) {
+  ioct::v1::CommandReply reply = MakeReply(id, ioct::v1::COMMAND_OUTCOME_DONE, "");
+  std::string why;
+  const ImageSnapshot none;
+  if (!MakeOperatorImage(snapshot != nullptr ? *snapshot : none, request, reply.mutable_image(), &why)) {
+    const bool invalid = request.max_width_px() > kMaxOperatorImageWidthPx ||
+                         (request.kind() != ioct::v1::IMAGE_KIND_AXIAL_PROJECTION &&
+                          request.kind() != ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN);
+    return MakeReply(id, invalid ? ioct::v1::COMMAND_OUTCOME_INVALID : ioct::v1::COMMAND_OUTCOME_UNAVAILABLE,
+                     why);
+  }
+  reply.set_message("volume " + std::to_string(reply.image().volume_id()) + ", " +
+                    std::to_string(reply.image().width_px()) + " x " +
+                    std::to_string(reply.image().height_px()) + " px");
+  return reply;
 }
 
 }  // namespace ioct::host::service

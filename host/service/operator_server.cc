@@ -138,6 +138,11 @@ int OperatorServer::client_count() const {
   return client_count_;
 }
 
+bool OperatorServer::client_connected(std::uint64_t client_id) const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  return connected_ids_.count(client_id) > 0;
+}
+
 std::uint64_t OperatorServer::clients_dropped() const {
   const std::lock_guard<std::mutex> lock(mutex_);
   return clients_dropped_;
@@ -166,9 +171,11 @@ void OperatorServer::AcceptPending() {
     auto client = std::make_unique<Client>(
         Client{listening_->next_client_id++, std::move(connection), false, Clock::now(), 0, {}});
     Log("operator: client " + std::to_string(client->id) + " connected from " + peer);
+    const std::uint64_t id = client->id;
     listening_->clients.push_back(std::move(client));
     const std::lock_guard<std::mutex> lock(mutex_);
     ++client_count_;
+    connected_ids_.insert(id);
   }
 }
 
@@ -241,9 +248,11 @@ void OperatorServer::Drop(std::size_t n, const std::string& why, bool counted) {
   auto& clients = listening_->clients;
   Log("operator: client " + std::to_string(clients[n]->id) + " (" + clients[n]->connection.peer() + ") " +
       (counted ? "dropped: " : "left: ") + why);
+  const std::uint64_t id = clients[n]->id;
   clients.erase(clients.begin() + static_cast<std::ptrdiff_t>(n));
   const std::lock_guard<std::mutex> lock(mutex_);
   --client_count_;
+  connected_ids_.erase(id);
   if (counted) ++clients_dropped_;
 }
 
@@ -313,7 +322,42 @@ void OperatorServer::Run() {
   }
   const std::lock_guard<std::mutex> lock(mutex_);
   client_count_ = 0;
+  connected_ids_.clear();
   clients.clear();
+}
+
+ioct::v1::CommandReply MakeReply(std::uint64_t id, ioct::v1::CommandOutcome outcome,
+                                 const std::string& message) {
+  ioct::v1::CommandReply reply;
+  reply.set_command_id(id);
+  reply.set_ok(outcome == ioct::v1::COMMAND_OUTCOME_DONE);
+  reply.set_outcome(outcome);
+  reply.set_message(message);
+  return reply;
+}
+
+std::string CommandName(const ioct::v1::OperatorCommand& command) {
+  using Body = ioct::v1::OperatorCommand::BodyCase;
+  switch (command.body_case()) {
+    case Body::kSelectTarget:
+      return "select_target";
+    case Body::kApprovePlan:
+      return "approve_plan " + std::to_string(command.approve_plan().plan_id());
+    case Body::kRejectPlan:
+      return "reject_plan " + std::to_string(command.reject_plan().plan_id());
+    case Body::kAbort:
+      return "abort";
+    case Body::kCalibrate:
+      return "calibrate";
+    case Body::kRetract:
+      return "retract";
+    case Body::kImage:
+      return "image";
+    case Body::kStartNavigation:
+      return "start_navigation";
+    default:
+      return "empty";
+  }
 }
 
 }  // namespace ioct::host::service

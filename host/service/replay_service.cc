@@ -4,6 +4,8 @@
 #include <sstream>
 #include <utility>
 
+#include "ioct/host/service/operator_server.h"
+
 namespace ioct::host::service {
 namespace {
 
@@ -17,38 +19,6 @@ void SetPoint(const Eigen::Vector3d& p, ioct::v1::Point3Um* point) {
   point->set_x_um(p.x());
   point->set_y_um(p.y());
   point->set_z_um(p.z());
-}
-
-ioct::v1::CommandReply Outcome(std::uint64_t id, ioct::v1::CommandOutcome outcome,
-                               const std::string& message) {
-  ioct::v1::CommandReply reply;
-  reply.set_command_id(id);
-  reply.set_ok(outcome == ioct::v1::COMMAND_OUTCOME_DONE);
-  reply.set_outcome(outcome);
-  reply.set_message(message);
-  return reply;
-}
-
-std::string BodyName(const ioct::v1::OperatorCommand& command) {
-  using Body = ioct::v1::OperatorCommand::BodyCase;
-  switch (command.body_case()) {
-    case Body::kSelectTarget:
-      return "select_target";
-    case Body::kApprovePlan:
-      return "approve_plan " + std::to_string(command.approve_plan().plan_id());
-    case Body::kRejectPlan:
-      return "reject_plan " + std::to_string(command.reject_plan().plan_id());
-    case Body::kAbort:
-      return "abort";
-    case Body::kCalibrate:
-      return "calibrate";
-    case Body::kRetract:
-      return "retract";
-    case Body::kImage:
-      return "image";
-    default:
-      return "empty";
-  }
 }
 
 }  // namespace
@@ -117,8 +87,8 @@ ReplayService::ReplayService(const std::string& replay_path, std::optional<std::
   controller->set_connected(false);
   controller->set_message(controller_endpoint_
                               ? "controller " + *controller_endpoint_ +
-                                    " configured, but this ioct-hostd has no navigation session "
-                                    "to drive it: not connected"
+                                    " configured, but a replay drives no controller (the live mode "
+                                    "does: microscope.endpoint): not connected"
                               : "no controller configured (replay)");
   ioct::v1::ClockOffset* offset = state_.mutable_clock_offset();
   offset->set_known(false);
@@ -173,7 +143,7 @@ ioct::v1::CommandReply ReplayService::Handle(const ioct::v1::OperatorCommand& co
   using Body = ioct::v1::OperatorCommand::BodyCase;
   ioct::v1::CommandReply reply;
   if (id == 0) {
-    reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, "command_id 0: accepted ids are > 0");
+    reply = MakeReply(id, ioct::v1::COMMAND_OUTCOME_INVALID, "command_id 0: accepted ids are > 0");
   } else {
     switch (command.body_case()) {
       case Body::kImage:
@@ -188,19 +158,20 @@ ioct::v1::CommandReply ReplayService::Handle(const ioct::v1::OperatorCommand& co
       case Body::kApprovePlan:
       case Body::kCalibrate:
       case Body::kRetract:
-        reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_REFUSED, MotionRefusal());
+      case Body::kStartNavigation:
+        reply = MakeReply(id, ioct::v1::COMMAND_OUTCOME_REFUSED, MotionRefusal());
         break;
       case Body::kRejectPlan:
-        reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_REFUSED,
-                        "no plan " + std::to_string(command.reject_plan().plan_id()) +
-                            " is waiting for approval (no plans without a controller)");
+        reply = MakeReply(id, ioct::v1::COMMAND_OUTCOME_REFUSED,
+                          "no plan " + std::to_string(command.reject_plan().plan_id()) +
+                              " is waiting for approval (no plans without a controller)");
         break;
       default:
-        reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, "command without a body");
+        reply = MakeReply(id, ioct::v1::COMMAND_OUTCOME_INVALID, "command without a body");
     }
   }
   if (command.body_case() != Body::kImage || !reply.ok()) {
-    Log("command " + std::to_string(id) + " from " + peer + " (" + BodyName(command) +
+    Log("command " + std::to_string(id) + " from " + peer + " (" + CommandName(command) +
         "): " + (reply.ok() ? "done" : "not done") + ": " + reply.message());
   }
   return reply;
@@ -211,72 +182,44 @@ std::string ReplayService::MotionRefusal() const {
     return "refused: no controller is configured (controller.endpoint), so nothing can move; ioct-hostd is "
            "serving a replay";
   return "refused: controller " + *controller_endpoint_ +
-         " is configured, but this ioct-hostd has no navigation session to drive it yet";
+         " is configured, but a replay drives no controller (the live mode does: microscope.endpoint "
+         "with controller.endpoint)";
 }
 
 ioct::v1::CommandReply ReplayService::Image(std::uint64_t id, const ioct::v1::ImageRequest& request) const {
-  ioct::v1::CommandReply reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE, "");
-  std::string why;
-  const ImageSnapshot none;
-  if (!MakeOperatorImage(images_ ? *images_ : none, request, reply.mutable_image(), &why)) {
-    const bool invalid = request.max_width_px() > kMaxOperatorImageWidthPx ||
-                         (request.kind() != ioct::v1::IMAGE_KIND_AXIAL_PROJECTION &&
-                          request.kind() != ioct::v1::IMAGE_KIND_VIRTUAL_BSCAN);
-    return Outcome(id, invalid ? ioct::v1::COMMAND_OUTCOME_INVALID : ioct::v1::COMMAND_OUTCOME_UNAVAILABLE,
-                   why);
-  }
-  reply.set_message("volume " + std::to_string(reply.image().volume_id()) + ", " +
-                    std::to_string(reply.image().width_px()) + " x " +
-                    std::to_string(reply.image().height_px()) + " px");
-  return reply;
+  return ImageReply(id, images_.get(), request);
 }
 
 ioct::v1::CommandReply ReplayService::SelectTarget(std::uint64_t id, const ioct::v1::SelectTarget& select,
                                                    bool* changed) {
   if (workflow_.state() != ioct::host::WorkflowState::kWaitForTarget)
-    return Outcome(id, ioct::v1::COMMAND_OUTCOME_REFUSED,
-                   std::string("no target can be picked in workflow state ") +
-                       ioct::host::WorkflowStateName(workflow_.state()) + " (a needle pose comes first)");
+    return MakeReply(id, ioct::v1::COMMAND_OUTCOME_REFUSED,
+                     std::string("no target can be picked in workflow state ") +
+                         ioct::host::WorkflowStateName(workflow_.state()) + " (a needle pose comes first)");
   Eigen::Vector3d p_V_um;
-  if (select.has_target_v_um()) {
-    p_V_um = {select.target_v_um().x_um(), select.target_v_um().y_um(), select.target_v_um().z_um()};
-    const Eigen::Vector3d extent_um((geometry_.ascan_count - 1) * geometry_.spacing_x_um,
-                                    (geometry_.bscan_count - 1) * geometry_.spacing_y_um,
-                                    (geometry_.samples_per_ascan - 1) * geometry_.spacing_z_um);
-    if (!p_V_um.allFinite() || (p_V_um.array() < 0.0).any() || (p_V_um.array() > extent_um.array()).any()) {
-      std::ostringstream out;
-      out << "target (" << p_V_um.x() << ", " << p_V_um.y() << ", " << p_V_um.z()
-          << ") um is outside the volume; accepted: [0, " << extent_um.x() << "] x [0, " << extent_um.y()
-          << "] x [0, " << extent_um.z() << "] um in V";
-      return Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, out.str());
-    }
-  } else if (select.has_bscan_pixel()) {
-    std::string why;
-    if (!VolumePointFromBScanPixel(*images_, select.bscan_pixel(), &p_V_um, &why))
-      return Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, why);
-  } else {
-    return Outcome(id, ioct::v1::COMMAND_OUTCOME_INVALID, "select_target without target_V_um or bscan_pixel");
-  }
+  std::string why;
+  if (!TargetFromSelection(select, geometry_, images_.get(), &p_V_um, &why))
+    return MakeReply(id, ioct::v1::COMMAND_OUTCOME_INVALID, why);
   state_.set_has_target(true);
   SetPoint(p_V_um, state_.mutable_target_v_um());
   *changed = true;
   std::ostringstream out;
   out << "target (" << p_V_um.x() << ", " << p_V_um.y() << ", " << p_V_um.z()
       << ") um in V recorded; no plan: without a controller the volume is not registered to a robot";
-  ioct::v1::CommandReply reply = Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE, out.str());
+  ioct::v1::CommandReply reply = MakeReply(id, ioct::v1::COMMAND_OUTCOME_DONE, out.str());
   SetPoint(p_V_um, reply.mutable_target_v_um());
   return reply;
 }
 
 ioct::v1::CommandReply ReplayService::Abort(std::uint64_t id, const std::string& reason, bool* changed) {
   if (workflow_.state() == ioct::host::WorkflowState::kAborted)
-    return Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE, "already aborted");
+    return MakeReply(id, ioct::v1::COMMAND_OUTCOME_DONE, "already aborted");
   (void)workflow_.Handle(ioct::host::WorkflowEvent::kAbort, 0, "operator: " + reason);
   state_.set_has_target(false);
   state_.clear_target_v_um();
   *changed = true;
-  return Outcome(id, ioct::v1::COMMAND_OUTCOME_DONE,
-                 "aborted (" + reason + "); no motion was in progress: no controller is driven");
+  return MakeReply(id, ioct::v1::COMMAND_OUTCOME_DONE,
+                   "aborted (" + reason + "); no motion was in progress: no controller is driven");
 }
 
 }  // namespace ioct::host::service

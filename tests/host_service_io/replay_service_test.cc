@@ -73,8 +73,7 @@ TEST_CASE(
   approve.mutable_approve_plan()->set_plan_id(1);
   const ioct::v1::CommandReply reply = with_controller.Handle(approve, "tcp:client", &changed);
   CHECK(reply.outcome() == ioct::v1::COMMAND_OUTCOME_REFUSED);
-  CHECK(reply.message().find(
-            "tcp:10.0.0.2:7301 is configured, but this ioct-hostd has no navigation session") !=
+  CHECK(reply.message().find("tcp:10.0.0.2:7301 is configured, but a replay drives no controller") !=
         std::string::npos);
   CHECK(with_controller.NextState(1).controller().configured());
 }

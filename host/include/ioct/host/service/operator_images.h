@@ -14,6 +14,7 @@
 #include <string>
 
 #include "ioct/host/needle_pose.h"
+#include "ioct/host/volume.h"
 #include "ioct/v1/operator.pb.h"
 
 namespace ioct::host::service {
@@ -56,5 +57,20 @@ inline constexpr std::uint32_t kMaxOperatorImageWidthPx = 4096;
 /// makes for it, non-finite coordinates, or a position outside the image.
 [[nodiscard]] bool VolumePointFromBScanPixel(const ImageSnapshot& snapshot, const ioct::v1::BScanPixel& pixel,
                                              Eigen::Vector3d* p_V_um, std::string* why);
+
+/// The answer to an ImageRequest command `id` from `snapshot` (null: no volume yet): the image, or
+/// COMMAND_OUTCOME_INVALID for a request no snapshot could answer (unknown kind, too wide), or
+/// COMMAND_OUTCOME_UNAVAILABLE with the reason (no volume yet, no virtual B-scan for it).
+ioct::v1::CommandReply ImageReply(std::uint64_t id, const ImageSnapshot* snapshot,
+                                  const ioct::v1::ImageRequest& request);
+
+/// The point in V (um, optical depth) that an operator's SelectTarget names: target_V_um, which must lie
+/// inside a volume of `geometry`, or a pixel of a virtual B-scan made from `snapshot`
+/// (VolumePointFromBScanPixel; `snapshot` may be null: then no pixel is accepted). Returns false with `why`
+/// (what was wrong and what is accepted) otherwise; the command is then malformed (COMMAND_OUTCOME_INVALID).
+[[nodiscard]] bool TargetFromSelection(const ioct::v1::SelectTarget& select,
+                                       const ioct::host::VolumeGeometry& geometry,
+                                       const ImageSnapshot* snapshot, Eigen::Vector3d* p_V_um,
+                                       std::string* why);
 
 }  // namespace ioct::host::service

@@ -20,6 +20,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -45,6 +46,12 @@ struct ReceivedCommand {
   std::string peer;             ///< the client's address, for logs
   ioct::v1::OperatorCommand command;
 };
+
+/// A reply to command `id`: ok when `outcome` is COMMAND_OUTCOME_DONE.
+ioct::v1::CommandReply MakeReply(std::uint64_t id, ioct::v1::CommandOutcome outcome,
+                                 const std::string& message);
+/// The command's name for logs: "select_target", "approve_plan 7", "abort", ..., "empty" without a body.
+std::string CommandName(const ioct::v1::OperatorCommand& command);
 
 /// The operator endpoint's server.
 class OperatorServer {
@@ -78,6 +85,8 @@ class OperatorServer {
 
   /// Clients connected now (Hello done or not). Thread-safe.
   int client_count() const;
+  /// Whether client `client_id` (ReceivedCommand::client_id) is still connected. Thread-safe.
+  bool client_connected(std::uint64_t client_id) const;
   /// Clients dropped so far for bad bytes, a bad Hello or not reading. Thread-safe.
   std::uint64_t clients_dropped() const;
 
@@ -110,6 +119,7 @@ class OperatorServer {
   // Replies waiting for the server thread, by client id.
   std::vector<std::pair<std::uint64_t, ioct::v1::HostToOperator>> outgoing_replies_;
   int client_count_ = 0;
+  std::set<std::uint64_t> connected_ids_;
   std::uint64_t clients_dropped_ = 0;
 
   std::thread thread_;
