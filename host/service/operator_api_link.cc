@@ -124,6 +124,8 @@ void OperatorApiLink::Reset() {
     waiting_ = Waiting::kNothing;
     target_V_um_.reset();
     plan_.reset();
+    has_pose_ = false;  // the state shows this navigation's pose only, once it asks for a target
+    workflow_state_ = ioct::host::WorkflowState::kIdle;
   }
   Changed();
 }
@@ -134,6 +136,9 @@ void OperatorApiLink::FillState(ioct::v1::ServiceState* state) const {
   if (has_pose_) {
     *state->mutable_volume() = volume_;
     *state->mutable_pose() = pose_;
+  } else {
+    state->clear_volume();
+    state->clear_pose();
   }
   state->set_has_target(target_V_um_.has_value());
   if (target_V_um_) {
@@ -173,19 +178,10 @@ TargetDecision OperatorApiLink::PickTarget(const TargetView& view) {
   TargetDecision decision;
   {
     std::unique_lock<std::mutex> lock(mutex_);
-    const ioct::host::VolumeGeometry& g = view.volume.geometry();
-    volume_.Clear();
-    volume_.set_volume_id(volume_id);
-    volume_.set_source(options_.source);
-    volume_.set_ascan_count(static_cast<std::uint32_t>(g.ascan_count));
-    volume_.set_bscan_count(static_cast<std::uint32_t>(g.bscan_count));
-    volume_.set_samples_per_ascan(static_cast<std::uint32_t>(g.samples_per_ascan));
-    volume_.set_spacing_x_um(g.spacing_x_um);
-    volume_.set_spacing_y_um(g.spacing_y_um);
-    volume_.set_spacing_z_um(g.spacing_z_um);
+    volume_ = VolumeInfoMessage(view.volume, volume_id, options_.source);
     pose_ = PoseMessage(view.pose, volume_id, view.pose.timing.total_ms);
     has_pose_ = true;
-    geometry_ = g;
+    geometry_ = view.volume.geometry();
     images_ = std::move(images);
     waiting_ = Waiting::kTarget;
     answers_.clear();

@@ -52,16 +52,12 @@ ioct::v1::PoseEstimate PoseMessage(const ioct::host::NeedlePose& pose, std::uint
   return out;
 }
 
-VolumeResult MakeReplayResult(const ReplayedVolume& served, const ioct::host::Volume& volume,
-                              const ioct::host::NeedlePoseEstimator& estimator,
-                              const ioct::host::NeedlePose& pose, double estimate_ms) {
-  VolumeResult result;
-  ioct::v1::VolumeInfo& info = result.volume;
+ioct::v1::VolumeInfo VolumeInfoMessage(const ioct::host::Volume& volume, std::uint64_t volume_id,
+                                       const std::string& source) {
+  ioct::v1::VolumeInfo info;
   const ioct::host::VolumeGeometry& g = volume.geometry();
-  info.set_volume_id(served.volume_id);
-  info.set_source("replay:" + served.file);
-  info.set_has_acquisition_time(false);  // recorded files carry none
-  info.set_received_host_ns(HostNs(served.served));
+  info.set_volume_id(volume_id);
+  info.set_source(source);
   info.set_ascan_count(static_cast<std::uint32_t>(g.ascan_count));
   info.set_bscan_count(static_cast<std::uint32_t>(g.bscan_count));
   info.set_samples_per_ascan(static_cast<std::uint32_t>(g.samples_per_ascan));
@@ -69,6 +65,17 @@ VolumeResult MakeReplayResult(const ReplayedVolume& served, const ioct::host::Vo
   info.set_spacing_y_um(g.spacing_y_um);
   info.set_spacing_z_um(g.spacing_z_um);
   for (int j : volume.LostBScans()) info.add_lost_bscans(static_cast<std::uint32_t>(j));
+  return info;
+}
+
+VolumeResult MakeReplayResult(const ReplayedVolume& served, const ioct::host::Volume& volume,
+                              const ioct::host::NeedlePoseEstimator& estimator,
+                              const ioct::host::NeedlePose& pose, double estimate_ms) {
+  VolumeResult result;
+  result.volume = VolumeInfoMessage(volume, served.volume_id, "replay:" + served.file);
+  result.volume.set_has_acquisition_time(false);  // recorded files carry none
+  result.volume.set_received_host_ns(HostNs(served.served));
+  const ioct::host::VolumeGeometry& g = volume.geometry();
   result.pose = PoseMessage(pose, served.volume_id, estimate_ms);
   result.images =
       std::make_shared<const ImageSnapshot>(SnapshotFromEstimate(estimator, volume, pose, served.volume_id));

@@ -111,7 +111,7 @@ TEST_CASE("OperatorApiLink: a navigation driven by operator commands, with comma
   refused_early_target = true;
   bool target_sent = false;
   const NavigationRecord record = bench.Run([&](const ioct::v1::ServiceState& state) {
-    if (state.workflow_state() == "wait_for_target" && !target_sent) {
+    if (state.workflow_state() == "wait_for_target" && state.pose().code() == "ok" && !target_sent) {
       target_sent = true;
       CHECK(state.pose().code() == "ok");
       CHECK(state.volume().ascan_count() > 0);
@@ -164,7 +164,7 @@ TEST_CASE("OperatorApiLink: an abort while a plan waits for approval aborts the 
   std::uint64_t next_id = 1;
   bool target_sent = false;
   const NavigationRecord record = bench.Run([&](const ioct::v1::ServiceState& state) {
-    if (state.workflow_state() == "wait_for_target" && !target_sent) {
+    if (state.workflow_state() == "wait_for_target" && state.pose().code() == "ok" && !target_sent) {
       target_sent = true;
       CHECK(bench.link->Handle(SelectTarget(next_id++, kTarget_V))->ok());
     } else if (state.has_plan()) {
@@ -185,7 +185,7 @@ TEST_CASE("OperatorApiLink: an abort requested from outside (operator lost) is t
   std::uint64_t next_id = 1;
   bool target_sent = false;
   const NavigationRecord record = bench.Run([&](const ioct::v1::ServiceState& state) {
-    if (state.workflow_state() == "wait_for_target" && !target_sent) {
+    if (state.workflow_state() == "wait_for_target" && state.pose().code() == "ok" && !target_sent) {
       target_sent = true;
       CHECK(bench.link->Handle(SelectTarget(next_id++, kTarget_V))->ok());
     } else if (state.has_plan()) {
@@ -219,7 +219,7 @@ TEST_CASE("OperatorApiLink bounds its waits: no target aborts, no decision rejec
     std::uint64_t next_id = 1;
     bool target_sent = false;
     const NavigationRecord record = bench.Run([&](const ioct::v1::ServiceState& state) {
-      if (state.workflow_state() == "wait_for_target" && !target_sent) {
+      if (state.workflow_state() == "wait_for_target" && state.pose().code() == "ok" && !target_sent) {
         target_sent = true;
         CHECK(bench.link->Handle(SelectTarget(next_id++, kTarget_V))->ok());
       }

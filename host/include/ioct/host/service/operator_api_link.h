@@ -56,9 +56,11 @@ class OperatorApiLink final : public OperatorLink {
   std::optional<ioct::v1::CommandReply> Handle(const ioct::v1::OperatorCommand& command);
   /// An abort, as if the operator had sent one (e.g. the operator's connection lost during motion).
   void RequestAbort(const std::string& reason);
-  /// Before a navigation starts: forgets an old abort, target, pose and plan.
+  /// Before a navigation starts: forgets an old abort, target, pose and plan (a client never takes the last
+  /// navigation's pose for this one's); the workflow state shown is idle.
   void Reset();
-  /// Fills the workflow state, volume, pose, target and plan preview of `state`.
+  /// Fills the workflow state, volume, pose, target and plan preview of `state` (volume and pose: those of
+  /// the navigation's last target view, cleared at Reset).
   void FillState(ioct::v1::ServiceState* state) const;
   /// The images of the last target view (null before the first).
   std::shared_ptr<const ImageSnapshot> images() const;

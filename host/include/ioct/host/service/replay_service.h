@@ -37,6 +37,11 @@ VolumeResult MakeReplayResult(const ReplayedVolume& served, const ioct::host::Vo
                               const ioct::host::NeedlePoseEstimator& estimator,
                               const ioct::host::NeedlePose& pose, double estimate_ms);
 
+/// The operator API's VolumeInfo of `volume` (sizes, spacings, lost B-scans) with its id and source; the
+/// times are the caller's to fill in.
+ioct::v1::VolumeInfo VolumeInfoMessage(const ioct::host::Volume& volume, std::uint64_t volume_id,
+                                       const std::string& source);
+
 /// The operator API's form of a pose (operator.proto PoseEstimate).
 ioct::v1::PoseEstimate PoseMessage(const ioct::host::NeedlePose& pose, std::uint64_t volume_id,
                                    double estimate_ms);
