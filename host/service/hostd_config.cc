@@ -137,6 +137,8 @@ MicroscopeConfig ParseMicroscope(Section section) {
   config.endpoint = section.EndpointText("endpoint", "");
   if (config.endpoint.empty()) Section::Fail(section.Key("endpoint"), json(nullptr), "an endpoint string");
   config.volume_timeout = std::chrono::milliseconds(section.Integer("volume_timeout_ms", 5000, 10, 600000));
+  config.assembly_timeout =
+      std::chrono::milliseconds(section.Integer("assembly_timeout_ms", 3000, 10, 600000));
   section.Finish();
   return config;
 }
@@ -145,6 +147,27 @@ ControllerConfig ParseController(Section section) {
   ControllerConfig config;
   config.endpoint = section.EndpointText("endpoint", "");
   if (config.endpoint.empty()) Section::Fail(section.Key("endpoint"), json(nullptr), "an endpoint string");
+  config.connect_timeout = std::chrono::milliseconds(section.Integer("connect_timeout_ms", 2000, 1, 60000));
+  config.motion_timeout =
+      std::chrono::milliseconds(section.Integer("motion_timeout_ms", 120000, 1000, 3600000));
+  section.Finish();
+  return config;
+}
+
+NavigationConfig ParseNavigation(Section section) {
+  NavigationConfig config;
+  config.refraction.index_above_ilm =
+      section.Number("refraction_index_above_ilm", config.refraction.index_above_ilm, 1.0, 3.0, false);
+  config.refraction.index_tissue =
+      section.Number("refraction_index_tissue", config.refraction.index_tissue, 1.0, 3.0, false);
+  config.require_subretinal_target =
+      section.Boolean("require_subretinal_target", config.require_subretinal_target);
+  config.correction_threshold_um =
+      section.Number("correction_threshold_um", config.correction_threshold_um, 0.0, 1000.0, false);
+  config.staged = section.Boolean("staged", config.staged);
+  config.stop_before_contact = section.Boolean("stop_before_contact", config.stop_before_contact);
+  config.fuse_odometry = section.Boolean("fuse_odometry", config.fuse_odometry);
+  config.volumes_at_rest = section.Integer("volumes_at_rest", config.volumes_at_rest, 1, 9);
   section.Finish();
   return config;
 }
@@ -188,6 +211,7 @@ RegistrationConfig ParseRegistration(Section section) {
 ApprovalConfig ParseApproval(Section section, const std::string& base) {
   ApprovalConfig config;
   config.key_file = Resolve(section.Text("key_file", "", true), base);  // "": none (no controller)
+  config.validity = std::chrono::milliseconds(section.Integer("validity_ms", 10000, 100, 60000));
   section.Finish();
   return config;
 }
@@ -197,6 +221,10 @@ OperatorConfig ParseOperator(Section section) {
   config.listen = section.EndpointText("listen", config.listen);
   config.max_clients = section.Integer("max_clients", config.max_clients, 1, 64);
   config.state_period = std::chrono::milliseconds(section.Integer("state_period_ms", 500, 10, 60000));
+  config.target_timeout =
+      std::chrono::milliseconds(section.Integer("target_timeout_ms", 600000, 1000, 86400000));
+  config.approval_timeout =
+      std::chrono::milliseconds(section.Integer("approval_timeout_ms", 300000, 1000, 86400000));
   section.Finish();
   return config;
 }
@@ -271,6 +299,28 @@ std::unique_ptr<ioct::host::NeedlePoseEstimator> ModelsConfig::MakePoseEstimator
   }
 }
 
+std::unique_ptr<ioct::host::LayerProbe> ModelsConfig::MakeLayerProbe() const {
+  try {
+    return std::make_unique<ioct::host::LayerProbe>(ioct::host::MakeBScanClasses(BScanOptions()));
+  } catch (const std::exception& error) {
+    throw std::invalid_argument(std::string("models: ") + error.what());
+  }
+}
+
+NavigationOptions NavigationConfig::Options(const Eigen::Vector3d& tip_offset_N_um) const {
+  NavigationOptions options;
+  options.planner.refraction = refraction;
+  options.safety.require_subretinal_target = require_subretinal_target;
+  options.correction.threshold_um = correction_threshold_um;
+  options.staged = staged;
+  options.stop_before_contact = stop_before_contact;
+  options.fuse_odometry = fuse_odometry;
+  options.volumes_at_rest = volumes_at_rest;
+  options.tip_offset_N_um = tip_offset_N_um;
+  options.Validate();
+  return options;
+}
+
 void HostdConfig::Validate() const {
   if (microscope && replay)
     throw std::invalid_argument("microscope and replay: both set; accepted: one volume source");
@@ -290,6 +340,7 @@ HostdConfig ParseHostdConfig(const nlohmann::json& document, const std::string& 
   if (root.Has("microscope")) config.microscope = ParseMicroscope(root.Child("microscope"));
   if (root.Has("controller")) config.controller = ParseController(root.Child("controller"));
   config.models = ParseModels(root.Child("models"), base_directory);
+  config.navigation = ParseNavigation(root.Child("navigation"));
   config.registration = ParseRegistration(root.Child("registration"));
   config.approval = ParseApproval(root.Child("approval"), base_directory);
   config.operator_api = ParseOperator(root.Child("operator"));

@@ -3,7 +3,9 @@
 // Serves the operator API (operator.proto) on operator.listen. With a replay it plays recorded volumes as
 // a microscope would stream them, estimates each volume's needle pose and publishes it with its images.
 // With --igtl (or the igtl key) it also serves 3D Slicer over OpenIGTLink (igtl_bridge.h, docs/slicer.md).
-// Motion commands are refused while no navigation session drives a controller (this build has none).
+// With microscope.endpoint and controller.endpoint (live mode) it runs the navigation session on them
+// (live_service.h): start_navigation, select_target, approve_plan / reject_plan, abort over the operator
+// API, Abort to the controller on an operator abort, a lost operator during motion and SIGTERM.
 // Exit status: 0 after SIGTERM or SIGINT (the log says which), 2 for bad usage, a bad config or a start-up
 // failure (the error on stderr), 1 for an unexpected error while running.
 
@@ -33,6 +35,7 @@
 #include "ioct/host/needle_pose.h"
 #include "ioct/host/service/hostd_config.h"
 #include "ioct/host/service/igtl_bridge.h"
+#include "ioct/host/service/live_service.h"
 #include "ioct/host/service/operator_images.h"
 #include "ioct/host/service/operator_server.h"
 #include "ioct/host/service/replay_service.h"
@@ -222,6 +225,74 @@ bool TakeMail(Mailbox* mailbox, service::ReplayService* loop) {
   return !results.empty() || !faults.empty() || finished.has_value();
 }
 
+std::unique_ptr<service::OperatorServer> StartOperatorServer(const service::HostdConfig& config, Log* log) {
+  service::OperatorServerOptions server_options;
+  server_options.endpoint = config.operator_api.listen;
+  server_options.max_clients = config.operator_api.max_clients;
+  try {
+    return std::make_unique<service::OperatorServer>(server_options,
+                                                     [log](const std::string& line) { (*log)(line); });
+  } catch (const std::exception& error) {
+    throw std::invalid_argument(std::string("operator.listen: ") + error.what());
+  }
+}
+
+// Live mode: the navigation session on the configured microscope and controller (live_service.h).
+int RunLive(const service::HostdConfig& config, sigset_t* stop_signals) {
+  if (!config.controller)
+    throw std::invalid_argument(
+        "controller.endpoint: missing; accepted: the motion controller's endpoint (required with "
+        "microscope.endpoint: the live mode navigates)");
+  if (config.igtl)
+    throw std::invalid_argument(
+        "igtl: not served in live mode by this build; accepted: igtl with a replay (--replay PATH)");
+  Log log;
+  if (!config.log.file.empty()) log.OpenFile(config.log.file);
+  std::unique_ptr<service::OperatorServer> server = StartOperatorServer(config, &log);
+  std::atomic<bool> dirty{true};
+  // Destroyed before the server: its threads wake the server.
+  auto live = std::make_unique<service::LiveService>(
+      config, [&log](const std::string& line) { log(line); },
+      [&] {
+        dirty = true;
+        server->Wake();
+      });
+  log("started: operator API listening on " + server->endpoint() + "; live: microscope on " +
+      live->microscope_endpoint() + ", controller " + config.controller->endpoint +
+      "; start a navigation with start_navigation");
+  std::atomic<int> stop_signal{0};
+  std::thread signals([&] {
+    int signal_number = 0;
+    if (sigwait(stop_signals, &signal_number) == 0) stop_signal = signal_number;
+    server->Wake();
+  });
+  auto last_publish = Clock::now() - config.operator_api.state_period;
+  std::vector<service::ReceivedCommand> commands;
+  while (stop_signal == 0) {
+    commands.clear();
+    (void)server->WaitForCommands(
+        std::min<std::chrono::milliseconds>(config.operator_api.state_period, std::chrono::milliseconds(100)),
+        &commands);
+    bool changed = dirty.exchange(false);
+    for (const service::ReceivedCommand& command : commands)
+      server->Reply(command.client_id,
+                    live->Handle(command.command, command.client_id, command.peer, &changed));
+    live->Watch([&](std::uint64_t client) { return server->client_connected(client); });
+    if (changed || Clock::now() - last_publish >= config.operator_api.state_period) {
+      server->PublishState(live->NextState(HostNs(Clock::now())));
+      last_publish = Clock::now();
+    }
+  }
+  const std::string signal_name = stop_signal == SIGTERM ? "SIGTERM" : "SIGINT";
+  log("stopping: " + signal_name + " received");
+  live->Stop(signal_name + " received");
+  signals.join();
+  live.reset();
+  server.reset();
+  log("stopped");
+  return 0;
+}
+
 int Run(const Arguments& arguments) {
   // SIGTERM and SIGINT go to one thread that waits for them (sigwait), so that every other thread, started
   // after this, has them blocked and the stop is handled in ordinary code. Blocked from the start: a signal
@@ -251,10 +322,7 @@ int Run(const Arguments& arguments) {
   if (arguments.replay_once) config.replay->once = true;
   if (arguments.replay_rate_hz) config.replay->rate_hz = *arguments.replay_rate_hz;
   config.Validate();
-  if (!config.replay)
-    throw std::invalid_argument(
-        "microscope.endpoint: this ioct-hostd serves replays only (the live microscope "
-        "comes with the navigation session); accepted: replay.path or --replay PATH");
+  if (!config.replay) return RunLive(config, &stop_signals);
   if (!config.approval.key_file.empty()) {
     try {
       (void)ioct::proto::ApprovalKey::FromFile(config.approval.key_file);
@@ -271,16 +339,7 @@ int Run(const Arguments& arguments) {
   replay_options.once = config.replay->once;
   service::VolumeReplay replay(replay_options, [&log](const std::string& line) { log(line); });
   auto estimator = config.models.MakePoseEstimator();
-  service::OperatorServerOptions server_options;
-  server_options.endpoint = config.operator_api.listen;
-  server_options.max_clients = config.operator_api.max_clients;
-  std::unique_ptr<service::OperatorServer> server;
-  try {
-    server = std::make_unique<service::OperatorServer>(server_options,
-                                                       [&log](const std::string& line) { log(line); });
-  } catch (const std::exception& error) {
-    throw std::invalid_argument(std::string("operator.listen: ") + error.what());
-  }
+  std::unique_ptr<service::OperatorServer> server = StartOperatorServer(config, &log);
   std::unique_ptr<service::igtl::IgtlBridge> igtl;
   if (config.igtl) {
     service::igtl::IgtlBridgeOptions igtl_options;
@@ -307,8 +366,8 @@ int Run(const Arguments& arguments) {
       "; clock offset: none (replayed files carry no acquisition time)");
   if (config.controller)
     log("controller " + config.controller->endpoint +
-        " configured but not driven: no navigation session in "
-        "this build; motion commands are refused");
+        " configured but not driven in replay mode (the live mode drives it: microscope.endpoint); motion "
+        "commands are refused");
 
   std::atomic<int> stop_signal{0};
   std::thread signals([&] {

@@ -112,6 +112,25 @@ TEST_CASE("ParseHostdConfig names the key, the value and the accepted range in e
        "operator.max_clients: 65 is not accepted; accepted: an integer in [1, 64]"},
       {{{"operator", {{"state_period_ms", 1}}}},
        "operator.state_period_ms: 1 is not accepted; accepted: an integer in [10, 60000]"},
+      {{{"controller", {{"endpoint", "tcp:127.0.0.1:7301"}, {"motion_timeout_ms", 10}}}},
+       "controller.motion_timeout_ms: 10 is not accepted; accepted: an integer in [1000, 3600000]"},
+      {{{"controller", {{"endpoint", "tcp:127.0.0.1:7301"}, {"connect_timeout_ms", 0}}}},
+       "controller.connect_timeout_ms: 0 is not accepted; accepted: an integer in [1, 60000]"},
+      {{{"approval", {{"validity_ms", 61000}}}},
+       "approval.validity_ms: 61000 is not accepted; accepted: an integer in [100, 60000]"},
+      {{{"operator", {{"target_timeout_ms", 10}}}},
+       "operator.target_timeout_ms: 10 is not accepted; accepted: an integer in [1000, 86400000]"},
+      {{{"operator", {{"approval_timeout_ms", "1s"}}}},
+       "operator.approval_timeout_ms: \"1s\" is not accepted; accepted: an integer in [1000, 86400000]"},
+      {{{"navigation", {{"refraction_index_tissue", 0.5}}}},
+       "navigation.refraction_index_tissue: 0.5 is not accepted; accepted: a number in [1, 3]"},
+      {{{"navigation", {{"volumes_at_rest", 10}}}},
+       "navigation.volumes_at_rest: 10 is not accepted; accepted: an integer in [1, 9]"},
+      {{{"navigation", {{"correction_threshold_um", -1}}}},
+       "navigation.correction_threshold_um: -1 is not accepted; accepted: a number in [0, 1000]"},
+      {{{"navigation", {{"staged", 1}}}}, "navigation.staged: 1 is not accepted; accepted: true or false"},
+      {{{"navigation", {{"speed", 1}}}},
+       "navigation.speed: unknown key; accepted in navigation: refraction_index_above_ilm"},
       {{{"log", {{"file", false}}}}, "log.file: false is not accepted; accepted: a string"},
       {{{"log", {{"level", "debug"}}}}, "log.level: unknown key; accepted in log: file"},
       {json::array(), "the document: [] is not accepted; accepted: a JSON object"},
@@ -122,6 +141,56 @@ TEST_CASE("ParseHostdConfig names the key, the value and the accepted range in e
     CAPTURE(ErrorOf(c.document));
     CHECK_FALSE(ErrorOf(c.document).empty());
   }
+}
+
+TEST_CASE("LoadHostdConfig reads the live example config") {
+  const HostdConfig config =
+      LoadHostdConfig(std::string(IOCT_SOURCE_DIR) + "/host/service/examples/hostd_live.json");
+  REQUIRE(config.microscope.has_value());
+  REQUIRE(config.controller.has_value());
+  CHECK(config.microscope->assembly_timeout == std::chrono::milliseconds(3000));
+  CHECK(config.approval.key_file == "/etc/ioct/approval.key");
+  CHECK(config.navigation.staged);
+  CHECK_NOTHROW(config.Validate());
+}
+
+TEST_CASE("ParseHostdConfig reads the live mode's keys into the navigation's options") {
+  const HostdConfig config =
+      ParseHostdConfig({{"microscope", {{"endpoint", "tcp:127.0.0.1:7310"}, {"volume_timeout_ms", 8000}}},
+                        {"controller", {{"endpoint", "tcp:127.0.0.1:7301"}, {"motion_timeout_ms", 60000}}},
+                        {"approval", {{"key_file", "approval.key"}, {"validity_ms", 5000}}},
+                        {"operator", {{"target_timeout_ms", 20000}, {"approval_timeout_ms", 30000}}},
+                        {"registration", {{"tip_offset_N_um", {10, 0, -5}}}},
+                        {"navigation",
+                         {{"refraction_index_above_ilm", 1.336},
+                          {"require_subretinal_target", false},
+                          {"correction_threshold_um", 8},
+                          {"staged", false},
+                          {"volumes_at_rest", 5}}}},
+                       "/base");
+  CHECK_NOTHROW(config.Validate());
+  CHECK(config.microscope->volume_timeout == std::chrono::milliseconds(8000));
+  CHECK(config.controller->motion_timeout == std::chrono::milliseconds(60000));
+  CHECK(config.controller->connect_timeout == std::chrono::milliseconds(2000));
+  CHECK(config.approval.key_file == "/base/approval.key");
+  CHECK(config.approval.validity == std::chrono::milliseconds(5000));
+  CHECK(config.operator_api.target_timeout == std::chrono::milliseconds(20000));
+  CHECK(config.operator_api.approval_timeout == std::chrono::milliseconds(30000));
+  const NavigationOptions options = config.navigation.Options(config.registration.tip_offset_N_um);
+  CHECK(options.planner.refraction.index_above_ilm == doctest::Approx(1.336));
+  CHECK(options.planner.refraction.index_tissue == doctest::Approx(1.38));  // the default
+  CHECK_FALSE(options.safety.require_subretinal_target);
+  CHECK(options.correction.threshold_um == doctest::Approx(8.0));
+  CHECK_FALSE(options.staged);
+  CHECK(options.stop_before_contact);
+  CHECK(options.volumes_at_rest == 5);
+  CHECK(options.tip_offset_N_um.isApprox(Eigen::Vector3d(10.0, 0.0, -5.0)));
+  // The defaults are the demo's: staged, stops before contact, fused odometry, 3 volumes at rest.
+  const NavigationOptions defaults = NavigationConfig{}.Options(Eigen::Vector3d::Zero());
+  CHECK(defaults.staged);
+  CHECK(defaults.fuse_odometry);
+  CHECK(defaults.volumes_at_rest == 3);
+  CHECK(defaults.safety.require_subretinal_target);
 }
 
 TEST_CASE("HostdConfig::Validate wants one volume source and a key file with a controller") {

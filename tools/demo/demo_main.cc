@@ -20,11 +20,11 @@
 #include <vector>
 
 #include "closed_loop.h"
-#include "demo_setup.h"
 #include "error_plot.h"
 #include "ioct/hal/command_line.h"
 #include "ioct/host/allocator_tuning.h"
 #include "ioct/host/registration.h"
+#include "ioct/host/service/hostd_config.h"
 #include "ioct/host/service/igtl_bridge.h"
 #include "ioct/host/service/igtl_navigation_publisher.h"
 #include "ioct/proto/connection.h"
@@ -275,25 +275,23 @@ int main(int argc, char** argv) {
 
     Eigen::Vector3d tip_offset_N_um = Eigen::Vector3d::Zero();
     std::uint64_t next_plan_id = 1;  // unique over the controller session: it refuses replays
+    // The service's construction of the networks and the navigation's options (hostd_config.h), as
+    // ioct-hostd builds them from its config.
+    ioct::host::service::ModelsConfig models;
+    models.projection_model = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
+    models.bscan_model = arguments.bscan_model;
+    models.fit_tip_in_volume = arguments.tip_fit;
+    ioct::host::service::NavigationConfig navigation;
+    navigation.refraction = {1.0, 1.38};  // open sky: air above the ILM, tissue below
+    navigation.correction_threshold_um = arguments.threshold_um;
+    navigation.staged = arguments.staged;
+    navigation.stop_before_contact = arguments.stop_before_contact;
+    navigation.fuse_odometry = arguments.fuse_odometry;
+    navigation.volumes_at_rest = arguments.volumes_at_rest;
     auto make_loop = [&](bool tissue) {
-      ioct::host::SegmenterOptions projection;
-      projection.model_path = std::string(IOCT_HOST_MODELS_DIR) + "/projection.onnx";
-      auto bscan_network = [&] { return ioct::demo::MakeBScanClasses(arguments.bscan_model); };
-      ioct::host::NeedlePoseOptions pose_options;
-      pose_options.fit_tip_in_volume = arguments.tip_fit;
-      auto estimator = std::make_unique<ioct::host::NeedlePoseEstimator>(
-          ioct::host::MakeSegmenter(projection), bscan_network(), pose_options);
-      auto probe = std::make_unique<ioct::host::LayerProbe>(bscan_network());
-      ioct::demo::ClosedLoopOptions options;
-      options.planner.refraction = {1.0, 1.38};  // open sky: air above the ILM, tissue below
-      options.safety.require_subretinal_target = tissue;
-      options.correction.threshold_um = arguments.threshold_um;
-      options.staged = arguments.staged;
-      options.stop_before_contact = arguments.stop_before_contact;
-      options.fuse_odometry = arguments.fuse_odometry;
-      options.volumes_at_rest = arguments.volumes_at_rest;
-      options.tip_offset_N_um = tip_offset_N_um;
-      ioct::demo::ClosedLoop loop(std::move(estimator), std::move(probe), key, options);
+      navigation.require_subretinal_target = tissue;
+      ioct::demo::ClosedLoop loop(models.MakePoseEstimator(), models.MakeLayerProbe(), key,
+                                  navigation.Options(tip_offset_N_um));
       loop.set_next_plan_id(next_plan_id);
       loop.set_igtl(igtl.get());
       return loop;

@@ -18,8 +18,11 @@
 #include <string>
 #include <vector>
 
+#include "ioct/host/layer_probe.h"
 #include "ioct/host/needle_pose.h"
+#include "ioct/host/refraction.h"
 #include "ioct/host/segmenter.h"
+#include "ioct/host/service/navigation_options.h"
 
 namespace ioct::host::service {
 
@@ -27,11 +30,17 @@ namespace ioct::host::service {
 struct MicroscopeConfig {
   std::string endpoint;  ///< where the host listens for it, "tcp:HOST:PORT" or "unix:PATH"
   std::chrono::milliseconds volume_timeout{5000};  ///< `volume_timeout_ms`: no volume within this is a fault
+  /// `assembly_timeout_ms`: a volume whose B-scans stop coming is handed out (its missing B-scans marked
+  /// lost) this long after its first one arrived.
+  std::chrono::milliseconds assembly_timeout{3000};
 };
 
 /// The motion controller (motion.proto).
 struct ControllerConfig {
   std::string endpoint;  ///< the controller's listening endpoint
+  std::chrono::milliseconds connect_timeout{2000};  ///< `connect_timeout_ms`: Hello exchange included
+  /// `motion_timeout_ms`: a plan's motion must end this long after it was sent.
+  std::chrono::milliseconds motion_timeout{120000};
 };
 
 /// The two segmentation networks, as ioct-host takes them (--projection-model, --bscan-model, --engine,
@@ -50,6 +59,25 @@ struct ModelsConfig {
   /// The pose estimator these models give, as `ioct-host estimate` builds it. Throws std::invalid_argument
   /// ("models: " and the loader's reason) when a model cannot be loaded.
   std::unique_ptr<ioct::host::NeedlePoseEstimator> MakePoseEstimator() const;
+  /// The navigation's layer probe on its own instance of the B-scan classes' source (the planner's
+  /// second virtual B-scan). Throws std::invalid_argument as MakePoseEstimator does.
+  std::unique_ptr<ioct::host::LayerProbe> MakeLayerProbe() const;
+};
+
+/// How a navigation plans, checks and verifies (navigation_options.h), as the config's `navigation`
+/// section and the demo's command line give it; the rest of NavigationOptions keeps its defaults.
+struct NavigationConfig {
+  /// `refraction_index_above_ilm`, `refraction_index_tissue`: [1, 3] (open sky: 1.0 above the ILM).
+  ioct::host::RefractionOptions refraction;
+  bool require_subretinal_target = true;  ///< the target must lie between the ILM and the RPE (tissue)
+  double correction_threshold_um = 5.0;   ///< `correction_threshold_um`, [0, 1000]
+  bool staged = true;                     ///< stop at J and plan t_B again there
+  bool stop_before_contact = true;        ///< stop again before the needle meets the ILM
+  bool fuse_odometry = true;              ///< verification fuses the carried estimate
+  int volumes_at_rest = 3;                ///< fused at each stop and at verification, [1, 9]
+  /// The navigation's options with these settings and `tip_offset_N_um` (the registration's
+  /// calibration). Throws std::invalid_argument (NavigationOptions::Validate) when they are invalid.
+  NavigationOptions Options(const Eigen::Vector3d& tip_offset_N_um) const;
 };
 
 /// How volume points map to the robot.
@@ -64,6 +92,8 @@ struct RegistrationConfig {
 /// The surgeon's approval: the key shared with the controller (approval_token.h).
 struct ApprovalConfig {
   std::string key_file;  ///< hex key file, mode 0600 (ApprovalKey::FromFile); required with a controller
+  /// `validity_ms`: how long an approval lasts on the controller's clock.
+  std::chrono::milliseconds validity{10000};
 };
 
 /// The operator API's listening side (operator_server.h).
@@ -71,6 +101,10 @@ struct OperatorConfig {
   std::string listen = "tcp:127.0.0.1:7320";    ///< endpoint the operator clients connect to
   int max_clients = 4;                          ///< connected clients at once, [1, 64]
   std::chrono::milliseconds state_period{500};  ///< `state_period_ms`: state resent at least this often
+  /// `target_timeout_ms`: a navigation waits this long for the operator's select_target, then aborts.
+  std::chrono::milliseconds target_timeout{600000};
+  /// `approval_timeout_ms`: a plan waits this long for approve_plan / reject_plan, then counts as rejected.
+  std::chrono::milliseconds approval_timeout{300000};
 };
 
 /// Recorded volumes served instead of a microscope (volume_replay.h).
@@ -101,6 +135,7 @@ struct HostdConfig {
   std::optional<MicroscopeConfig> microscope;
   std::optional<ControllerConfig> controller;
   ModelsConfig models;
+  NavigationConfig navigation;
   RegistrationConfig registration;
   ApprovalConfig approval;
   OperatorConfig operator_api;
