@@ -59,6 +59,8 @@ constexpr const char* kUsage =
     "  --replay-rate-hz R  volumes per second, (0, 1000] (default: the config's replay.rate_hz, or 2)\n"
     "  --igtl tcp:HOST:PORT  serve 3D Slicer over OpenIGTLink there (sets igtl.listen; docs/slicer.md)\n"
     "  --help              this text\n"
+    "With microscope.endpoint and controller.endpoint in the config (and no --replay) it navigates (live\n"
+    "mode: start_navigation over the operator API; docs/host_service.md, \"Live mode\").\n"
     "Ends cleanly on SIGTERM or SIGINT (exit 0); a bad config exits 2 with the error.\n";
 
 struct UsageError : std::invalid_argument {
