@@ -171,6 +171,30 @@ void OperatorApiLink::set_workflow_state(ioct::host::WorkflowState state) {
   Changed();
 }
 
+OperatorApiLink::Awaited OperatorApiLink::Await(std::unique_lock<std::mutex>& lock, Waiting what,
+                                                std::chrono::milliseconds timeout, Answer* answer,
+                                                std::string* abort_reason) {
+  waiting_ = what;
+  answers_.clear();
+  lock.unlock();
+  Changed();  // the state now shows what is asked for
+  lock.lock();
+  const bool answered =
+      answered_.wait_for(lock, timeout, [this] { return abort_.has_value() || !answers_.empty(); });
+  waiting_ = Waiting::kNothing;
+  Awaited awaited = Awaited::kTimeout;
+  if (abort_) {
+    *abort_reason = *abort_;
+    abort_.reset();
+    awaited = Awaited::kAbort;
+  } else if (answered) {
+    *answer = answers_.front();
+    awaited = Awaited::kAnswer;
+  }
+  answers_.clear();
+  return awaited;
+}
+
 TargetDecision OperatorApiLink::PickTarget(const TargetView& view) {
   const std::uint64_t volume_id = volume_id_ ? volume_id_() : 0;
   auto images = std::make_shared<const ImageSnapshot>(
@@ -183,28 +207,22 @@ TargetDecision OperatorApiLink::PickTarget(const TargetView& view) {
     has_pose_ = true;
     geometry_ = view.volume.geometry();
     images_ = std::move(images);
-    waiting_ = Waiting::kTarget;
-    answers_.clear();
-    lock.unlock();
-    Changed();
-    lock.lock();
-    const bool answered = answered_.wait_for(lock, options_.target_timeout,
-                                             [this] { return abort_.has_value() || !answers_.empty(); });
-    waiting_ = Waiting::kNothing;
-    if (abort_) {
-      decision.kind = TargetDecision::Kind::kAbort;
-      decision.reason = *abort_;
-      abort_.reset();
-    } else if (!answered) {
-      decision.kind = TargetDecision::Kind::kAbort;
-      decision.reason = "no target selected within operator.target_timeout_ms = " +
-                        std::to_string(options_.target_timeout.count()) + " ms";
-    } else {
-      decision.kind = TargetDecision::Kind::kTarget;
-      decision.p_VT_um = answers_.front().p_V_um;
-      target_V_um_ = decision.p_VT_um;
+    Answer answer;
+    switch (Await(lock, Waiting::kTarget, options_.target_timeout, &answer, &decision.reason)) {
+      case Awaited::kAbort:
+        decision.kind = TargetDecision::Kind::kAbort;
+        break;
+      case Awaited::kTimeout:
+        decision.kind = TargetDecision::Kind::kAbort;
+        decision.reason = "no target selected within operator.target_timeout_ms = " +
+                          std::to_string(options_.target_timeout.count()) + " ms";
+        break;
+      case Awaited::kAnswer:
+        decision.kind = TargetDecision::Kind::kTarget;
+        decision.p_VT_um = answer.p_V_um;
+        target_V_um_ = decision.p_VT_um;
+        break;
     }
-    answers_.clear();
   }
   Changed();
   return decision;
@@ -227,32 +245,25 @@ OperatorDecision OperatorApiLink::Decide(const PlanPreview& preview) {
     if (target_V_um_) *shown.mutable_target_v_um() = ioct::host::ToPoint3Um(*target_V_um_);
     shown.set_pose_volume_id(pose_.volume_id());
     plan_ = shown;
-    waiting_ = Waiting::kDecision;
-    answers_.clear();
-    lock.unlock();
-    Changed();
-    lock.lock();
-    const bool answered = answered_.wait_for(lock, options_.approval_timeout,
-                                             [this] { return abort_.has_value() || !answers_.empty(); });
-    waiting_ = Waiting::kNothing;
-    if (abort_) {
-      decision.kind = OperatorDecision::Kind::kAbort;
-      decision.reason = *abort_;
-      abort_.reset();
-    } else if (!answered) {
-      decision.kind = OperatorDecision::Kind::kReject;
-      decision.reason =
-          "no decision on plan " + std::to_string(shown.plan_id()) +
-          " within operator.approval_timeout_ms = " + std::to_string(options_.approval_timeout.count()) +
-          " ms";
-    } else {
-      const Answer& answer = answers_.front();
-      decision.kind = answer.kind == Answer::Kind::kApprove ? OperatorDecision::Kind::kApprove
-                                                            : OperatorDecision::Kind::kReject;
-      decision.plan_id = answer.plan_id;
-      decision.reason = answer.reason;
+    Answer answer;
+    switch (Await(lock, Waiting::kDecision, options_.approval_timeout, &answer, &decision.reason)) {
+      case Awaited::kAbort:
+        decision.kind = OperatorDecision::Kind::kAbort;
+        break;
+      case Awaited::kTimeout:
+        decision.kind = OperatorDecision::Kind::kReject;
+        decision.reason =
+            "no decision on plan " + std::to_string(shown.plan_id()) +
+            " within operator.approval_timeout_ms = " + std::to_string(options_.approval_timeout.count()) +
+            " ms";
+        break;
+      case Awaited::kAnswer:
+        decision.kind = answer.kind == Answer::Kind::kApprove ? OperatorDecision::Kind::kApprove
+                                                              : OperatorDecision::Kind::kReject;
+        decision.plan_id = answer.plan_id;
+        decision.reason = answer.reason;
+        break;
     }
-    answers_.clear();
     plan_.reset();
   }
   Changed();

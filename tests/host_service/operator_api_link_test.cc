@@ -79,6 +79,18 @@ struct ApiBench {
         [this] { ++changes; });
   }
 
+  // The surgeon's target, sent the first time the state asks for one with a pose; true when sent now.
+  bool TargetOnce(const ioct::v1::ServiceState& state) {
+    if (target_sent || state.workflow_state() != "wait_for_target" || state.pose().code() != "ok")
+      return false;
+    target_sent = true;
+    const auto taken = link->Handle(SelectTarget(next_id++, kTarget_V));
+    CHECK_MESSAGE(taken->ok(), taken->message());
+    return true;
+  }
+  std::uint64_t next_id = 1;
+  bool target_sent = false;
+
   NavigationRecord Run(const std::function<bool(const ioct::v1::ServiceState&)>& surgeon) {
     std::atomic<bool> done{false};
     NavigationRecord record;
@@ -161,14 +173,9 @@ TEST_CASE("OperatorApiLink: a navigation driven by operator commands, with comma
 
 TEST_CASE("OperatorApiLink: an abort while a plan waits for approval aborts the navigation and the robot") {
   ApiBench bench;
-  std::uint64_t next_id = 1;
-  bool target_sent = false;
   const NavigationRecord record = bench.Run([&](const ioct::v1::ServiceState& state) {
-    if (state.workflow_state() == "wait_for_target" && state.pose().code() == "ok" && !target_sent) {
-      target_sent = true;
-      CHECK(bench.link->Handle(SelectTarget(next_id++, kTarget_V))->ok());
-    } else if (state.has_plan()) {
-      const auto aborted = bench.link->Handle(Abort(next_id++, "surgeon saw bleeding"));
+    if (!bench.TargetOnce(state) && state.has_plan()) {
+      const auto aborted = bench.link->Handle(Abort(bench.next_id++, "surgeon saw bleeding"));
       CHECK(aborted->ok());
       return false;
     }
@@ -182,14 +189,9 @@ TEST_CASE("OperatorApiLink: an abort while a plan waits for approval aborts the 
 
 TEST_CASE("OperatorApiLink: an abort requested from outside (operator lost) is taken at the next state") {
   ApiBench bench;
-  std::uint64_t next_id = 1;
-  bool target_sent = false;
   const NavigationRecord record = bench.Run([&](const ioct::v1::ServiceState& state) {
-    if (state.workflow_state() == "wait_for_target" && state.pose().code() == "ok" && !target_sent) {
-      target_sent = true;
-      CHECK(bench.link->Handle(SelectTarget(next_id++, kTarget_V))->ok());
-    } else if (state.has_plan()) {
-      CHECK(bench.link->Handle(Approve(next_id++, state.plan().plan_id()))->ok());
+    if (!bench.TargetOnce(state) && state.has_plan()) {
+      CHECK(bench.link->Handle(Approve(bench.next_id++, state.plan().plan_id()))->ok());
       bench.link->RequestAbort("operator link lost");
       return false;
     }
@@ -216,13 +218,8 @@ TEST_CASE("OperatorApiLink bounds its waits: no target aborts, no decision rejec
     OperatorApiLinkOptions options;
     options.approval_timeout = 200ms;
     ApiBench bench(options);
-    std::uint64_t next_id = 1;
-    bool target_sent = false;
     const NavigationRecord record = bench.Run([&](const ioct::v1::ServiceState& state) {
-      if (state.workflow_state() == "wait_for_target" && state.pose().code() == "ok" && !target_sent) {
-        target_sent = true;
-        CHECK(bench.link->Handle(SelectTarget(next_id++, kTarget_V))->ok());
-      }
+      bench.TargetOnce(state);
       return true;
     });
     CHECK_FALSE(record.ok);

@@ -82,6 +82,11 @@ class OperatorApiLink final : public OperatorLink {
     std::uint64_t plan_id = 0;
     std::string reason;
   };
+  enum class Awaited { kAnswer, kAbort, kTimeout };
+  /// Shows that `what` is asked for and waits up to `timeout` for an answer or an abort (taken: its
+  /// reason in `abort_reason`). `lock` holds mutex_ on entry and on return.
+  Awaited Await(std::unique_lock<std::mutex>& lock, Waiting what, std::chrono::milliseconds timeout,
+                Answer* answer, std::string* abort_reason);
   void Changed() const;
 
   OperatorApiLinkOptions options_;
