@@ -248,6 +248,14 @@ def main():
         config_path = os.path.join(work, "hostd.json")
         with open(config_path, "w") as f:
             json.dump(config, f)
+        # A microscope without a controller is a config error (exit 2, naming the key).
+        lone_path = os.path.join(work, "hostd_no_controller.json")
+        with open(lone_path, "w") as f:
+            json.dump({k: v for k, v in config.items() if k not in ("controller", "log")}, f)
+        lone = subprocess.run([f"{bin_dir}/ioct-hostd", "--config", lone_path], capture_output=True, text=True,
+                              timeout=60)
+        if lone.returncode != 2 or "controller.endpoint: missing" not in lone.stderr:
+            failures.append(f"microscope without a controller: exit {lone.returncode}, {lone.stderr!r}")
         log_path = os.path.join(work, "hostd.log")
         hostd = start("hostd_stdout", [f"{bin_dir}/ioct-hostd", "--config", config_path])
         if not wait_for_log(log_path, r"operator API listening on tcp:127\.0\.0\.1:\d+", 60, hostd):
