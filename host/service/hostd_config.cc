@@ -286,41 +286,6 @@ SegmenterOptions ModelsConfig::BScanOptions() const {
   return options;
 }
 
-std::unique_ptr<ioct::host::NeedlePoseEstimator> ModelsConfig::MakePoseEstimator() const {
-  try {
-    ioct::host::NeedlePoseOptions options;
-    options.threads = threads;
-    options.fit_tip_in_volume = fit_tip_in_volume;
-    return std::make_unique<ioct::host::NeedlePoseEstimator>(ioct::host::MakeSegmenter(ProjectionOptions()),
-                                                             ioct::host::MakeBScanClasses(BScanOptions()),
-                                                             options);
-  } catch (const std::exception& error) {
-    throw std::invalid_argument(std::string("models: ") + error.what());
-  }
-}
-
-std::unique_ptr<ioct::host::LayerProbe> ModelsConfig::MakeLayerProbe() const {
-  try {
-    return std::make_unique<ioct::host::LayerProbe>(ioct::host::MakeBScanClasses(BScanOptions()));
-  } catch (const std::exception& error) {
-    throw std::invalid_argument(std::string("models: ") + error.what());
-  }
-}
-
-NavigationOptions NavigationConfig::Options(const Eigen::Vector3d& tip_offset_N_um) const {
-  NavigationOptions options;
-  options.planner.refraction = refraction;
-  options.safety.require_subretinal_target = require_subretinal_target;
-  options.correction.threshold_um = correction_threshold_um;
-  options.staged = staged;
-  options.stop_before_contact = stop_before_contact;
-  options.fuse_odometry = fuse_odometry;
-  options.volumes_at_rest = volumes_at_rest;
-  options.tip_offset_N_um = tip_offset_N_um;
-  options.Validate();
-  return options;
-}
-
 void HostdConfig::Validate() const {
   if (microscope && replay)
     throw std::invalid_argument("microscope and replay: both set; accepted: one volume source");

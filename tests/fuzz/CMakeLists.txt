@@ -35,17 +35,11 @@ target_sources(ioct-fuzz-operator-script PRIVATE ${PROJECT_SOURCE_DIR}/host/src/
 ioct_fuzzer(ioct-fuzz-needle-mount needle_mount_fuzzer.cc Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_sources(ioct-fuzz-needle-mount PRIVATE ${PROJECT_SOURCE_DIR}/tools/sim/src/needle_mount.cc)
 target_include_directories(ioct-fuzz-needle-mount PRIVATE ${PROJECT_SOURCE_DIR}/tools/sim/include)
-# ioct-hostd's config (host/service/hostd_config.cc, its source compiled in). That file also defines
-# ModelsConfig::MakePoseEstimator, which needs the whole vision library the fuzz build does not have:
-# the target never reaches it, so it is linked with --gc-sections, which drops the function and its
-# references (were it reachable, the link would fail, not the run). -z start-stop-gc: libFuzzer's and
-# the sanitizers' per-function sections are found through __start_/__stop_ symbols, which would otherwise
-# keep every function alive.
+# ioct-hostd's config (host/service/hostd_config.cc, its source compiled in: the parsing only; building
+# the networks and the navigation from it is hostd_config_components.cc, not compiled here).
 ioct_fuzzer(ioct-fuzz-hostd-config hostd_config_fuzzer.cc ioct_host_io nlohmann_json::nlohmann_json)
 target_sources(ioct-fuzz-hostd-config PRIVATE ${PROJECT_SOURCE_DIR}/host/service/hostd_config.cc)
 target_compile_definitions(ioct-fuzz-hostd-config PRIVATE IOCT_HOST_MODELS_DIR="${PROJECT_SOURCE_DIR}/host/models")
-target_compile_options(ioct-fuzz-hostd-config PRIVATE -ffunction-sections -fdata-sections)
-target_link_options(ioct-fuzz-hostd-config PRIVATE -Wl,--gc-sections -Wl,-z,start-stop-gc)
 # The segmentation models' sidecar JSON (LoadSegmenterModelInfo in host/src/segmenter_model.cc, compiled
 # in; its preprocessing needs OpenCV's imgproc).
 ioct_fuzzer(ioct-fuzz-segmenter-model segmenter_model_fuzzer.cc ioct_host_io nlohmann_json::nlohmann_json opencv_imgproc)
