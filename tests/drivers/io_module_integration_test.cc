@@ -60,11 +60,18 @@ TEST_CASE("IoModule follows pedal and E-stop changes on ioct-modbus-sim") {
   std::array<std::uint8_t, 3> coils{};
   REQUIRE(modbus.ReadCoils(0, coils).ok());
   CHECK(coils[io_map::kCoilLampMoving] == 1);
-  // A frozen alive counter makes the module stale.
+  // A frozen alive counter makes the module stale: stale_timeout after the last change a poll saw. The
+  // first poll after the freeze may still see the counter's last step (taken before the simulator read the
+  // command, later on a loaded machine), so the test polls until stale, within a bound.
   sim.Send("freeze 1");
-  std::this_thread::sleep_for(400ms);
   IoModuleState frozen;
-  CHECK(module.Poll(frozen).code() == DriverCode::kDevice);
+  bool stale = false;
+  const auto deadline = std::chrono::steady_clock::now() + 3s;
+  while (!stale && std::chrono::steady_clock::now() < deadline) {
+    stale = module.Poll(frozen).code() == DriverCode::kDevice;
+    if (!stale) std::this_thread::sleep_for(20ms);
+  }
+  CHECK(stale);
   CHECK_FALSE(frozen.valid);
   // The simulator going away is an E-stop too.
   CHECK(sim.Stop() == 0);
