@@ -70,6 +70,12 @@ class Section {
     return static_cast<int>(value.get<long long>());
   }
 
+  // A duration in whole milliseconds, an integer in [low_ms, high_ms]; the key's name ends in _ms.
+  std::chrono::milliseconds Milliseconds(const std::string& key, std::chrono::milliseconds fallback,
+                                         int low_ms, int high_ms) {
+    return std::chrono::milliseconds(Integer(key, static_cast<int>(fallback.count()), low_ms, high_ms));
+  }
+
   bool Boolean(const std::string& key, bool fallback) {
     if (!Has(key)) return fallback;
     const json& value = object_[key];
@@ -136,9 +142,8 @@ MicroscopeConfig ParseMicroscope(Section section) {
   MicroscopeConfig config;
   config.endpoint = section.EndpointText("endpoint", "");
   if (config.endpoint.empty()) Section::Fail(section.Key("endpoint"), json(nullptr), "an endpoint string");
-  config.volume_timeout = std::chrono::milliseconds(section.Integer("volume_timeout_ms", 5000, 10, 600000));
-  config.assembly_timeout =
-      std::chrono::milliseconds(section.Integer("assembly_timeout_ms", 3000, 10, 600000));
+  config.volume_timeout = section.Milliseconds("volume_timeout_ms", config.volume_timeout, 10, 600000);
+  config.assembly_timeout = section.Milliseconds("assembly_timeout_ms", config.assembly_timeout, 10, 600000);
   section.Finish();
   return config;
 }
@@ -147,9 +152,8 @@ ControllerConfig ParseController(Section section) {
   ControllerConfig config;
   config.endpoint = section.EndpointText("endpoint", "");
   if (config.endpoint.empty()) Section::Fail(section.Key("endpoint"), json(nullptr), "an endpoint string");
-  config.connect_timeout = std::chrono::milliseconds(section.Integer("connect_timeout_ms", 2000, 1, 60000));
-  config.motion_timeout =
-      std::chrono::milliseconds(section.Integer("motion_timeout_ms", 120000, 1000, 3600000));
+  config.connect_timeout = section.Milliseconds("connect_timeout_ms", config.connect_timeout, 1, 60000);
+  config.motion_timeout = section.Milliseconds("motion_timeout_ms", config.motion_timeout, 1000, 3600000);
   section.Finish();
   return config;
 }
@@ -211,7 +215,7 @@ RegistrationConfig ParseRegistration(Section section) {
 ApprovalConfig ParseApproval(Section section, const std::string& base) {
   ApprovalConfig config;
   config.key_file = Resolve(section.Text("key_file", "", true), base);  // "": none (no controller)
-  config.validity = std::chrono::milliseconds(section.Integer("validity_ms", 10000, 100, 60000));
+  config.validity = section.Milliseconds("validity_ms", config.validity, 100, 60000);
   section.Finish();
   return config;
 }
@@ -220,11 +224,10 @@ OperatorConfig ParseOperator(Section section) {
   OperatorConfig config;
   config.listen = section.EndpointText("listen", config.listen);
   config.max_clients = section.Integer("max_clients", config.max_clients, 1, 64);
-  config.state_period = std::chrono::milliseconds(section.Integer("state_period_ms", 500, 10, 60000));
-  config.target_timeout =
-      std::chrono::milliseconds(section.Integer("target_timeout_ms", 600000, 1000, 86400000));
+  config.state_period = section.Milliseconds("state_period_ms", config.state_period, 10, 60000);
+  config.target_timeout = section.Milliseconds("target_timeout_ms", config.target_timeout, 1000, 86400000);
   config.approval_timeout =
-      std::chrono::milliseconds(section.Integer("approval_timeout_ms", 300000, 1000, 86400000));
+      section.Milliseconds("approval_timeout_ms", config.approval_timeout, 1000, 86400000);
   section.Finish();
   return config;
 }
