@@ -548,7 +548,6 @@ NeedleTipFit FitNeedleTip(const Volume& volume, const Eigen::Vector3d& prior_tip
   // tracking window. Median |step| of the top surface between 4-neighbours in the region, per grid axis,
   // against max_surface_slope x pitch + two depth samples; the better axis counts (along x it is the
   // A-scan pitch, fine enough to tell a surface from noise whichever way the needle runs).
-  fit.surface_incoherence = std::numeric_limits<double>::infinity();
   int pairs = 0;
   for (int axis = 0; axis < 2; ++axis) {
     values.clear();
