@@ -1,6 +1,7 @@
 // The parts of the host service that ioct-hostd's config describes, built from it (hostd_config.h): the
-// networks' pose estimator and layer probe, and the navigation's options. Apart from the parsing in
-// hostd_config.cc, which reads no model and needs no vision code (its fuzz target compiles that file alone).
+// networks' pose estimator and layer probe, the navigation's options and the approval key. Apart from the
+// parsing in hostd_config.cc, which reads no model and needs no vision code (its fuzz target compiles that
+// file alone).
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -43,6 +44,14 @@ NavigationOptions NavigationConfig::Options(const Eigen::Vector3d& tip_offset_N_
   options.tip_offset_N_um = tip_offset_N_um;
   options.Validate();
   return options;
+}
+
+ioct::proto::ApprovalKey ApprovalConfig::LoadKey() const {
+  try {
+    return ioct::proto::ApprovalKey::FromFile(key_file);
+  } catch (const std::exception& error) {
+    throw std::invalid_argument(std::string("approval.key_file: ") + error.what());
+  }
 }
 
 }  // namespace ioct::host::service

@@ -325,13 +325,7 @@ int Run(const Arguments& arguments) {
   if (arguments.replay_rate_hz) config.replay->rate_hz = *arguments.replay_rate_hz;
   config.Validate();
   if (!config.replay) return RunLive(config, &stop_signals);
-  if (!config.approval.key_file.empty()) {
-    try {
-      (void)ioct::proto::ApprovalKey::FromFile(config.approval.key_file);
-    } catch (const std::exception& error) {
-      throw std::invalid_argument(std::string("approval.key_file: ") + error.what());
-    }
-  }
+  if (!config.approval.key_file.empty()) (void)config.approval.LoadKey();
 
   Log log;
   if (!config.log.file.empty()) log.OpenFile(config.log.file);

@@ -10,25 +10,13 @@
 
 namespace ioct::host::service {
 
-namespace {
-
-ioct::proto::ApprovalKey LoadKey(const std::string& path) {
-  try {
-    return ioct::proto::ApprovalKey::FromFile(path);
-  } catch (const std::exception& error) {
-    throw std::invalid_argument(std::string("approval.key_file: ") + error.what());
-  }
-}
-
-}  // namespace
-
 LiveService::LiveService(const HostdConfig& config, std::function<void(const std::string&)> log,
                          std::function<void()> wake)
     : log_(std::move(log)), wake_(std::move(wake)) {
   if (!config.microscope || !config.controller)
     throw std::invalid_argument(
         "microscope.endpoint, controller.endpoint: the live service needs both (a replay needs neither)");
-  const ioct::proto::ApprovalKey key = LoadKey(config.approval.key_file);
+  const ioct::proto::ApprovalKey key = config.approval.LoadKey();
   controller_endpoint_ = config.controller->endpoint;
 
   ControllerRobotLinkOptions robot_options;

@@ -23,6 +23,7 @@
 #include "ioct/host/refraction.h"
 #include "ioct/host/segmenter.h"
 #include "ioct/host/service/navigation_options.h"
+#include "ioct/proto/approval_token.h"
 
 namespace ioct::host::service {
 
@@ -94,6 +95,9 @@ struct ApprovalConfig {
   std::string key_file;  ///< hex key file, mode 0600 (ApprovalKey::FromFile); required with a controller
   /// `validity_ms`: how long an approval lasts on the controller's clock.
   std::chrono::milliseconds validity{10000};
+  /// The key from key_file (ApprovalKey::FromFile's checks); throws std::invalid_argument naming
+  /// approval.key_file and what was wrong.
+  ioct::proto::ApprovalKey LoadKey() const;
 };
 
 /// The operator API's listening side (operator_server.h).
