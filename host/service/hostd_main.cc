@@ -240,6 +240,17 @@ std::unique_ptr<service::OperatorServer> StartOperatorServer(const service::Host
 }
 
 // Live mode: the navigation session on the configured microscope and controller (live_service.h).
+// The thread that waits for SIGTERM / SIGINT (blocked in every other thread, see Run), stores which came
+// in `stop_signal` and wakes the service loop.
+std::thread StopSignalThread(sigset_t* stop_signals, std::atomic<int>* stop_signal,
+                             service::OperatorServer* server) {
+  return std::thread([=] {
+    int signal_number = 0;
+    if (sigwait(stop_signals, &signal_number) == 0) *stop_signal = signal_number;
+    server->Wake();
+  });
+}
+
 int RunLive(const service::HostdConfig& config, sigset_t* stop_signals) {
   if (!config.controller)
     throw std::invalid_argument(
@@ -263,11 +274,7 @@ int RunLive(const service::HostdConfig& config, sigset_t* stop_signals) {
       live->microscope_endpoint() + ", controller " + config.controller->endpoint +
       "; start a navigation with start_navigation");
   std::atomic<int> stop_signal{0};
-  std::thread signals([&] {
-    int signal_number = 0;
-    if (sigwait(stop_signals, &signal_number) == 0) stop_signal = signal_number;
-    server->Wake();
-  });
+  std::thread signals = StopSignalThread(stop_signals, &stop_signal, server.get());
   auto last_publish = Clock::now() - config.operator_api.state_period;
   std::vector<service::ReceivedCommand> commands;
   while (stop_signal == 0) {
@@ -366,11 +373,7 @@ int Run(const Arguments& arguments) {
         "commands are refused");
 
   std::atomic<int> stop_signal{0};
-  std::thread signals([&] {
-    int signal_number = 0;
-    if (sigwait(&stop_signals, &signal_number) == 0) stop_signal = signal_number;
-    server->Wake();
-  });
+  std::thread signals = StopSignalThread(&stop_signals, &stop_signal, server.get());
   Mailbox mailbox;
   service::ReplayService loop(
       config.replay->path,
