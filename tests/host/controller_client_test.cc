@@ -3,8 +3,10 @@
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <optional>
 #include <thread>
 
+#include "controller_peer.h"
 #include "ioct/proto/fault_reset.h"
 #include "ioct/proto/frame_codec.h"
 #include "ioct/proto/protocol_version.h"
@@ -25,11 +27,7 @@ const proto::ApprovalKey& Key() {
 class FakeController {
  public:
   FakeController() {
-    auto endpoint = proto::Endpoint::Parse("tcp:127.0.0.1:0");
-    REQUIRE(endpoint.ok());
-    auto listener = proto::Listener::Listen(endpoint.value(), proto::kMaxMotionMessageBytes);
-    REQUIRE(listener.ok());
-    listener_ = std::make_unique<proto::Listener>(std::move(listener.value()));
+    listener_ = testing::ListenForHost();
     thread_ = std::thread([this] { Run(); });
   }
   ~FakeController() {
@@ -43,16 +41,10 @@ class FakeController {
 
  private:
   void Run() {
-    auto accepted = listener_->Accept(3000ms);
-    if (!accepted.ok()) return;
-    proto::Connection& link = accepted.value();
+    std::optional<proto::Connection> opened = testing::AcceptAsController(*listener_);
+    if (!opened) return;
+    proto::Connection& link = *opened;
     ioct::v1::HostToController in;
-    if (!link.Receive(&in, 2000ms).ok() || !in.has_hello()) return;
-    ioct::v1::ControllerToHost hello;
-    hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
-    hello.mutable_hello()->set_role(ioct::v1::ROLE_CONTROLLER);
-    hello.mutable_hello()->set_name("fake-controller");
-    if (!link.Send(hello).ok()) return;
     std::uint64_t challenge = 1234;
     ioct::v1::ControllerToHost first_state;
     first_state.mutable_state()->set_fault_reset_challenge(challenge);

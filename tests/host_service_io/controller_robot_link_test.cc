@@ -9,8 +9,10 @@
 #include <atomic>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 
+#include "../host/controller_peer.h"
 #include "ioct/proto/connection.h"
 #include "ioct/proto/frame_codec.h"
 #include "ioct/proto/protocol_version.h"
@@ -27,10 +29,7 @@ class FakeController {
  public:
   explicit FakeController(std::chrono::milliseconds complete_after, std::uint64_t reject_id = 0)
       : complete_after_(complete_after), reject_id_(reject_id) {
-    auto listener = proto::Listener::Listen(proto::Endpoint::Parse("tcp:127.0.0.1:0").value(),
-                                            proto::kMaxMotionMessageBytes);
-    REQUIRE(listener.ok());
-    listener_ = std::make_unique<proto::Listener>(std::move(listener.value()));
+    listener_ = testing::ListenForHost();
     thread_ = std::thread([this] { Run(); });
   }
   ~FakeController() {
@@ -43,16 +42,10 @@ class FakeController {
 
  private:
   void Run() {
-    auto accepted = listener_->Accept(3000ms);
-    if (!accepted.ok()) return;
-    proto::Connection& link = accepted.value();
+    std::optional<proto::Connection> opened = testing::AcceptAsController(*listener_);
+    if (!opened) return;
+    proto::Connection& link = *opened;
     ioct::v1::HostToController in;
-    if (!link.Receive(&in, 2000ms).ok() || !in.has_hello()) return;
-    ioct::v1::ControllerToHost hello;
-    hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
-    hello.mutable_hello()->set_role(ioct::v1::ROLE_CONTROLLER);
-    hello.mutable_hello()->set_name("fake-controller");
-    if (!link.Send(hello).ok()) return;
     ioct::v1::ControllerState state;
     state.set_operating_state(ioct::v1::OPERATING_STATE_ENABLED);
     state.set_approval_nonce(77);
